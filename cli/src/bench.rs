@@ -1,0 +1,149 @@
+//! `dlsm bench`: figures for docs/performance.md.
+
+use anyhow::Result;
+use clap::Args;
+use dlsm::kernel::{StepParams, StepReport, Stepper};
+use dlsm::model::State;
+use dlsm::scenario::build;
+use dlsm::{Limits, Simulation, Spec};
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Approximate number of bonds of the rectangular lattice.
+    #[arg(long, default_value_t = 1_000_000)]
+    bonds: usize,
+    /// Timed steps (after a warm-up of a quarter as many).
+    #[arg(long, default_value_t = 200)]
+    steps: u64,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Time the C20 beam (D = 2 mm, ϑ = 1.5, ξ = 0.5) to CMOD = 0.3 mm end to end instead.
+    #[arg(long)]
+    beam: bool,
+    /// Beam mode: loading control (adaptive or constant).
+    #[arg(long, default_value = "adaptive")]
+    control: String,
+    /// Beam mode: particle size (mm).
+    #[arg(long, default_value_t = 2.0)]
+    particle_size_mm: f64,
+}
+
+pub fn bench(a: BenchArgs) -> Result<()> {
+    if a.beam {
+        return beam(&a);
+    }
+    // A square quasi-brittle block with Weibull bonds: ~3 bonds per particle.
+    let d_mm = 1.0;
+    let h = d_mm * 3f64.sqrt() / 2.0;
+    let side = ((a.bonds as f64 / 3.0) * d_mm * h).sqrt().max(10.0);
+    let spec: Spec = serde_json::from_value(serde_json::json!({
+        "scenario": {"kind": "uniaxial", "width_mm": side, "height_mm": side, "load_velocity_mm_s": 1000.0},
+        "material": {"grade": "C40"},
+        "particle_size_mm": d_mm,
+        "heterogeneity": {"weibull_m": 6.0},
+        "loading": {"control": "constant", "ramp_steps": 1},
+    }))?;
+    spec.validate(&Limits {
+        max_sites: 100_000_000,
+        ..Limits::default()
+    })
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let spec = spec.filled();
+    let built = build(&spec).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let model = &built.model;
+    let mut st = State::new(model);
+    // A strained, moving state: a homogeneous stretch plus a shear wave.
+    let lat = &model.lattice;
+    for s in lat.particles() {
+        let p = lat.position(s);
+        st.ux[s] = -0.2e-4 * p[0] + 1e-9 * (p[1] * 300.0).sin();
+        st.uy[s] = 1e-4 * p[1];
+        st.vx[s] = 1e-4 * (p[1] * 100.0).cos();
+        st.vy[s] = 1e-4 * (p[0] * 100.0).sin();
+    }
+    let mut stepper = Stepper::new(model, a.threads);
+    let dt = 0.5 * dlsm::sim::critical_time_step(&built);
+    let p = StepParams {
+        dt,
+        rate: 1.0,
+        alpha: 0.6,
+    };
+    let mut rep = StepReport::default();
+    for _ in 0..(a.steps / 4).max(1) {
+        stepper.step(model, &mut st, p, &mut rep);
+    }
+    let t0 = Instant::now();
+    for _ in 0..a.steps {
+        stepper.step(model, &mut st, p, &mut rep);
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    let bonds = lat.count_bonds();
+    let particles = lat.count_particles();
+    let (ss, sb) = st.bytes();
+    let (ms, mb) = model.static_bytes();
+    let sites = lat.sites();
+    let bytes_per_bond = (sb + mb) as f64 / bonds as f64;
+    let bytes_per_particle = (ss + ms + stepper.bytes()) as f64 / particles as f64;
+    let rate = bonds as f64 * a.steps as f64 / secs;
+    let threads = if a.threads == 0 {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    } else {
+        a.threads
+    };
+    let out = serde_json::json!({
+        "bond_steps_per_s": rate, "bonds": bonds, "particles": particles, "sites": sites,
+        "threads": threads, "chunks": stepper.chunks(), "steps": a.steps, "seconds": secs,
+        "bytes_per_bond": bytes_per_bond, "bytes_per_particle": bytes_per_particle,
+        "broken_bonds_during_run": rep.events.len(),
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!("bond_steps_per_s   {rate:.3e}");
+        println!("bonds              {bonds}");
+        println!("particles          {particles}");
+        println!("threads            {threads} ({} chunks)", stepper.chunks());
+        println!("bytes_per_bond     {bytes_per_bond:.1}");
+        println!("bytes_per_particle {bytes_per_particle:.1}");
+        println!("seconds            {secs:.3} for {} steps", a.steps);
+    }
+    Ok(())
+}
+
+fn beam(a: &BenchArgs) -> Result<()> {
+    let spec: Spec = serde_json::from_value(serde_json::json!({
+        "scenario": {"kind": "three_point_bending"},
+        "material": {"grade": "C20"},
+        "particle_size_mm": a.particle_size_mm,
+        "law": {"kind": "quasi_brittle", "theta": 1.5, "xi": 0.5},
+        "loading": {"control": a.control},
+        "stop": {"cmod_mm": 0.3},
+    }))?;
+    let t0 = Instant::now();
+    let mut sim = Simulation::new(&spec, &Limits::default(), a.threads)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    sim.run();
+    let secs = t0.elapsed().as_secs_f64();
+    let s = sim.summary();
+    let out = serde_json::json!({
+        "control": a.control, "particle_size_mm": a.particle_size_mm, "threads": a.threads,
+        "wall_seconds": secs, "steps": s.steps, "bonds": s.bonds,
+        "peak_load_kN": s.peak_load_kN, "cmod_at_peak_mm": s.cmod_at_peak_mm,
+        "bond_steps_per_s": s.bonds as f64 * s.steps as f64 / secs,
+        "load_gap_max": s.load_gap_max, "energy_balance_error": s.energy_balance_error,
+        "stop_reason": s.stop_reason,
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    }
+    Ok(())
+}

@@ -1,0 +1,166 @@
+//! The assembled lattice model: static data (lattice, bond and particle classes, boundary
+//! conditions, heterogeneity) and the dynamic state, all as flat arrays.
+
+use crate::cluster::ClusterTable;
+use crate::lattice::{Lattice, ABSENT};
+use crate::law::Envelope;
+
+/// Stiffness and failure law shared by many bonds (one per pair of materials).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BondClass {
+    pub kn: f64,
+    pub ks: f64,
+    pub normal: Envelope,
+    /// Damage from |u_s| (Eq. 10); `Envelope::ELASTIC` when shear does not damage.
+    pub shear: Envelope,
+}
+
+/// One degree of freedom's boundary condition.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Dof {
+    Free,
+    Fixed,
+    /// Prescribed velocity (m/s) at loading rate 1; the loading control scales it.
+    Velocity(f64),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BcRule {
+    pub x: Dof,
+    pub y: Dof,
+}
+
+/// Marks a site without boundary condition in `bc_slot`.
+pub const NO_BC: u32 = u32::MAX;
+
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub lattice: Lattice,
+    pub thickness_m: f64,
+    pub classes: Vec<BondClass>,
+    /// Class per bond, layout `dir · sites + owner`.
+    pub bond_class: Vec<u8>,
+    /// Weibull factor ζ per bond (1 when homogeneous).
+    pub zeta: Vec<f32>,
+    /// Particle mass per material.
+    pub mass: Vec<f64>,
+    pub bc_rules: Vec<BcRule>,
+    /// Per site: index into `bc_sites`, or `NO_BC`. Slots are in site order.
+    pub bc_slot: Vec<u32>,
+    /// Sites with a boundary condition, in site order, with their rule.
+    pub bc_sites: Vec<(u32, u16)>,
+    pub table: ClusterTable,
+    /// A bond leaves the strain clusters once its damage reaches this.
+    pub cluster_exit_damage: f64,
+}
+
+impl Model {
+    pub fn sites(&self) -> usize {
+        self.lattice.sites()
+    }
+
+    /// First bc slot of row j (slots are sorted by site, so a row's slots are contiguous).
+    pub fn row_slot_start(&self) -> Vec<usize> {
+        let nx = self.lattice.nx;
+        let mut starts = vec![0usize; self.lattice.ny + 1];
+        let mut k = 0;
+        for (j, st) in starts.iter_mut().enumerate() {
+            while k < self.bc_sites.len() && (self.bc_sites[k].0 as usize) < j * nx {
+                k += 1;
+            }
+            *st = k;
+        }
+        starts
+    }
+
+    /// Assign boundary conditions: `pick(site) -> Option<rule index>`.
+    pub fn set_bcs(&mut self, rules: Vec<BcRule>, mut pick: impl FnMut(usize) -> Option<u16>) {
+        self.bc_rules = rules;
+        self.bc_sites.clear();
+        self.bc_slot = vec![NO_BC; self.sites()];
+        for s in 0..self.sites() {
+            if self.lattice.site_material[s] == ABSENT {
+                continue;
+            }
+            if let Some(r) = pick(s) {
+                self.bc_slot[s] = self.bc_sites.len() as u32;
+                self.bc_sites.push((s as u32, r));
+            }
+        }
+    }
+
+    /// Initial cluster masks: a neighbour is a member when the bond to it exists and its damage is
+    /// below the exit threshold.
+    pub fn cluster_masks(&self, damage: &[f32]) -> Vec<u8> {
+        let lat = &self.lattice;
+        let mut masks = vec![0u8; self.sites()];
+        for (s, m) in masks.iter_mut().enumerate() {
+            if !lat.is_present(s) {
+                continue;
+            }
+            for k in 0..6 {
+                if lat.has_bond(s, k)
+                    && (damage[lat.bond_index(s, k)] as f64) < self.cluster_exit_damage
+                {
+                    *m |= 1 << k;
+                }
+            }
+        }
+        masks
+    }
+
+    /// Bytes of static per-particle and per-bond data (for the benchmark's memory figures).
+    pub fn static_bytes(&self) -> (usize, usize) {
+        let ns = self.sites();
+        let per_site = ns * (1 /*material*/ + 1 /*bond_present*/ + 4/*bc_slot*/);
+        let per_bond = 3 * ns * (1 /*class*/ + 4/*zeta*/);
+        (per_site, per_bond)
+    }
+}
+
+/// The dynamic state of a run.
+#[derive(Clone, Debug)]
+pub struct State {
+    pub ux: Vec<f64>,
+    pub uy: Vec<f64>,
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+    /// Largest damage so far per bond (rounded up to f32 so it never decreases).
+    pub damage: Vec<f32>,
+    /// Cluster membership per site (6 bits).
+    pub mask: Vec<u8>,
+    pub step: u64,
+    pub time_s: f64,
+}
+
+impl State {
+    pub fn new(model: &Model) -> State {
+        let ns = model.sites();
+        let mut damage = vec![0f32; 3 * ns];
+        // Missing bonds are "broken" so that they carry nothing and stay out of every cluster.
+        for s in 0..ns {
+            for k in 0..3 {
+                if model.lattice.bond_present[s] & (1 << k) == 0 {
+                    damage[k * ns + s] = 1.0;
+                }
+            }
+        }
+        let mask = model.cluster_masks(&damage);
+        State {
+            ux: vec![0.0; ns],
+            uy: vec![0.0; ns],
+            vx: vec![0.0; ns],
+            vy: vec![0.0; ns],
+            damage,
+            mask,
+            step: 0,
+            time_s: 0.0,
+        }
+    }
+
+    /// Bytes of dynamic per-site and per-bond state, including the step's second displacement buffer.
+    pub fn bytes(&self) -> (usize, usize) {
+        let ns = self.ux.len();
+        (ns * (6 * 8 + 1), self.damage.len() * 4)
+    }
+}

@@ -1,0 +1,207 @@
+//! The straightforward step the fast kernel replaces, kept as the reference in tests.
+//!
+//! Particles are numbered compactly, neighbours are found by position, bonds are an explicit list,
+//! and the step runs in three plain passes (strains, bond forces, integration). It adds forces in
+//! the same order as the kernel, so the two agree bit for bit.
+
+use crate::cluster::ClusterTable;
+use crate::kernel::{bond_response, integrate_dof, kernel_classes, KClass, RowSums, StepParams};
+use crate::lattice::DIRS;
+use crate::model::{BcRule, Dof, Model, NO_BC};
+use std::collections::HashMap;
+
+pub struct ReferenceSim {
+    pub pos: Vec<[f64; 2]>,
+    /// Neighbour particle per direction, if it exists.
+    pub nb: Vec<[Option<usize>; 6]>,
+    /// Bonds: (i, j, direction from i), canonical order.
+    pub bonds: Vec<(usize, usize, usize)>,
+    /// Bond index per particle per direction.
+    pub bond_of: Vec<[Option<usize>; 6]>,
+    pub class: Vec<KClass>,
+    pub bond_class: Vec<usize>,
+    pub zeta: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub rule: Vec<BcRule>,
+    pub u: Vec<[f64; 2]>,
+    pub v: Vec<[f64; 2]>,
+    pub damage: Vec<f32>,
+    pub table: ClusterTable,
+    pub d: f64,
+    pub exit: f64,
+    pub shear_damage: bool,
+    /// Sites of the fast model, for comparing.
+    pub site: Vec<usize>,
+}
+
+impl ReferenceSim {
+    pub fn from_model(m: &Model) -> ReferenceSim {
+        let lat = &m.lattice;
+        let site: Vec<usize> = lat.particles().collect();
+        let pos: Vec<[f64; 2]> = site.iter().map(|&s| lat.position(s)).collect();
+        let key = |p: [f64; 2]| {
+            (
+                (p[0] / lat.d * 2.0).round() as i64,
+                (p[1] / lat.h).round() as i64,
+            )
+        };
+        let index: HashMap<(i64, i64), usize> =
+            pos.iter().enumerate().map(|(i, &p)| (key(p), i)).collect();
+        let nb: Vec<[Option<usize>; 6]> = pos
+            .iter()
+            .map(|p| {
+                let mut a = [None; 6];
+                for (k, dir) in DIRS.iter().enumerate() {
+                    let q = [p[0] + dir[0] * lat.d, p[1] + dir[1] * lat.d];
+                    a[k] = index.get(&key(q)).copied();
+                }
+                a
+            })
+            .collect();
+        let ns = lat.sites();
+        let mut bonds = Vec::new();
+        let mut bond_of = vec![[None; 6]; pos.len()];
+        let mut bond_class = Vec::new();
+        let mut zeta = Vec::new();
+        for (i, &s) in site.iter().enumerate() {
+            for k in 0..3 {
+                if lat.bond_present[s] & (1 << k) != 0 {
+                    let j = nb[i][k].expect("bonded neighbour exists");
+                    bond_of[i][k] = Some(bonds.len());
+                    bond_of[j][k + 3] = Some(bonds.len());
+                    bonds.push((i, j, k));
+                    bond_class.push(m.bond_class[k * ns + s] as usize);
+                    zeta.push(m.zeta[k * ns + s] as f64);
+                }
+            }
+        }
+        let rule = site
+            .iter()
+            .map(|&s| {
+                if m.bc_slot[s] == NO_BC {
+                    BcRule {
+                        x: Dof::Free,
+                        y: Dof::Free,
+                    }
+                } else {
+                    m.bc_rules[m.bc_sites[m.bc_slot[s] as usize].1 as usize]
+                }
+            })
+            .collect();
+        ReferenceSim {
+            mass: site
+                .iter()
+                .map(|&s| m.mass[lat.site_material[s] as usize])
+                .collect(),
+            u: vec![[0.0; 2]; pos.len()],
+            v: vec![[0.0; 2]; pos.len()],
+            damage: vec![0.0; bonds.len()],
+            pos,
+            nb,
+            bonds,
+            bond_of,
+            class: kernel_classes(m),
+            bond_class,
+            zeta,
+            rule,
+            table: m.table.clone(),
+            d: lat.d,
+            exit: m.cluster_exit_damage,
+            shear_damage: m.classes.iter().any(|c| !c.shear.is_elastic()),
+            site,
+        }
+    }
+
+    pub fn step(&mut self, p: StepParams) -> RowSums {
+        let n = self.pos.len();
+        let mut sums = RowSums::default();
+        // 1. Cluster strains.
+        let mut eps = vec![[0.0f64; 3]; n];
+        for i in 0..n {
+            let mut mask = 0usize;
+            for k in 0..6 {
+                if let Some(b) = self.bond_of[i][k] {
+                    if (self.damage[b] as f64) < self.exit {
+                        mask |= 1 << k;
+                    }
+                }
+            }
+            let w = &self.table.w[mask];
+            let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
+            for k in 0..6 {
+                let uk = self.nb[i][k].map(|j| self.u[j]).unwrap_or([0.0, 0.0]);
+                let dx = uk[0] - self.u[i][0];
+                let dy = uk[1] - self.u[i][1];
+                gxx += w[k][0] * dx;
+                gxy += w[k][1] * dx;
+                gyx += w[k][0] * dy;
+                gyy += w[k][1] * dy;
+            }
+            eps[i] = [gxx, gyy, 0.5 * (gxy + gyx)];
+        }
+        // 2. Bond forces (on the first particle; the second gets the opposite).
+        let mut fb = vec![[0.0f64; 2]; self.bonds.len()];
+        for (b, &(i, j, k)) in self.bonds.iter().enumerate() {
+            let eb = [
+                0.5 * (eps[i][0] + eps[j][0]),
+                0.5 * (eps[i][1] + eps[j][1]),
+                0.5 * (eps[i][2] + eps[j][2]),
+            ];
+            let du = [self.u[j][0] - self.u[i][0], self.u[j][1] - self.u[i][1]];
+            let d_old = self.damage[b];
+            let (f, d_new, e) = bond_response(
+                &self.class[self.bond_class[b]],
+                self.zeta[b],
+                d_old,
+                DIRS[k],
+                du,
+                eb,
+                self.d,
+                self.shear_damage,
+            );
+            self.damage[b] = d_new;
+            fb[b] = f;
+            sums.strain += 0.5 * (1.0 - d_new as f64) * e;
+            if d_new > d_old {
+                sums.damage += 0.5 * (d_new as f64 - d_old as f64) * e;
+            }
+        }
+        // 3. Gather in the kernel's order (E, −W's E, NE, NW, −SW's NE, −SE's NW) and integrate.
+        let get = |i: usize, k: usize, c: usize| -> f64 {
+            self.bond_of[i][k].map(|b| fb[b][c]).unwrap_or(0.0)
+        };
+        for i in 0..n {
+            let mut f = [0.0; 2];
+            for (c, fc) in f.iter_mut().enumerate() {
+                *fc = get(i, 0, c) - get(i, 3, c) + get(i, 1, c) + get(i, 2, c)
+                    - get(i, 4, c)
+                    - get(i, 5, c);
+            }
+            let r = self.rule[i];
+            let vx = integrate_dof(
+                r.x,
+                f[0],
+                self.v[i][0],
+                self.mass[i],
+                p.dt,
+                p.rate,
+                p.alpha,
+                &mut sums,
+            );
+            let vy = integrate_dof(
+                r.y,
+                f[1],
+                self.v[i][1],
+                self.mass[i],
+                p.dt,
+                p.rate,
+                p.alpha,
+                &mut sums,
+            );
+            self.v[i] = [vx, vy];
+            self.u[i] = [self.u[i][0] + vx * p.dt, self.u[i][1] + vy * p.dt];
+            sums.kinetic += 0.5 * self.mass[i] * (vx * vx + vy * vy);
+        }
+        sums
+    }
+}

@@ -1,0 +1,845 @@
+//! Scenarios: each turns a spec into a ready model with its probes.
+//!
+//! - `uniaxial`: a block on rollers pulled (or pushed) from the top face.
+//! - `three_point_bending`: the notched beam, one support fixed, the other a roller, the load pad
+//!   driven down at mid-span.
+//! - `lining_test`: a ring pressed from the crown, the invert supported (Fig. 14b).
+//! - `lining_in_rock`: a ring in an elastic rock block whose faces are driven inward, horizontal
+//!   over vertical velocity λ (Fig. 14c).
+
+use crate::cluster::ClusterTable;
+use crate::geometry::{Geometry, Region, Shape};
+use crate::heterogeneity::{place_aggregates, weibull, Uniform};
+use crate::lattice::{Lattice, ABSENT};
+use crate::law::Envelope;
+use crate::material::{MacroMaterial, Plane};
+use crate::model::{BcRule, BondClass, Dof, Model};
+use crate::params::{micro_params, stiffness_half, QuasiBrittleFactors};
+use crate::probe::{Pair, RingWatch, SlotSet};
+use crate::spec::{LawSpec, ScenarioSpec, Spec, SpecError, StopSpec, UniaxialMode};
+
+/// A material as the lattice uses it: elastic constants and failure envelopes.
+#[derive(Clone, Debug)]
+pub struct LatticeMaterial {
+    pub name: String,
+    pub macro_: MacroMaterial,
+    pub normal: Envelope,
+    pub shear: Envelope,
+}
+
+/// What each scenario measures.
+#[derive(Clone, Debug, Default)]
+pub struct Probes {
+    /// The prescribed-velocity particles where the load goes in (applied load).
+    pub applied: SlotSet,
+    /// The supports whose reaction is the reported load.
+    pub reaction: SlotSet,
+    /// Load-point displacement (positive along the load).
+    pub load_point: SlotSet,
+    pub cmod: Option<Pair>,
+    pub gauge: Option<Pair>,
+    /// Uniaxial: axial and lateral strain gauges and the cross-section (m²).
+    pub axial: Option<Pair>,
+    pub lateral: Option<Pair>,
+    pub section_m2: f64,
+    /// Linings: the boundary stress is the reaction over this area (m²).
+    pub stress_area_m2: f64,
+    /// Lining in rock: horizontal in-situ stress from these slots.
+    pub horizontal: Option<SlotSet>,
+    pub ring: Option<RingWatch>,
+}
+
+pub struct Built {
+    pub model: Model,
+    pub probes: Probes,
+    pub materials: Vec<LatticeMaterial>,
+    /// Reference loading speed (m/s) of the scenario, for the summary.
+    pub load_velocity_m_s: f64,
+    /// Plane used.
+    pub plane: Plane,
+}
+
+/// The stop criteria a scenario uses when the spec leaves them out.
+pub fn default_stop(spec: &Spec) -> StopSpec {
+    let s = &spec.stop;
+    let mut out = s.clone();
+    match &spec.scenario {
+        ScenarioSpec::ThreePointBending(_) => {
+            if s.cmod_mm.is_none()
+                && s.load_point_displacement_mm.is_none()
+                && s.load_drop_fraction.is_none()
+            {
+                out.cmod_mm = Some(0.3);
+            }
+        }
+        ScenarioSpec::Uniaxial(u) => {
+            if s.strain.is_none() {
+                let m = spec.material.resolve();
+                let eps_peak = m.tensile_strength_pa / m.youngs_modulus_pa;
+                out.strain = Some(match u.mode {
+                    UniaxialMode::Tension if m.elastic => 1e-4,
+                    UniaxialMode::Tension => 4.0 * eps_peak,
+                    UniaxialMode::Compression => 20.0 * eps_peak,
+                });
+            }
+            if s.load_drop_fraction.is_none() && !spec.material.resolve().elastic {
+                out.load_drop_fraction = Some(0.3);
+            }
+        }
+        ScenarioSpec::LiningTest(_) => {
+            if s.load_drop_fraction.is_none() {
+                out.load_drop_fraction = Some(0.5);
+            }
+            if s.stress_MPa.is_none() {
+                out.stress_MPa = Some(200.0);
+            }
+        }
+        ScenarioSpec::LiningInRock(_) => {
+            if s.stress_MPa.is_none() {
+                out.stress_MPa = Some(60.0);
+            }
+        }
+    }
+    if out.max_steps.is_none() {
+        out.max_steps = Some(50_000_000);
+    }
+    out
+}
+
+fn material_envelopes(
+    spec: &Spec,
+    name: &str,
+    m: &MacroMaterial,
+    strength_ratio: f64,
+) -> LatticeMaterial {
+    let d = spec.particle_size_mm * 1e-3;
+    let (normal, shear) = if m.elastic {
+        (Envelope::ELASTIC, Envelope::ELASTIC)
+    } else {
+        match &spec.law {
+            LawSpec::Brittle(b) => (
+                Envelope::brittle(b.u_ultimate_mm * 1e-3 * strength_ratio),
+                b.u_shear_ultimate_mm
+                    .map(|u| Envelope::brittle(u * 1e-3 * strength_ratio))
+                    .unwrap_or(Envelope::ELASTIC),
+            ),
+            LawSpec::QuasiBrittle(q) => {
+                let mut mm = *m;
+                mm.tensile_strength_pa *= strength_ratio;
+                let f = QuasiBrittleFactors {
+                    gamma: q.gamma,
+                    theta: q.theta,
+                    xi: q.xi,
+                };
+                let p = micro_params(&mm, d, &f);
+                let mut env = Envelope::quasi_brittle(p.u_ultimate_m, p.delta1, p.delta2);
+                if q.energy_regularised {
+                    env = regularise(env, &mm, spec.plane(), q.gamma);
+                }
+                (
+                    env,
+                    if q.shear_damage {
+                        env
+                    } else {
+                        Envelope::ELASTIC
+                    },
+                )
+            }
+        }
+    };
+    LatticeMaterial {
+        name: name.to_string(),
+        macro_: *m,
+        normal,
+        shear,
+    }
+}
+
+/// Rescale the softening branch so that a straight crack dissipates G_F per unit area.
+///
+/// For a straight crack in this lattice the law as published dissipates (4/3)·γ/(1 − ν)·G_F
+/// (MODEL.md, "Known numerical pitfalls"); only the elastic part is tied to the particle size, so
+/// the post-peak deformations are stretched or shrunk about the peak by the factor that brings the
+/// total to G_F.
+fn regularise(env: Envelope, m: &MacroMaterial, plane: Plane, gamma: f64) -> Envelope {
+    let nu = match plane {
+        Plane::Stress => m.poisson_ratio,
+        Plane::Strain => m.poisson_ratio / (1.0 - m.poisson_ratio),
+    };
+    let ratio = (4.0 / 3.0) * gamma / (1.0 - nu);
+    let u1 = env.delta1 * env.u_ultimate_m;
+    let u2 = env.delta2 * env.u_ultimate_m;
+    let uu = env.u_ultimate_m;
+    // Energy under the envelope (per unit stiffness): elastic triangle + softening trapezoids.
+    let elastic = 0.5 * u1 * u1;
+    let soft = 0.5 * (1.0 + crate::params::BETA) * u1 * (u2 - u1)
+        + 0.5 * crate::params::BETA * u1 * (uu - u2);
+    let total = elastic + soft;
+    let target = total / ratio;
+    let c = ((target - elastic) / soft).max(1e-3);
+    let u2n = u1 + c * (u2 - u1);
+    let uun = u1 + c * (uu - u1);
+    Envelope::quasi_brittle(uun, u1 / uun, u2n / uun)
+}
+
+/// Bond classes for every pair of materials: sum-of-halves stiffness, the weaker one's law.
+fn bond_classes(mats: &[LatticeMaterial], plane: Plane, thickness: f64) -> Vec<BondClass> {
+    let n = mats.len();
+    let mut classes = Vec::with_capacity(n * n);
+    for a in mats {
+        for b in mats {
+            let (ha_n, ha_s) = stiffness_half(
+                a.macro_.youngs_modulus_pa,
+                a.macro_.poisson_ratio,
+                plane,
+                thickness,
+            );
+            let (hb_n, hb_s) = stiffness_half(
+                b.macro_.youngs_modulus_pa,
+                b.macro_.poisson_ratio,
+                plane,
+                thickness,
+            );
+            let weaker = if a.normal.u_peak() <= b.normal.u_peak() {
+                a
+            } else {
+                b
+            };
+            classes.push(BondClass {
+                kn: ha_n + hb_n,
+                ks: ha_s + hb_s,
+                normal: weaker.normal,
+                shear: weaker.shear,
+            });
+        }
+    }
+    classes
+}
+
+/// Build lattice, classes, masses and heterogeneity for a geometry; BCs are set by the caller.
+fn assemble(
+    spec: &Spec,
+    geom: &Geometry,
+    bbox: [f64; 4],
+    mats: Vec<LatticeMaterial>,
+) -> Result<(Model, Vec<LatticeMaterial>), SpecError> {
+    let d = spec.particle_size_mm * 1e-3;
+    let thickness = spec.thickness_m();
+    let plane = spec.plane();
+    let lat = Lattice::build(geom, d, bbox);
+    if lat.count_particles() < 16 {
+        return Err(SpecError::single(
+            "particle_size_mm",
+            format!(
+                "the specimen holds only {} particles; use a smaller particle size",
+                lat.count_particles()
+            ),
+        ));
+    }
+    let ns = lat.sites();
+    let nm = mats.len();
+    let mut bond_class = vec![0u8; 3 * ns];
+    let mut zeta = vec![1f32; 3 * ns];
+    let mut weib = spec
+        .heterogeneity
+        .weibull_m
+        .map(|m| (Uniform::new(spec.seed, 1), m));
+    for s in 0..ns {
+        for k in 0..3 {
+            if lat.bond_present[s] & (1 << k) == 0 {
+                continue;
+            }
+            let t = lat.neighbour(s, k);
+            let (a, b) = (lat.site_material[s] as usize, lat.site_material[t] as usize);
+            bond_class[k * ns + s] = (a * nm + b) as u8;
+            if let Some((u, m)) = weib.as_mut() {
+                zeta[k * ns + s] = weibull(u.next(), *m) as f32;
+            }
+        }
+    }
+    let cell_area = d * d * 3f64.sqrt() / 2.0;
+    let model = Model {
+        thickness_m: thickness,
+        classes: bond_classes(&mats, plane, thickness),
+        bond_class,
+        zeta,
+        mass: mats
+            .iter()
+            .map(|m| m.macro_.density_kg_m3 * cell_area * thickness)
+            .collect(),
+        bc_rules: Vec::new(),
+        bc_slot: Vec::new(),
+        bc_sites: Vec::new(),
+        table: ClusterTable::new(d),
+        cluster_exit_damage: spec.solver.cluster_exit_damage,
+        lattice: lat,
+    };
+    Ok((model, mats))
+}
+
+/// Mortar (and, with aggregates, aggregate) materials and the aggregate regions.
+fn concrete_materials(
+    spec: &Spec,
+    solid: &Shape,
+    bbox: [f64; 4],
+    area: f64,
+    avoid: &[Shape],
+) -> (Vec<LatticeMaterial>, Vec<Region>) {
+    let m = spec.material.resolve();
+    let mut mats = vec![material_envelopes(spec, "concrete", &m, 1.0)];
+    let mut regions = Vec::new();
+    if let Some(a) = &spec.heterogeneity.aggregates {
+        mats[0].name = "mortar".into();
+        mats.push(material_envelopes(spec, "aggregate", &m, a.strength_ratio));
+        let dia = a.diameter_mm * 1e-3;
+        let centres = place_aggregates(spec.seed, bbox, area, dia, a.area_fraction, |x, y, r| {
+            // Whole aggregate inside the specimen and clear of cut-outs.
+            let ring = (0..8).all(|q| {
+                let t = q as f64 * std::f64::consts::FRAC_PI_4;
+                solid.contains(x + r * t.cos(), y + r * t.sin())
+            });
+            ring && avoid.iter().all(|c| {
+                !c.crosses([x - r, y], [x + r, y])
+                    && !c.crosses([x, y - r], [x, y + r])
+                    && !c.contains(x, y)
+            })
+        });
+        for c in centres {
+            regions.push(Region::solid(
+                Shape::Circle {
+                    cx: c[0],
+                    cy: c[1],
+                    r: dia / 2.0,
+                },
+                1,
+            ));
+        }
+    }
+    (mats, regions)
+}
+
+fn nearest_in(lat: &Lattice, p: [f64; 2], pred: impl Fn(usize) -> bool) -> Option<usize> {
+    lat.particles().filter(|&s| pred(s)).min_by(|&a, &b| {
+        let da = dist2(lat.position(a), p);
+        let db = dist2(lat.position(b), p);
+        da.partial_cmp(&db).unwrap().then(a.cmp(&b))
+    })
+}
+
+fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
+}
+
+fn row_of(lat: &Lattice, s: usize) -> usize {
+    s / lat.nx
+}
+
+/// Lowest and highest rows holding particles.
+fn row_range(lat: &Lattice) -> (usize, usize) {
+    let rows: Vec<usize> = lat.particles().map(|s| row_of(lat, s)).collect();
+    (*rows.iter().min().unwrap(), *rows.iter().max().unwrap())
+}
+
+fn slots_with_rule(model: &Model, rule: u16) -> Vec<usize> {
+    model
+        .bc_sites
+        .iter()
+        .enumerate()
+        .filter(|(_, &(_, r))| r == rule)
+        .map(|(k, _)| k)
+        .collect()
+}
+
+fn slots_where(model: &Model, pred: impl Fn(usize, u16) -> bool) -> Vec<usize> {
+    model
+        .bc_sites
+        .iter()
+        .enumerate()
+        .filter(|(_, &(s, r))| pred(s as usize, r))
+        .map(|(k, _)| k)
+        .collect()
+}
+
+pub fn build(spec: &Spec) -> Result<Built, SpecError> {
+    match &spec.scenario {
+        ScenarioSpec::Uniaxial(_) => build_uniaxial(spec),
+        ScenarioSpec::ThreePointBending(_) => build_beam(spec),
+        ScenarioSpec::LiningTest(_) => build_lining_test(spec),
+        ScenarioSpec::LiningInRock(_) => build_lining_in_rock(spec),
+    }
+}
+
+fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
+    let ScenarioSpec::Uniaxial(u) = &spec.scenario else {
+        unreachable!()
+    };
+    let (w, h) = (u.width_mm * 1e-3, u.height_mm * 1e-3);
+    let bbox = [0.0, 0.0, w, h];
+    let block = Shape::Rect {
+        x0: 0.0,
+        y0: 0.0,
+        x1: w,
+        y1: h,
+    };
+    let (mats, aggs) = concrete_materials(spec, &block, bbox, w * h, &[]);
+    let mut geom = Geometry {
+        regions: vec![Region::solid(block, 0)],
+    };
+    geom.regions.extend(aggs);
+    let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
+    let lat = model.lattice.clone();
+    let (jmin, jmax) = row_range(&lat);
+    let v = u.load_velocity_mm_s
+        * 1e-3
+        * if u.mode == UniaxialMode::Tension {
+            1.0
+        } else {
+            -1.0
+        };
+    let anchor = nearest_in(&lat, [w / 2.0, 0.0], |s| row_of(&lat, s) == jmin).unwrap();
+    let rules = vec![
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Fixed,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Velocity(v),
+        },
+    ];
+    model.set_bcs(rules, |s| {
+        let j = row_of(&lat, s);
+        if s == anchor {
+            Some(1)
+        } else if j == jmin {
+            Some(0)
+        } else if j == jmax {
+            Some(2)
+        } else {
+            None
+        }
+    });
+    let sign = if u.mode == UniaxialMode::Tension {
+        1.0
+    } else {
+        -1.0
+    };
+    // The lattice's own cross-section: its zig-zag faces make it about half a particle narrower than
+    // the nominal width. Each bond crossing a horizontal line carries the stress over D/2.
+    let jmid = nearest_in(&lat, [w / 2.0, h / 2.0], |_| true)
+        .map(|s| row_of(&lat, s))
+        .unwrap();
+    let crossing: u32 = (jmid * lat.nx..(jmid + 1) * lat.nx)
+        .map(|s| (lat.bond_present[s] >> 1 & 0b11).count_ones())
+        .sum();
+    let width_eff = crossing as f64 * lat.d / 2.0;
+    let top = slots_with_rule(&model, 2);
+    let bottom = slots_where(&model, |_, r| r <= 1);
+    // Gauges in the middle half, away from the loaded faces.
+    let pair = |p: [f64; 2], q: [f64; 2], axis: usize| -> Pair {
+        let a = nearest_in(&lat, p, |_| true).unwrap();
+        let b = nearest_in(&lat, q, |_| true).unwrap();
+        let base = lat.position(b)[axis] - lat.position(a)[axis];
+        Pair {
+            a,
+            b,
+            axis,
+            base_m: base,
+        }
+    };
+    let probes = Probes {
+        applied: SlotSet {
+            slots: top.clone(),
+            axis: 1,
+            sign: -sign,
+        },
+        reaction: SlotSet {
+            slots: bottom,
+            axis: 1,
+            sign,
+        },
+        load_point: SlotSet {
+            slots: top,
+            axis: 1,
+            sign: -sign,
+        },
+        axial: Some(pair([w / 2.0, 0.25 * h], [w / 2.0, 0.75 * h], 1)),
+        lateral: Some(pair([0.25 * w, h / 2.0], [0.75 * w, h / 2.0], 0)),
+        section_m2: width_eff * spec.thickness_m(),
+        ..Default::default()
+    };
+    Ok(Built {
+        model,
+        probes,
+        materials: mats,
+        load_velocity_m_s: v.abs(),
+        plane: spec.plane(),
+    })
+}
+
+fn build_beam(spec: &Spec) -> Result<Built, SpecError> {
+    let ScenarioSpec::ThreePointBending(b) = &spec.scenario else {
+        unreachable!()
+    };
+    let mm = 1e-3;
+    let (l, dep, span) = (b.length_mm * mm, b.depth_mm * mm, b.span_mm * mm);
+    let (nd, nw) = (b.notch_depth_mm * mm, b.notch_width_mm * mm);
+    let d = spec.particle_size_mm * mm;
+    let bbox = [0.0, 0.0, l, dep];
+    let beam = Shape::Rect {
+        x0: 0.0,
+        y0: 0.0,
+        x1: l,
+        y1: dep,
+    };
+    let notch = Shape::Rect {
+        x0: l / 2.0 - nw / 2.0,
+        y0: -d,
+        x1: l / 2.0 + nw / 2.0,
+        y1: nd,
+    };
+    let (mats, aggs) = concrete_materials(spec, &beam, bbox, l * dep, std::slice::from_ref(&notch));
+    let mut geom = Geometry {
+        regions: vec![Region::solid(beam, 0)],
+    };
+    geom.regions.extend(aggs);
+    if nd > 0.0 {
+        geom.regions.push(Region::cut(notch));
+    }
+    let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
+    let lat = model.lattice.clone();
+    let (jmin, jmax) = row_range(&lat);
+    let pad = d.max(5.0 * mm);
+    let x_fixed = (l - span) / 2.0;
+    let x_roller = (l + span) / 2.0;
+    let v = b.load_velocity_mm_s * mm;
+    let rules = vec![
+        BcRule {
+            x: Dof::Fixed,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Velocity(-v),
+        },
+    ];
+    let near = |s: usize, x: f64| (lat.position(s)[0] - x).abs() <= pad;
+    // Every support and the load pad get at least their nearest particle.
+    let nearest_row =
+        |x: f64, j: usize| nearest_in(&lat, [x, 0.0], |s| row_of(&lat, s) == j).unwrap();
+    let (f0, r0, p0) = (
+        nearest_row(x_fixed, jmin),
+        nearest_row(x_roller, jmin),
+        nearest_row(l / 2.0, jmax),
+    );
+    model.set_bcs(rules, |s| {
+        let j = row_of(&lat, s);
+        if j == jmin && (s == f0 || near(s, x_fixed)) {
+            Some(0)
+        } else if j == jmin && (s == r0 || near(s, x_roller)) {
+            Some(1)
+        } else if j == jmax && (s == p0 || near(s, l / 2.0)) {
+            Some(2)
+        } else {
+            None
+        }
+    });
+    let load = slots_with_rule(&model, 2);
+    let supports = slots_where(&model, |_, r| r <= 1);
+    // CMOD: the bottom-row particles either side of the notch mouth.
+    let mouth_l = nearest_in(&lat, [l / 2.0 - nw / 2.0, 0.0], |s| {
+        row_of(&lat, s) == jmin && lat.position(s)[0] < l / 2.0 - nw / 2.0
+    })
+    .ok_or_else(|| SpecError::single("scenario.notch_width_mm", "no particle left of the notch"))?;
+    let mouth_r = nearest_in(&lat, [l / 2.0 + nw / 2.0, 0.0], |s| {
+        row_of(&lat, s) == jmin && lat.position(s)[0] > l / 2.0 + nw / 2.0
+    })
+    .ok_or_else(|| {
+        SpecError::single("scenario.notch_width_mm", "no particle right of the notch")
+    })?;
+    // Strain gauge: horizontal, centred above the notch tip, both ends in one row.
+    let yg = nd + b.gauge_offset_mm * mm;
+    let gl = b.gauge_length_mm * mm;
+    let g_mid = nearest_in(&lat, [l / 2.0, yg], |_| true).unwrap();
+    let jg = row_of(&lat, g_mid);
+    let ga = nearest_in(&lat, [l / 2.0 - gl / 2.0, yg], |s| row_of(&lat, s) == jg).unwrap();
+    let gb = nearest_in(&lat, [l / 2.0 + gl / 2.0, yg], |s| row_of(&lat, s) == jg).unwrap();
+    let probes = Probes {
+        applied: SlotSet {
+            slots: load.clone(),
+            axis: 1,
+            sign: 1.0,
+        },
+        reaction: SlotSet {
+            slots: supports,
+            axis: 1,
+            sign: -1.0,
+        },
+        load_point: SlotSet {
+            slots: load,
+            axis: 1,
+            sign: 1.0,
+        },
+        cmod: Some(Pair {
+            a: mouth_l,
+            b: mouth_r,
+            axis: 0,
+            base_m: 1.0,
+        }),
+        gauge: Some(Pair {
+            a: ga,
+            b: gb,
+            axis: 0,
+            base_m: lat.position(gb)[0] - lat.position(ga)[0],
+        }),
+        ..Default::default()
+    };
+    Ok(Built {
+        model,
+        probes,
+        materials: mats,
+        load_velocity_m_s: v,
+        plane: spec.plane(),
+    })
+}
+
+fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
+    let ScenarioSpec::LiningTest(t) = &spec.scenario else {
+        unreachable!()
+    };
+    let mm = 1e-3;
+    let (ri, ro) = (
+        t.inner_radius_mm * mm,
+        (t.inner_radius_mm + t.lining_thickness_mm) * mm,
+    );
+    let d = spec.particle_size_mm * mm;
+    let c = [ro, ro];
+    let bbox = [0.0, 0.0, 2.0 * ro, 2.0 * ro];
+    let ring = Shape::Annulus {
+        cx: c[0],
+        cy: c[1],
+        r_in: ri,
+        r_out: ro,
+    };
+    let (mats, aggs) = concrete_materials(
+        spec,
+        &ring,
+        bbox,
+        std::f64::consts::PI * (ro * ro - ri * ri),
+        &[],
+    );
+    let mut geom = Geometry {
+        regions: vec![Region::solid(ring, 0)],
+    };
+    geom.regions.extend(aggs);
+    let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
+    let lat = model.lattice.clone();
+    let v = t.load_velocity_mm_s * mm;
+    let pad = t.pad_half_angle_deg.to_radians();
+    let polar = |s: usize| {
+        let p = lat.position(s);
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        ((dx * dx + dy * dy).sqrt(), dy.atan2(dx))
+    };
+    let outer = |s: usize| polar(s).0 > ro - 1.01 * d;
+    let in_pad = |s: usize, centre: f64| {
+        let a = polar(s).1;
+        let diff = (a - centre + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
+        diff.abs() <= pad
+    };
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let invert = nearest_in(&lat, [c[0], c[1] - ro], |_| true).unwrap();
+    let rules = vec![
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Velocity(-v),
+        },
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Fixed,
+            y: Dof::Fixed,
+        },
+    ];
+    model.set_bcs(rules, |s| {
+        if s == invert {
+            Some(2)
+        } else if outer(s) && in_pad(s, half_pi) {
+            Some(0)
+        } else if outer(s) && in_pad(s, -half_pi) {
+            Some(1)
+        } else {
+            None
+        }
+    });
+    let load = slots_with_rule(&model, 0);
+    let support = slots_where(&model, |_, r| r >= 1);
+    let width = 2.0 * ro * pad.sin();
+    let probes = Probes {
+        applied: SlotSet {
+            slots: load.clone(),
+            axis: 1,
+            sign: 1.0,
+        },
+        reaction: SlotSet {
+            slots: support,
+            axis: 1,
+            sign: -1.0,
+        },
+        load_point: SlotSet {
+            slots: load,
+            axis: 1,
+            sign: 1.0,
+        },
+        stress_area_m2: width * spec.thickness_m(),
+        ring: Some(RingWatch::new(c, ri, ro, 0, d)),
+        ..Default::default()
+    };
+    Ok(Built {
+        model,
+        probes,
+        materials: mats,
+        load_velocity_m_s: v,
+        plane: spec.plane(),
+    })
+}
+
+fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
+    let ScenarioSpec::LiningInRock(t) = &spec.scenario else {
+        unreachable!()
+    };
+    let mm = 1e-3;
+    let (ri, ro) = (
+        t.inner_radius_mm * mm,
+        (t.inner_radius_mm + t.lining_thickness_mm) * mm,
+    );
+    let b = t.block_size_mm * mm;
+    let c = [b / 2.0, b / 2.0];
+    let bbox = [0.0, 0.0, b, b];
+    let ring = Shape::Annulus {
+        cx: c[0],
+        cy: c[1],
+        r_in: ri,
+        r_out: ro,
+    };
+    let (mut mats, aggs) = concrete_materials(
+        spec,
+        &ring,
+        bbox,
+        std::f64::consts::PI * (ro * ro - ri * ri),
+        &[],
+    );
+    let rock_m = t.rock.resolve();
+    let rock_idx = mats.len() as u8;
+    mats.push(material_envelopes(spec, "rock", &rock_m, 1.0));
+    let mut geom = Geometry {
+        regions: vec![
+            Region::solid(
+                Shape::Rect {
+                    x0: 0.0,
+                    y0: 0.0,
+                    x1: b,
+                    y1: b,
+                },
+                rock_idx,
+            ),
+            Region::solid(ring, 0),
+        ],
+    };
+    geom.regions.extend(aggs);
+    geom.regions.push(Region::cut(Shape::Circle {
+        cx: c[0],
+        cy: c[1],
+        r: ri,
+    }));
+    let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
+    let lat = model.lattice.clone();
+    let v = t.load_velocity_mm_s * mm;
+    let vh = t.lambda * v;
+    let (jmin, jmax) = row_range(&lat);
+    // Outermost particles of each row form the left/right faces.
+    let mut first = vec![usize::MAX; lat.ny];
+    let mut last = vec![0usize; lat.ny];
+    for s in lat.particles() {
+        let j = row_of(&lat, s);
+        first[j] = first[j].min(s);
+        last[j] = last[j].max(s);
+    }
+    // Rule index = 3·(x: 0 free, 1 +vh, 2 −vh) + (y: 0 free, 1 +v, 2 −v).
+    let dof = |k: usize, vel: f64| match k {
+        0 => Dof::Free,
+        1 => Dof::Velocity(vel),
+        _ => Dof::Velocity(-vel),
+    };
+    let rules: Vec<BcRule> = (0..9)
+        .map(|r| BcRule {
+            x: dof(r / 3, vh),
+            y: dof(r % 3, v),
+        })
+        .collect();
+    model.set_bcs(rules, |s| {
+        let j = row_of(&lat, s);
+        let xk = if s == first[j] {
+            1
+        } else if s == last[j] {
+            2
+        } else {
+            0
+        };
+        let yk = if j == jmin {
+            1
+        } else if j == jmax {
+            2
+        } else {
+            0
+        };
+        (xk + yk > 0).then_some((3 * xk + yk) as u16)
+    });
+    let top = slots_where(&model, |_, r| r % 3 == 2);
+    let right = slots_where(&model, |_, r| r / 3 == 2);
+    let area = b * spec.thickness_m();
+    let probes = Probes {
+        applied: SlotSet {
+            slots: top.clone(),
+            axis: 1,
+            sign: 1.0,
+        },
+        reaction: SlotSet {
+            slots: top.clone(),
+            axis: 1,
+            sign: 1.0,
+        },
+        load_point: SlotSet {
+            slots: top,
+            axis: 1,
+            sign: 1.0,
+        },
+        horizontal: Some(SlotSet {
+            slots: right,
+            axis: 0,
+            sign: 1.0,
+        }),
+        stress_area_m2: area,
+        ring: Some(RingWatch::new(c, ri, ro, 0, spec.particle_size_mm * mm)),
+        ..Default::default()
+    };
+    let _ = ABSENT;
+    Ok(Built {
+        model,
+        probes,
+        materials: mats,
+        load_velocity_m_s: v,
+        plane: spec.plane(),
+    })
+}

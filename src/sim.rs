@@ -1,0 +1,760 @@
+//! A run: a scenario's model stepped under a loading control, measured by its probes, stopped by
+//! its criteria, with curves, damage frames and a summary. No clocks and no I/O here, so the same
+//! code runs natively, on the server's worker threads and in the browser.
+
+use crate::frame::{quantise, Snapshot};
+use crate::kernel::{StepParams, StepReport, Stepper};
+use crate::model::State;
+use crate::probe::Location;
+use crate::scenario::{build, Built};
+use crate::spec::{Limits, LoadingControl, ScenarioSpec, Spec, SpecError, StopSpec};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// The curve columns, with units in their names. Which ones a scenario records: [`Simulation::columns`].
+pub mod col {
+    pub const TIME: &str = "time_s";
+    pub const STEP: &str = "step";
+    pub const LOAD_POINT: &str = "load_point_displacement_mm";
+    pub const LOAD: &str = "load_kN";
+    pub const CMOD: &str = "cmod_mm";
+    pub const GAUGE: &str = "gauge_strain";
+    pub const BROKEN: &str = "broken_bonds";
+    pub const KINETIC: &str = "kinetic_energy_J";
+    pub const STRAIN_E: &str = "strain_energy_J";
+    pub const APPLIED: &str = "applied_load_kN";
+    pub const EXT_WORK: &str = "external_work_J";
+    pub const DAMAGE_E: &str = "damage_dissipation_J";
+    pub const DAMPING_E: &str = "damping_dissipation_J";
+    pub const BALANCE: &str = "energy_balance_error";
+    pub const RATE: &str = "loading_rate";
+    pub const STRESS: &str = "stress_MPa";
+    pub const H_STRESS: &str = "horizontal_stress_MPa";
+    pub const AXIAL: &str = "axial_strain";
+    pub const LATERAL: &str = "lateral_strain";
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct CrackEvent {
+    pub location: Location,
+    pub stress_MPa: f64,
+    pub step: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Running,
+    Done,
+    Failed,
+}
+
+/// `summary.json` of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct Summary {
+    pub scenario: String,
+    pub status: Status,
+    pub stop_reason: String,
+    pub particles: usize,
+    pub bonds: usize,
+    pub steps: u64,
+    pub time_step_s: f64,
+    pub simulated_time_s: f64,
+    /// Filled in by the caller that owns a clock.
+    pub wall_seconds: f64,
+    /// Peak of the reported load: the support reaction (kN).
+    pub peak_load_kN: f64,
+    pub cmod_at_peak_mm: Option<f64>,
+    pub load_point_displacement_at_peak_mm: f64,
+    pub broken_bonds: usize,
+    /// Energy released by bond damage (J).
+    pub dissipated_energy_J: f64,
+    pub damping_energy_J: f64,
+    pub external_work_J: f64,
+    pub strain_energy_J: f64,
+    pub kinetic_energy_J: f64,
+    /// |W_ext − (strain + kinetic + damage + damping)| / W_ext at the end of the run.
+    pub energy_balance_error: f64,
+    /// The largest such error over the run's points after the first 5% of the external work.
+    pub energy_balance_error_max: f64,
+    /// Largest |applied − reaction| / reaction over the points near and after the peak.
+    pub load_gap_max: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dissipated_energy_per_ligament_area_N_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub E_GPa: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nu: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tensile_strength_MPa: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_crack_stress_MPa: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure_stress_MPa: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crack_sequence: Option<Vec<CrackEvent>>,
+    pub error: Option<String>,
+}
+
+/// Recorded curve: a row per point, columns named with units.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Curve {
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Curve {
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let i = self.columns.iter().position(|c| c == name)?;
+        Some(self.rows.iter().map(|r| r[i]).collect())
+    }
+
+    pub fn to_csv(&self) -> String {
+        let mut s = self.columns.join(",");
+        s.push('\n');
+        for r in &self.rows {
+            let line: Vec<String> = r.iter().map(|v| format!("{v}")).collect();
+            s.push_str(&line.join(","));
+            s.push('\n');
+        }
+        s
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+struct Energies {
+    external: f64,
+    damping: f64,
+    damage: f64,
+}
+
+/// How often the controller and the stop criteria look at the probes (steps).
+const CHECK_EVERY: u64 = 10;
+
+pub struct Simulation {
+    pub spec: Spec,
+    pub built: Built,
+    pub state: State,
+    stepper: Stepper,
+    report: StepReport,
+    pub dt: f64,
+    stop: StopSpec,
+    /// Adaptive speed-up factor over the scenario's velocity.
+    speedup: f64,
+    rate: f64,
+    energies: Energies,
+    last_strain: f64,
+    last_kinetic: f64,
+    broken: usize,
+    curve: Curve,
+    columns: Vec<&'static str>,
+    curve_every: u64,
+    points: u64,
+    peak: (f64, f64, f64),
+    load_gap_max: f64,
+    balance_max: f64,
+    cracks: Vec<CrackEvent>,
+    failure_stress: Option<f64>,
+    status: Status,
+    stop_reason: String,
+    error: Option<String>,
+    frames: VecDeque<Snapshot>,
+    last_snapshot_step: Option<u64>,
+    progress: f64,
+}
+
+impl Simulation {
+    /// Validate and build; `threads` = 0 uses every core (the answer does not depend on it).
+    pub fn new(spec: &Spec, limits: &Limits, threads: usize) -> Result<Simulation, SpecError> {
+        spec.validate(limits)?;
+        let spec = spec.filled();
+        let built = build(&spec)?;
+        let model = &built.model;
+        let dt = spec
+            .solver
+            .time_step_s
+            .unwrap_or_else(|| spec.solver.time_step_safety * critical_time_step(&built));
+        let state = State::new(model);
+        let stepper = Stepper::new(model, threads);
+        let columns = columns_for(&spec.scenario);
+        let stop = spec.stop.clone();
+        let n_bc = model.bc_sites.len();
+        Ok(Simulation {
+            curve: Curve {
+                columns: columns.iter().map(|c| c.to_string()).collect(),
+                rows: Vec::new(),
+            },
+            columns,
+            curve_every: spec.output.curve_every_steps.unwrap_or(100),
+            spec,
+            built,
+            state,
+            stepper,
+            report: StepReport {
+                bc_force: vec![[0.0; 2]; n_bc],
+                ..StepReport::default()
+            },
+            dt,
+            stop,
+            speedup: 1.0,
+            rate: 0.0,
+            energies: Energies::default(),
+            last_strain: 0.0,
+            last_kinetic: 0.0,
+            broken: 0,
+            points: 0,
+            peak: (0.0, 0.0, 0.0),
+            load_gap_max: 0.0,
+            balance_max: 0.0,
+            cracks: Vec::new(),
+            failure_stress: None,
+            status: Status::Running,
+            stop_reason: String::new(),
+            error: None,
+            frames: VecDeque::new(),
+            last_snapshot_step: None,
+            progress: 0.0,
+        })
+    }
+
+    pub fn columns(&self) -> &[&'static str] {
+        &self.columns
+    }
+    pub fn curve(&self) -> &Curve {
+        &self.curve
+    }
+    pub fn is_running(&self) -> bool {
+        self.status == Status::Running
+    }
+    pub fn status(&self) -> &Status {
+        &self.status
+    }
+    pub fn threads_chunks(&self) -> usize {
+        self.stepper.chunks()
+    }
+    /// Fraction of the way to the nearest stop criterion, 0–1.
+    pub fn progress(&self) -> f64 {
+        if self.status == Status::Running {
+            self.progress.clamp(0.0, 0.999)
+        } else {
+            1.0
+        }
+    }
+
+    /// Snapshots taken since the last call, oldest first.
+    pub fn take_frames(&mut self) -> Vec<Snapshot> {
+        self.frames.drain(..).collect()
+    }
+
+    /// The current damage (and displacement) snapshot.
+    pub fn snapshot(&self) -> Snapshot {
+        let lat = &self.built.model.lattice;
+        let damage = lat
+            .bonds()
+            .iter()
+            .map(|&(b, _, _)| quantise(self.state.damage[b]))
+            .collect();
+        let displacement_mm = self.spec.output.frame_displacements.then(|| {
+            lat.particles()
+                .map(|s| {
+                    [
+                        (self.state.ux[s] * 1e3) as f32,
+                        (self.state.uy[s] * 1e3) as f32,
+                    ]
+                })
+                .collect()
+        });
+        Snapshot {
+            step: self.state.step,
+            time_s: self.state.time_s,
+            damage,
+            displacement_mm,
+        }
+    }
+
+    /// Step until the run ends or `max_steps` more steps have been taken; returns steps taken.
+    pub fn advance(&mut self, max_steps: u64) -> u64 {
+        let mut taken = 0;
+        if self.state.step == 0 && self.curve.rows.is_empty() {
+            self.record_point();
+            self.push_snapshot();
+        }
+        while taken < max_steps && self.status == Status::Running {
+            self.one_step();
+            taken += 1;
+            if self.status != Status::Running {
+                break;
+            }
+            let step = self.state.step;
+            if step % CHECK_EVERY == 0 {
+                self.check();
+            }
+            if self.status == Status::Running && step % self.curve_every == 0 {
+                self.record_point();
+                if self.points % self.spec.output.frame_every_points == 0 {
+                    self.push_snapshot();
+                }
+            }
+        }
+        taken
+    }
+
+    /// Run to the end.
+    pub fn run(&mut self) {
+        while self.is_running() {
+            self.advance(u64::MAX);
+        }
+    }
+
+    fn one_step(&mut self) {
+        let ramp = self.spec.loading.ramp_steps.max(1);
+        let t = ((self.state.step + 1) as f64 / ramp as f64).min(1.0);
+        // Smooth start: a sudden velocity is an impact.
+        let ramp_f = 0.5 * (1.0 - (std::f64::consts::PI * t).cos());
+        self.rate = ramp_f * self.speedup;
+        let p = StepParams {
+            dt: self.dt,
+            rate: self.rate,
+            alpha: self.spec.solver.damping,
+        };
+        self.stepper
+            .step(&self.built.model, &mut self.state, p, &mut self.report);
+        let s = &self.report.sums;
+        self.energies.external += s.external_work;
+        self.energies.damping += s.damping;
+        self.energies.damage += s.damage;
+        self.last_strain = s.strain;
+        self.last_kinetic = s.kinetic;
+        if !s.kinetic.is_finite() || !s.strain.is_finite() {
+            self.fail(format!(
+                "the run became unstable at step {} (kinetic energy {}): the time step {:.3e} s is too large for this lattice; leave solver.time_step_s unset or lower solver.time_step_safety",
+                self.state.step, s.kinetic, self.dt
+            ));
+            return;
+        }
+        // Energy can only come in through the boundaries: much more motion than work done means
+        // the explicit integration is running away.
+        let budget = self.energies.external.abs() + self.last_strain;
+        if s.kinetic > 10.0 * budget + 1e-9 && self.state.step > 100 {
+            self.fail(format!(
+                "the run blew up at step {}: kinetic energy {:.3e} J exceeds ten times the work put in ({:.3e} J); reduce solver.time_step_s (now {:.3e} s) or the loading rate",
+                self.state.step, s.kinetic, budget, self.dt
+            ));
+            return;
+        }
+        let mut broke_ring = false;
+        for e in &self.report.events {
+            if !e.broke {
+                continue;
+            }
+            self.broken += 1;
+            if let Some(ring) = self.built.probes.ring.as_mut() {
+                let lat = &self.built.model.lattice;
+                let ns = lat.sites();
+                let (k, s) = (e.bond as usize / ns, e.bond as usize % ns);
+                let t = lat.neighbour(s, k);
+                if let Some(loc) = ring.record(lat, s, t) {
+                    self.cracks.push(CrackEvent {
+                        location: loc,
+                        stress_MPa: 0.0,
+                        step: self.state.step,
+                    });
+                }
+                broke_ring = true;
+            }
+        }
+        if broke_ring {
+            let stress = self.stress_mpa();
+            for c in self.cracks.iter_mut().filter(|c| c.step == self.state.step) {
+                c.stress_MPa = stress;
+            }
+            if self.failure_stress.is_none()
+                && matches!(self.spec.scenario, ScenarioSpec::LiningInRock(_))
+            {
+                if let Some(ring) = &self.built.probes.ring {
+                    if ring.hinges() >= 4 {
+                        self.failure_stress = Some(stress);
+                    }
+                }
+            }
+        }
+    }
+
+    fn fail(&mut self, msg: String) {
+        self.status = Status::Failed;
+        self.stop_reason = "failed".into();
+        self.error = Some(msg);
+        self.record_point();
+        self.push_snapshot();
+    }
+
+    fn finish(&mut self, reason: String) {
+        self.status = Status::Done;
+        self.stop_reason = reason;
+        self.record_point();
+        self.push_snapshot();
+    }
+
+    fn push_snapshot(&mut self) {
+        if self.last_snapshot_step == Some(self.state.step) {
+            return;
+        }
+        self.last_snapshot_step = Some(self.state.step);
+        let snap = self.snapshot();
+        self.frames.push_back(snap);
+        // A caller that never drains frames keeps memory bounded.
+        while self.frames.len() > 4096 {
+            self.frames.pop_front();
+        }
+    }
+
+    fn load_kn(&self) -> f64 {
+        self.built.probes.reaction.force(&self.report.bc_force) / 1e3
+    }
+    fn applied_kn(&self) -> f64 {
+        self.built.probes.applied.force(&self.report.bc_force) / 1e3
+    }
+
+    /// Scenario stress (MPa): axial stress of the block, pad stress of the lining test, the major
+    /// in-situ stress of the lining in rock.
+    fn stress_mpa(&self) -> f64 {
+        let p = &self.built.probes;
+        match &self.spec.scenario {
+            ScenarioSpec::Uniaxial(_) => {
+                p.reaction.force(&self.report.bc_force) / p.section_m2 / 1e6
+            }
+            ScenarioSpec::LiningTest(_) => {
+                p.reaction.force(&self.report.bc_force) / p.stress_area_m2 / 1e6
+            }
+            ScenarioSpec::LiningInRock(_) => {
+                let v = p.reaction.force(&self.report.bc_force) / p.stress_area_m2 / 1e6;
+                let h = p
+                    .horizontal
+                    .as_ref()
+                    .map(|h| h.force(&self.report.bc_force))
+                    .unwrap_or(0.0)
+                    / p.stress_area_m2
+                    / 1e6;
+                v.max(h)
+            }
+            ScenarioSpec::ThreePointBending(_) => f64::NAN,
+        }
+    }
+
+    fn energy_error(&self) -> f64 {
+        let e = &self.energies;
+        let stored = self.last_strain + self.last_kinetic + e.damage + e.damping;
+        if e.external.abs() > 0.0 {
+            (e.external - stored).abs() / e.external.abs()
+        } else {
+            0.0
+        }
+    }
+
+    fn value(&self, c: &str) -> f64 {
+        let p = &self.built.probes;
+        let st = &self.state;
+        let m = &self.built.model;
+        match c {
+            col::TIME => st.time_s,
+            col::STEP => st.step as f64,
+            col::LOAD_POINT => p.load_point.displacement(m, st) * 1e3,
+            col::LOAD => self.load_kn(),
+            col::APPLIED => self.applied_kn(),
+            col::CMOD => p.cmod.map(|q| q.value(st) * 1e3).unwrap_or(f64::NAN),
+            col::GAUGE => p.gauge.map(|q| q.value(st)).unwrap_or(f64::NAN),
+            col::BROKEN => self.broken as f64,
+            col::KINETIC => self.last_kinetic,
+            col::STRAIN_E => self.last_strain,
+            col::EXT_WORK => self.energies.external,
+            col::DAMAGE_E => self.energies.damage,
+            col::DAMPING_E => self.energies.damping,
+            col::BALANCE => self.energy_error(),
+            col::RATE => self.rate,
+            col::STRESS => self.stress_mpa(),
+            col::H_STRESS => {
+                p.horizontal
+                    .as_ref()
+                    .map(|h| h.force(&self.report.bc_force))
+                    .unwrap_or(f64::NAN)
+                    / p.stress_area_m2
+                    / 1e6
+            }
+            col::AXIAL => p.axial.map(|q| q.value(st)).unwrap_or(f64::NAN),
+            col::LATERAL => p.lateral.map(|q| q.value(st)).unwrap_or(f64::NAN),
+            _ => f64::NAN,
+        }
+    }
+
+    fn record_point(&mut self) {
+        if self.curve.rows.last().map(|r| r[1] as u64) == Some(self.state.step)
+            && self.state.step > 0
+        {
+            return;
+        }
+        let row: Vec<f64> = self.columns.iter().map(|c| self.value(c)).collect();
+        self.curve.rows.push(row);
+        self.points += 1;
+        let e = &self.energies;
+        if e.external > 0.0 {
+            let err = self.energy_error();
+            // Early on the work is tiny and dominated by the wave front; judge the balance later.
+            if e.external > 0.05 * self.peak_work_scale() {
+                self.balance_max = self.balance_max.max(err);
+            }
+        }
+    }
+
+    /// External work at the peak so far (for deciding when the balance is meaningful).
+    fn peak_work_scale(&self) -> f64 {
+        self.peak.2.max(1e-30)
+    }
+
+    /// Controller and stop criteria.
+    fn check(&mut self) {
+        let load = self.load_kn();
+        let applied = self.applied_kn();
+        let (lpd, cmod, axial, separate_supports) = {
+            let st = &self.state;
+            let p = &self.built.probes;
+            (
+                p.load_point.displacement(&self.built.model, st) * 1e3,
+                p.cmod.map(|q| q.value(st) * 1e3),
+                p.axial.map(|q| q.value(st).abs()),
+                p.applied.slots != p.reaction.slots,
+            )
+        };
+        if load > self.peak.0 {
+            // For the beam the peak's abscissa is the CMOD, otherwise the load-point displacement.
+            self.peak = (load, cmod.unwrap_or(lpd), self.energies.external);
+        }
+        let gap = if separate_supports && self.peak.0 > 0.0 {
+            (applied - load).abs() / load.abs().max(0.2 * self.peak.0)
+        } else {
+            0.0
+        };
+        if separate_supports
+            && load > 0.5 * self.peak.0
+            && self.state.step > self.spec.loading.ramp_steps
+        {
+            self.load_gap_max = self.load_gap_max.max(gap);
+        }
+        if self.spec.loading.control == LoadingControl::Adaptive {
+            self.adapt(gap, separate_supports);
+        }
+        // Stop criteria.
+        let stop = self.stop.clone();
+        let mut prog: f64 = 0.0;
+        if let (Some(lim), Some(c)) = (stop.cmod_mm, cmod) {
+            prog = prog.max(c / lim);
+            if c >= lim {
+                return self.finish(format!("CMOD reached {lim} mm"));
+            }
+        }
+        if let Some(lim) = stop.load_point_displacement_mm {
+            prog = prog.max(lpd / lim);
+            if lpd >= lim {
+                return self.finish(format!("load-point displacement reached {lim} mm"));
+            }
+        }
+        if let Some(f) = stop.load_drop_fraction {
+            if self.peak.0 > 0.0 && load < f * self.peak.0 && self.broken > 0 {
+                return self.finish(format!("load fell below {f} of its peak"));
+            }
+        }
+        if let Some(lim) = stop.stress_MPa {
+            let s = self.stress_mpa();
+            if s.is_finite() {
+                prog = prog.max(s / lim);
+                if s >= lim {
+                    return self.finish(format!("stress reached {lim} MPa"));
+                }
+            }
+        }
+        if let (Some(lim), Some(e)) = (stop.strain, axial) {
+            prog = prog.max(e / lim);
+            if e >= lim {
+                return self.finish(format!("strain reached {lim}"));
+            }
+        }
+        if let Some(n) = stop.max_steps {
+            prog = prog.max(self.state.step as f64 / n as f64);
+            if self.state.step >= n {
+                return self.finish(format!("max_steps {n} reached"));
+            }
+        }
+        self.progress = prog;
+    }
+
+    /// Drive as fast as the response stays quasi-static: the gap between the load put in and the
+    /// support reaction (or, without separate supports, the kinetic over strain energy) is held
+    /// under the spec's threshold.
+    fn adapt(&mut self, gap: f64, separate_supports: bool) {
+        let l = &self.spec.loading;
+        let target = l.max_load_gap;
+        let measure = if separate_supports && self.peak.0 > 0.0 {
+            gap / target
+        } else if self.last_strain > 0.0 {
+            // Kinetic energy a small fraction of the strain energy.
+            (self.last_kinetic / self.last_strain) / (0.1 * target)
+        } else {
+            0.0
+        };
+        if self.state.step < l.ramp_steps {
+            return;
+        }
+        if measure > 1.0 {
+            self.speedup = (self.speedup * 0.8).max(1.0);
+        } else if measure < 0.5 {
+            self.speedup = (self.speedup * 1.02).min(l.max_speedup);
+        }
+    }
+
+    pub fn summary(&self) -> Summary {
+        let m = &self.built.model;
+        let lat = &m.lattice;
+        let is_beam = matches!(self.spec.scenario, ScenarioSpec::ThreePointBending(_));
+        let is_lining = matches!(
+            self.spec.scenario,
+            ScenarioSpec::LiningTest(_) | ScenarioSpec::LiningInRock(_)
+        );
+        let mut s = Summary {
+            scenario: self.spec.scenario.kind().into(),
+            status: self.status.clone(),
+            stop_reason: self.stop_reason.clone(),
+            particles: lat.count_particles(),
+            bonds: lat.count_bonds(),
+            steps: self.state.step,
+            time_step_s: self.dt,
+            simulated_time_s: self.state.time_s,
+            wall_seconds: 0.0,
+            peak_load_kN: self.peak.0,
+            cmod_at_peak_mm: if is_beam { Some(self.peak.1) } else { None },
+            load_point_displacement_at_peak_mm: if is_beam { f64::NAN } else { self.peak.1 },
+            broken_bonds: self.broken,
+            dissipated_energy_J: self.energies.damage,
+            damping_energy_J: self.energies.damping,
+            external_work_J: self.energies.external,
+            strain_energy_J: self.last_strain,
+            kinetic_energy_J: self.last_kinetic,
+            energy_balance_error: self.energy_error(),
+            energy_balance_error_max: self.balance_max,
+            load_gap_max: self.load_gap_max,
+            dissipated_energy_per_ligament_area_N_m: None,
+            E_GPa: None,
+            nu: None,
+            tensile_strength_MPa: None,
+            first_crack_stress_MPa: None,
+            failure_stress_MPa: None,
+            crack_sequence: None,
+            error: self.error.clone(),
+        };
+        if is_beam {
+            if let ScenarioSpec::ThreePointBending(b) = &self.spec.scenario {
+                let lig = (b.depth_mm - b.notch_depth_mm) * 1e-3 * self.spec.thickness_m();
+                s.dissipated_energy_per_ligament_area_N_m = Some(self.energies.damage / lig);
+            }
+            // Load-point displacement at peak is not tracked separately for the beam.
+            s.load_point_displacement_at_peak_mm = self.value_at_peak(col::LOAD_POINT);
+        }
+        if let ScenarioSpec::Uniaxial(_) = &self.spec.scenario {
+            let (e2, nu2, peak) = self.fit_elastic();
+            let (e, nu) = match self.spec.plane() {
+                crate::material::Plane::Stress => (e2, nu2),
+                crate::material::Plane::Strain => {
+                    let nu = nu2 / (1.0 + nu2);
+                    (e2 * (1.0 - nu * nu), nu)
+                }
+            };
+            s.E_GPa = Some(e / 1e9);
+            s.nu = Some(nu);
+            // Only a block that cracked has shown its strength.
+            s.tensile_strength_MPa = (self.broken > 0).then_some(peak);
+        }
+        if is_lining {
+            s.first_crack_stress_MPa = self.cracks.first().map(|c| c.stress_MPa);
+            s.failure_stress_MPa = match &self.spec.scenario {
+                ScenarioSpec::LiningTest(_) => self
+                    .curve
+                    .column(col::STRESS)
+                    .map(|v| v.into_iter().fold(0.0, f64::max)),
+                _ => self.failure_stress,
+            };
+            s.crack_sequence = Some(self.cracks.clone());
+        }
+        s
+    }
+
+    fn value_at_peak(&self, c: &str) -> f64 {
+        let (Some(load), Some(v)) = (self.curve.column(col::LOAD), self.curve.column(c)) else {
+            return f64::NAN;
+        };
+        let mut best = (f64::MIN, f64::NAN);
+        for (l, x) in load.iter().zip(v) {
+            if *l > best.0 {
+                best = (*l, x);
+            }
+        }
+        best.1
+    }
+
+    /// Uniaxial: 2D modulus and Poisson's ratio from the curve's linear part, peak stress (MPa).
+    fn fit_elastic(&self) -> (f64, f64, f64) {
+        let (Some(sig), Some(ax), Some(lat)) = (
+            self.curve.column(col::STRESS),
+            self.curve.column(col::AXIAL),
+            self.curve.column(col::LATERAL),
+        ) else {
+            return (f64::NAN, f64::NAN, f64::NAN);
+        };
+        let peak = sig.iter().cloned().fold(f64::MIN, |a, b| a.max(b.abs()));
+        let ax_max = ax.iter().cloned().fold(0.0, |a: f64, b| a.max(b.abs()));
+        let (mut sxy, mut sxx, mut sly) = (0.0, 0.0, 0.0);
+        let broke_at = self.curve.column(col::BROKEN).unwrap_or_default();
+        for i in 0..sig.len() {
+            // The linear part: past the start-up, before damage, below half the peak.
+            let undamaged = broke_at.get(i).map(|b| *b == 0.0).unwrap_or(true);
+            if ax[i].abs() < 0.2 * ax_max || sig[i].abs() > 0.5 * peak || !undamaged {
+                continue;
+            }
+            let e = ax[i] * 1.0;
+            sxx += e * e;
+            sxy += e * sig[i] * 1e6;
+            sly += e * lat[i];
+        }
+        if sxx == 0.0 {
+            return (f64::NAN, f64::NAN, peak);
+        }
+        (sxy / sxx, -sly / sxx, peak)
+    }
+}
+
+fn columns_for(s: &ScenarioSpec) -> Vec<&'static str> {
+    use col::*;
+    let head = [TIME, LOAD_POINT, LOAD];
+    let tail = [
+        BROKEN, KINETIC, STRAIN_E, APPLIED, EXT_WORK, DAMAGE_E, DAMPING_E, BALANCE, RATE, STEP,
+    ];
+    let mid: &[&'static str] = match s {
+        ScenarioSpec::ThreePointBending(_) => &[CMOD, GAUGE],
+        ScenarioSpec::Uniaxial(_) => &[STRESS, AXIAL, LATERAL],
+        ScenarioSpec::LiningTest(_) => &[STRESS],
+        ScenarioSpec::LiningInRock(_) => &[STRESS, H_STRESS],
+    };
+    head.iter().chain(mid).chain(tail.iter()).copied().collect()
+}
+
+/// Critical time step 2/ω_max with ω_max² ≈ 6 (k_n + k_s) / m, the largest over bond classes and
+/// particle masses (a triangular lattice's highest mode has ω² = 6 k_n / m for the normal springs).
+pub fn critical_time_step(b: &Built) -> f64 {
+    let m = &b.model;
+    let kmax = m
+        .classes
+        .iter()
+        .map(|c| c.kn + c.ks.max(0.0))
+        .fold(0.0, f64::max);
+    let mmin = m.mass.iter().cloned().fold(f64::INFINITY, f64::min);
+    2.0 / (6.0 * kmax / mmin).sqrt()
+}
