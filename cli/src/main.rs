@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 mod bench;
+mod serve;
 
 #[derive(Parser)]
 #[command(
@@ -72,6 +73,10 @@ enum Cmd {
     },
     /// Time the full step (bond-steps per second), or the C20 beam end to end with --beam.
     Bench(bench::BenchArgs),
+    /// Run the job server: the HTTP API, websocket streams and the web UI.
+    Serve(serve::ServeArgs),
+    /// Take jobs from a shared PostgreSQL job store (scale-out for `dlsm serve --db postgres://…`).
+    Worker(serve::WorkerArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -123,6 +128,8 @@ fn main() {
             json,
         ),
         Cmd::Bench(a) => bench::bench(a),
+        Cmd::Serve(a) => serve::serve(a),
+        Cmd::Worker(a) => serve::worker(a),
     };
     if let Err(e) = r {
         eprintln!("error: {e:#}");

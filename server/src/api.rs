@@ -1,0 +1,533 @@
+//! The HTTP API under `/api`: small handlers, typed extractors, one error type.
+
+use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::files::{FrameReader, JobFiles};
+use crate::store::{now_ms, JobRow, JobStatus, NewJob};
+use crate::AppState;
+use axum::body::{Body, Bytes};
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{Path, Query, State};
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use dlsm::material::{Grade, Plane};
+use dlsm::params::{micro_params, spring_stiffness, QuasiBrittleFactors, XI_MIN};
+use dlsm::Spec;
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+/// A job as the API shows it.
+#[derive(Serialize, ToSchema)]
+pub struct JobView {
+    pub id: String,
+    pub status: JobStatus,
+    /// 0–1.
+    pub progress: f64,
+    pub step: i64,
+    pub created_ms: i64,
+    pub elapsed_s: Option<f64>,
+    pub eta_s: Option<f64>,
+    pub error: Option<String>,
+    /// Frames stored so far (`/frames/{n}` for n below it).
+    pub frames: i64,
+    /// Times the job was started (more than 1 after a restart or a dead worker).
+    pub attempts: i64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sweep_id: Option<String>,
+}
+
+impl From<&JobRow> for JobView {
+    fn from(j: &JobRow) -> JobView {
+        let elapsed_s = j
+            .started_ms
+            .map(|s| (j.finished_ms.unwrap_or_else(now_ms) - s).max(0) as f64 / 1e3);
+        JobView {
+            id: j.id.clone(),
+            status: j.status,
+            progress: if j.status == JobStatus::Done {
+                1.0
+            } else {
+                j.progress
+            },
+            step: j.step,
+            created_ms: j.created_ms,
+            elapsed_s,
+            eta_s: match j.status {
+                JobStatus::Running => j.eta_s,
+                JobStatus::Queued => None,
+                _ => Some(0.0),
+            },
+            error: j.error.clone(),
+            frames: j.frames,
+            attempts: j.attempts,
+            sweep_id: j.sweep_id.clone(),
+        }
+    }
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct Created {
+    pub id: String,
+    pub status: JobStatus,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct JobPage {
+    pub jobs: Vec<JobView>,
+    pub total: i64,
+    pub limit: i64,
+    pub offset: i64,
+}
+
+#[derive(Deserialize, IntoParams)]
+pub struct PageQuery {
+    /// Jobs per page (1–500, default 50).
+    pub limit: Option<i64>,
+    pub offset: Option<i64>,
+}
+
+/// A request body: over the limit is 413, not valid JSON 400.
+pub fn json_body(
+    body: Result<Bytes, BytesRejection>,
+    limit_bytes: usize,
+) -> ApiResult<(String, serde_json::Value)> {
+    let bytes = body.map_err(|r| {
+        if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::PayloadTooLarge { limit_bytes }
+        } else {
+            ApiError::BadRequest(r.body_text())
+        }
+    })?;
+    let text =
+        String::from_utf8(bytes.to_vec()).map_err(|e| ApiError::MalformedJson(e.to_string()))?;
+    let value = serde_json::from_str(&text).map_err(|e| ApiError::MalformedJson(e.to_string()))?;
+    Ok((text, value))
+}
+
+/// Parse and validate a spec under the server's limits (422 with the fields otherwise).
+pub fn checked_spec(text: &str, state: &AppState) -> ApiResult<Spec> {
+    let spec = Spec::from_json(text)?;
+    spec.validate(&state.config.limits.core())?;
+    Ok(spec)
+}
+
+pub async fn check_queue_room(state: &AppState, more: u64) -> ApiResult<()> {
+    let queued = state.store.count_queued().await? as u64;
+    let max = state.config.limits.max_queued_jobs;
+    if queued + more > max {
+        return Err(ApiError::TooMany(format!(
+            "the queue is full: {queued} jobs queued, at most {max}"
+        )));
+    }
+    Ok(())
+}
+
+async fn job_row(state: &AppState, id: &str) -> ApiResult<JobRow> {
+    // Ids are UUIDs; anything else cannot name a job.
+    if uuid::Uuid::parse_str(id).is_err() {
+        return Err(ApiError::NotFound(format!("job {id}")));
+    }
+    state
+        .store
+        .job(id)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("job {id}")))
+}
+
+fn finished_result(job: &JobRow, what: &str) -> ApiResult<()> {
+    match job.status {
+        JobStatus::Done => Ok(()),
+        s => Err(ApiError::Conflict(format!(
+            "job {} is {}: its {what} exists only once it is done",
+            job.id,
+            s.as_str()
+        ))),
+    }
+}
+
+/// Submit a job: the same JSON spec as `dlsm run`.
+#[utoipa::path(post, path = "/api/jobs", tag = "jobs",
+    request_body(content = Object, description = "A spec, as for `dlsm run`", content_type = "application/json"),
+    responses(
+        (status = 201, description = "Accepted and stored", body = Created, headers(("Location" = String))),
+        (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 413, description = "Body too large", body = ErrorBody),
+        (status = 422, description = "Invalid spec, with the fields", body = ErrorBody),
+        (status = 429, description = "Queue full", body = ErrorBody)))]
+pub async fn create_job(
+    State(state): State<AppState>,
+    body: Result<Bytes, BytesRejection>,
+) -> ApiResult<Response> {
+    let (text, _) = json_body(body, state.config.limits.max_body_bytes)?;
+    checked_spec(&text, &state)?;
+    check_queue_room(&state, 1).await?;
+    let id = uuid::Uuid::new_v4().to_string();
+    // The spec text itself is stored, so the run parses exactly what `dlsm run` would.
+    state
+        .store
+        .insert_jobs(&[NewJob {
+            id: id.clone(),
+            spec_json: text,
+            sweep_id: None,
+            sweep_values: None,
+        }])
+        .await?;
+    state.runner.wake.notify_one();
+    Ok((
+        StatusCode::CREATED,
+        [(header::LOCATION, format!("/api/jobs/{id}"))],
+        Json(Created {
+            id,
+            status: JobStatus::Queued,
+        }),
+    )
+        .into_response())
+}
+
+/// Jobs, newest first.
+#[utoipa::path(get, path = "/api/jobs", tag = "jobs", params(PageQuery),
+    responses((status = 200, body = JobPage)))]
+pub async fn list_jobs(
+    State(state): State<AppState>,
+    Query(q): Query<PageQuery>,
+) -> ApiResult<Json<JobPage>> {
+    let limit = q.limit.unwrap_or(50).clamp(1, 500);
+    let offset = q.offset.unwrap_or(0).max(0);
+    let rows = state.store.list_jobs(limit, offset).await?;
+    Ok(Json(JobPage {
+        jobs: rows.iter().map(JobView::from).collect(),
+        total: state.store.count_jobs().await?,
+        limit,
+        offset,
+    }))
+}
+
+/// A job's status, progress and timing.
+#[utoipa::path(get, path = "/api/jobs/{id}", tag = "jobs", params(("id" = String, Path)),
+    responses((status = 200, body = JobView), (status = 404, body = ErrorBody)))]
+pub async fn get_job(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<JobView>> {
+    Ok(Json(JobView::from(&job_row(&state, &id).await?)))
+}
+
+/// Cancel a queued or running job.
+#[utoipa::path(delete, path = "/api/jobs/{id}", tag = "jobs", params(("id" = String, Path)),
+    responses((status = 200, body = JobView), (status = 404, body = ErrorBody),
+        (status = 409, description = "Already finished", body = ErrorBody)))]
+pub async fn cancel_job(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<JobView>> {
+    let job = job_row(&state, &id).await?;
+    if job.status.is_finished() {
+        return Err(ApiError::Conflict(format!(
+            "job {id} is already {}",
+            job.status.as_str()
+        )));
+    }
+    state.store.cancel(&id).await?;
+    // A job running here stops within one batch; elsewhere at its worker's next heartbeat.
+    state.runner.live.cancel(&id);
+    Ok(Json(JobView::from(&job_row(&state, &id).await?)))
+}
+
+/// The `summary.json` of a finished job (as `dlsm run` writes it).
+#[utoipa::path(get, path = "/api/jobs/{id}/summary", tag = "results", params(("id" = String, Path)),
+    responses((status = 200, body = Object), (status = 404, body = ErrorBody),
+        (status = 409, description = "Not done", body = ErrorBody)))]
+pub async fn job_summary(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Response> {
+    let job = job_row(&state, &id).await?;
+    let text = state.store.summary(&id).await?;
+    match text {
+        Some(t) => Ok(([(header::CONTENT_TYPE, "application/json")], t).into_response()),
+        None => {
+            finished_result(&job, "summary")?;
+            Err(ApiError::NotFound(format!("summary of job {id}")))
+        }
+    }
+}
+
+/// The recorded curves of a finished job as CSV (columns with units).
+#[utoipa::path(get, path = "/api/jobs/{id}/curves.csv", tag = "results", params(("id" = String, Path)),
+    responses((status = 200, content_type = "text/csv", body = String), (status = 404, body = ErrorBody),
+        (status = 409, body = ErrorBody)))]
+pub async fn job_curves(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Response> {
+    let job = job_row(&state, &id).await?;
+    finished_result(&job, "curves")?;
+    let text = state
+        .store
+        .curves_csv(&id)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("curves of job {id}")))?;
+    Ok(([(header::CONTENT_TYPE, "text/csv")], text).into_response())
+}
+
+/// Frame `n` as a keyframe in the core's binary encoding (docs/stream.md).
+#[utoipa::path(get, path = "/api/jobs/{id}/frames/{n}", tag = "results",
+    params(("id" = String, Path), ("n" = u64, Path, description = "0 ≤ n < frames")),
+    responses((status = 200, content_type = "application/octet-stream", body = Vec<u8>),
+        (status = 404, body = ErrorBody)))]
+pub async fn job_frame(
+    State(state): State<AppState>,
+    Path((id, n)): Path<(String, String)>,
+) -> ApiResult<Response> {
+    let job = job_row(&state, &id).await?;
+    let n: u64 = n
+        .parse()
+        .map_err(|_| ApiError::NotFound(format!("frame {n} of job {id}")))?;
+    if n >= job.frames as u64 {
+        return Err(ApiError::NotFound(format!(
+            "frame {n} of job {id} (it has {} frames)",
+            job.frames
+        )));
+    }
+    let files = JobFiles::new(&state.config.jobs_dir(), &id);
+    let bytes = tokio::task::spawn_blocking(move || -> std::io::Result<Vec<u8>> {
+        Ok(FrameReader::open(&files)?.snapshot(n)?.encode_keyframe())
+    })
+    .await
+    .map_err(|e| ApiError::Internal(e.to_string()))??;
+    Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response())
+}
+
+/// A ParaView series (.vtp per frame and frames.pvd) of a finished job, zipped.
+#[utoipa::path(get, path = "/api/jobs/{id}/vtk.zip", tag = "results", params(("id" = String, Path)),
+    responses((status = 200, content_type = "application/zip", body = Vec<u8>),
+        (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+pub async fn job_vtk(State(state): State<AppState>, Path(id): Path<String>) -> ApiResult<Response> {
+    let job = job_row(&state, &id).await?;
+    finished_result(&job, "VTK series")?;
+    let files = JobFiles::new(&state.config.jobs_dir(), &id);
+    let path = files.vtk_zip();
+    if !path.exists() {
+        let frames = job.frames as u64;
+        let spec = job.spec.clone();
+        tokio::task::spawn_blocking(move || crate::vtk::write_zip(&files, &spec, frames))
+            .await
+            .map_err(|e| ApiError::Internal(e.to_string()))??;
+    }
+    // Streamed from the file: the archive may be large.
+    let file = tokio::fs::File::open(&path).await?;
+    let body = Body::from_stream(tokio_util::io::ReaderStream::new(file));
+    Ok((
+        [
+            (header::CONTENT_TYPE, "application/zip".to_string()),
+            (
+                header::CONTENT_DISPOSITION,
+                format!("attachment; filename=\"{id}-vtk.zip\""),
+            ),
+        ],
+        body,
+    )
+        .into_response())
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct Presets {
+    /// Each grade with its macroscopic properties (SI units as in the core).
+    pub grades: Vec<serde_json::Value>,
+    /// Each scenario with its default spec, every field filled in.
+    pub scenarios: Vec<serde_json::Value>,
+}
+
+/// Concrete grades and the scenarios with their default specs.
+#[utoipa::path(get, path = "/api/presets", tag = "reference", responses((status = 200, body = Presets)))]
+pub async fn presets() -> ApiResult<Json<Presets>> {
+    let grades = Grade::ALL
+        .iter()
+        .map(|g| serde_json::json!({"name": g.name(), "properties": g.properties()}))
+        .collect();
+    let mut scenarios = Vec::new();
+    for (kind, grade, d) in [
+        ("uniaxial", "C20", 5.0),
+        ("three_point_bending", "C20", 5.0),
+        ("lining_test", "C60", 50.0),
+        ("lining_in_rock", "C60", 100.0),
+    ] {
+        let text = serde_json::json!({
+            "scenario": {"kind": kind}, "material": {"grade": grade}, "particle_size_mm": d
+        })
+        .to_string();
+        let spec = Spec::from_json(&text)?.filled();
+        scenarios.push(serde_json::json!({"kind": kind, "spec": spec}));
+    }
+    Ok(Json(Presets { grades, scenarios }))
+}
+
+#[derive(Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ParamsRequest {
+    #[serde(default = "default_grade")]
+    pub grade: String,
+    #[serde(default = "default_d")]
+    pub particle_size_mm: f64,
+    #[serde(default = "default_theta")]
+    pub theta: f64,
+    #[serde(default = "default_xi")]
+    pub xi: f64,
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    /// `stress` or `strain`.
+    #[serde(default = "default_plane")]
+    pub plane: String,
+    #[serde(default = "default_thickness")]
+    pub thickness_mm: f64,
+}
+fn default_grade() -> String {
+    "C20".into()
+}
+fn default_d() -> f64 {
+    10.0
+}
+fn default_theta() -> f64 {
+    1.5
+}
+fn default_xi() -> f64 {
+    0.5
+}
+fn default_gamma() -> f64 {
+    0.8
+}
+fn default_plane() -> String {
+    "stress".into()
+}
+fn default_thickness() -> f64 {
+    100.0
+}
+
+#[derive(Serialize, ToSchema)]
+#[allow(non_snake_case)]
+pub struct ParamsAnswer {
+    pub grade: String,
+    pub particle_size_mm: f64,
+    pub theta: f64,
+    pub xi: f64,
+    pub gamma: f64,
+    pub u_ultimate_mm: f64,
+    pub delta1: f64,
+    pub delta2: f64,
+    pub u_peak_mm: f64,
+    pub k_n_N_m: f64,
+    pub k_s_N_m: f64,
+}
+
+fn field_error(field: &str, message: String) -> ApiError {
+    ApiError::InvalidSpec(vec![dlsm::spec::FieldError {
+        field: field.into(),
+        message,
+    }])
+}
+
+/// The micro-parameter calculator (as `dlsm params --json`).
+#[utoipa::path(post, path = "/api/params", tag = "reference", request_body = ParamsRequest,
+    responses((status = 200, body = ParamsAnswer), (status = 400, body = ErrorBody),
+        (status = 422, body = ErrorBody)))]
+pub async fn params(
+    State(state): State<AppState>,
+    body: Result<Bytes, BytesRejection>,
+) -> ApiResult<Json<ParamsAnswer>> {
+    let (_, value) = json_body(body, state.config.limits.max_body_bytes)?;
+    let r: ParamsRequest =
+        serde_json::from_value(value).map_err(|e| field_error("body", e.to_string()))?;
+    let g = Grade::parse(&r.grade).ok_or_else(|| {
+        field_error(
+            "grade",
+            format!(
+                "unknown grade {:?}; use one of C20, C40, C60, C80, C100, granite",
+                r.grade
+            ),
+        )
+    })?;
+    let mut errs = Vec::new();
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    for (field, v) in [
+        ("particle_size_mm", r.particle_size_mm),
+        ("theta", r.theta),
+        ("gamma", r.gamma),
+        ("thickness_mm", r.thickness_mm),
+    ] {
+        if !positive(v) {
+            errs.push(dlsm::spec::FieldError {
+                field: field.into(),
+                message: format!("must be a positive number; got {v}"),
+            });
+        }
+    }
+    if !(r.xi.is_finite() && r.xi > XI_MIN) {
+        errs.push(dlsm::spec::FieldError {
+            field: "xi".into(),
+            message: format!("must exceed {XI_MIN}; got {}", r.xi),
+        });
+    }
+    let plane = match r.plane.as_str() {
+        "stress" => Plane::Stress,
+        "strain" => Plane::Strain,
+        other => {
+            errs.push(dlsm::spec::FieldError {
+                field: "plane".into(),
+                message: format!("must be \"stress\" or \"strain\"; got {other:?}"),
+            });
+            Plane::Stress
+        }
+    };
+    if !errs.is_empty() {
+        return Err(ApiError::InvalidSpec(errs));
+    }
+    let m = g.properties();
+    let f = QuasiBrittleFactors {
+        gamma: r.gamma,
+        theta: r.theta,
+        xi: r.xi,
+    };
+    let p = micro_params(&m, r.particle_size_mm * 1e-3, &f);
+    let (kn, ks) = spring_stiffness(&m, plane, r.thickness_mm * 1e-3);
+    Ok(Json(ParamsAnswer {
+        grade: g.name().into(),
+        particle_size_mm: r.particle_size_mm,
+        theta: r.theta,
+        xi: r.xi,
+        gamma: r.gamma,
+        u_ultimate_mm: p.u_ultimate_m * 1e3,
+        delta1: p.delta1,
+        delta2: p.delta2,
+        u_peak_mm: p.u_peak_m * 1e3,
+        k_n_N_m: kn,
+        k_s_N_m: ks,
+    }))
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct Health {
+    pub status: String,
+    /// `sqlite` or `postgres`.
+    pub store: String,
+    pub running_here: usize,
+}
+
+/// Liveness and the store's reachability.
+#[utoipa::path(get, path = "/api/health", tag = "reference",
+    responses((status = 200, body = Health), (status = 500, body = ErrorBody)))]
+pub async fn health(State(state): State<AppState>) -> ApiResult<Json<Health>> {
+    state.store.ping().await?;
+    Ok(Json(Health {
+        status: "ok".into(),
+        store: match state.store.backend {
+            crate::store::Backend::Sqlite => "sqlite",
+            crate::store::Backend::Postgres => "postgres",
+        }
+        .into(),
+        running_here: state.runner.live.len(),
+    }))
+}
+
+pub async fn api_not_found() -> ApiError {
+    ApiError::NotFound("this API route".into())
+}

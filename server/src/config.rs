@@ -1,0 +1,76 @@
+//! Server and worker settings, with safe defaults (smaller than the core's).
+
+use std::path::PathBuf;
+
+#[derive(Clone, Debug)]
+pub struct Config {
+    /// Where the SQLite database, frames and VTK archives live.
+    pub data_dir: PathBuf,
+    /// `postgres://…` for the shared job store; `None` = SQLite under `data_dir`.
+    pub db_url: Option<String>,
+    /// The `web/` directory served at `/`.
+    pub web_dir: PathBuf,
+    pub limits: JobLimits,
+    /// Jobs this process runs at once (0: the API server only queues).
+    pub max_running_jobs: usize,
+    /// Threads per job (0 = all cores); results do not depend on it.
+    pub threads_per_job: usize,
+    /// Identifies this process in job leases.
+    pub worker_id: String,
+}
+
+/// Limits a user can set; every one has a safe default.
+#[derive(Clone, Copy, Debug)]
+pub struct JobLimits {
+    /// Largest lattice (sites of the bounding grid ≈ particles).
+    pub max_sites: u64,
+    pub max_steps: u64,
+    /// A job running longer is stopped and marked failed.
+    pub max_wall_seconds: f64,
+    pub max_queued_jobs: u64,
+    pub max_subscribers_per_job: usize,
+    pub max_body_bytes: usize,
+    /// Most jobs one sweep may create.
+    pub max_sweep_jobs: usize,
+}
+
+impl Default for JobLimits {
+    fn default() -> Self {
+        JobLimits {
+            max_sites: 1_000_000,
+            max_steps: 50_000_000,
+            max_wall_seconds: 6.0 * 3600.0,
+            max_queued_jobs: 1000,
+            max_subscribers_per_job: 32,
+            max_body_bytes: 256 * 1024,
+            max_sweep_jobs: 200,
+        }
+    }
+}
+
+impl JobLimits {
+    pub fn core(&self) -> dlsm::Limits {
+        dlsm::Limits {
+            max_sites: self.max_sites,
+            max_steps: self.max_steps,
+        }
+    }
+}
+
+impl Config {
+    pub fn new(data_dir: impl Into<PathBuf>) -> Config {
+        Config {
+            data_dir: data_dir.into(),
+            db_url: None,
+            web_dir: PathBuf::from("web"),
+            limits: JobLimits::default(),
+            max_running_jobs: 2,
+            threads_per_job: 1,
+            worker_id: format!("{}-{}", std::process::id(), uuid::Uuid::new_v4().simple()),
+        }
+    }
+
+    pub fn jobs_dir(&self) -> PathBuf {
+        self.data_dir.join("jobs")
+    }
+}

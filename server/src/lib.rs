@@ -1,0 +1,167 @@
+//! # dlsm-server — the DLSM Lab job server
+//!
+//! REST jobs over the core's JSON spec, a job store (SQLite in WAL mode by default, PostgreSQL
+//! for scale-out), runners on their own OS threads, live websocket streams of frames and curves,
+//! parameter sweeps, and the web UI served from `web/`. `dlsm serve` and `dlsm worker` start it.
+//!
+//! - [`store`]: jobs and sweeps in the database, leases for runners;
+//! - [`runner`]: claims and runs jobs, publishes progress;
+//! - [`files`]: a job's frames and message log on disk;
+//! - [`api`], [`sweep`], [`stream`]: the HTTP handlers; [`error`]: their one error type.
+
+pub mod api;
+pub mod config;
+pub mod error;
+pub mod files;
+pub mod runner;
+pub mod store;
+pub mod stream;
+pub mod sweep;
+pub mod vtk;
+
+pub use config::{Config, JobLimits};
+
+use axum::extract::DefaultBodyLimit;
+use axum::routing::any;
+use axum::{Extension, Json, Router};
+use runner::Runner;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use store::{Backend, Store};
+use stream::Subscribers;
+use tower_http::services::ServeDir;
+use utoipa::OpenApi;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+/// What every handler gets: passed explicitly, no globals.
+#[derive(Clone)]
+pub struct AppState {
+    pub store: Store,
+    pub config: Arc<Config>,
+    pub runner: Runner,
+    pub subscribers: Subscribers,
+}
+
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "DLSM Lab job server",
+        description = "Crack propagation jobs (distinct lattice spring model): submit specs, \
+            follow them live over a websocket (docs/stream.md), fetch results."
+    ),
+    tags(
+        (name = "jobs"), (name = "results"), (name = "sweeps"), (name = "reference")
+    )
+)]
+struct ApiDoc;
+
+type OpenApiDoc = Arc<utoipa::openapi::OpenApi>;
+
+/// The OpenAPI document of this API, generated from the handlers.
+#[utoipa::path(get, path = "/api/openapi.json", tag = "reference",
+    responses((status = 200, description = "OpenAPI 3.1 document", body = Object)))]
+async fn openapi_json(Extension(doc): Extension<OpenApiDoc>) -> Json<utoipa::openapi::OpenApi> {
+    Json(doc.as_ref().clone())
+}
+
+/// The API router and its OpenAPI document, from the same route list.
+pub fn api_router() -> (Router<AppState>, utoipa::openapi::OpenApi) {
+    OpenApiRouter::with_openapi(ApiDoc::openapi())
+        .routes(routes!(api::create_job, api::list_jobs))
+        .routes(routes!(api::get_job, api::cancel_job))
+        .routes(routes!(api::job_summary))
+        .routes(routes!(api::job_curves))
+        .routes(routes!(api::job_frame))
+        .routes(routes!(api::job_vtk))
+        .routes(routes!(stream::job_stream))
+        .routes(routes!(sweep::create_sweep))
+        .routes(routes!(sweep::get_sweep))
+        .routes(routes!(api::presets))
+        .routes(routes!(api::params))
+        .routes(routes!(api::health))
+        .routes(routes!(openapi_json))
+        .split_for_parts()
+}
+
+/// The whole application: `/api`, and the web UI at `/`.
+pub fn app(state: AppState) -> Router {
+    let (api, doc) = api_router();
+    let web = ServeDir::new(&state.config.web_dir);
+    let body_limit = state.config.limits.max_body_bytes;
+    api.route("/api/{*rest}", any(api::api_not_found))
+        .route("/api", any(api::api_not_found))
+        .layer(Extension(Arc::new(doc)))
+        .layer(DefaultBodyLimit::max(body_limit))
+        .fallback_service(web)
+        .with_state(state)
+}
+
+/// Open the store and make the state; runs nothing yet.
+pub async fn open(config: Config) -> Result<AppState, sqlx::Error> {
+    let store = Store::open(config.db_url.as_deref(), &config.data_dir).await?;
+    std::fs::create_dir_all(config.jobs_dir()).map_err(sqlx::Error::Io)?;
+    let config = Arc::new(config);
+    let runner = Runner::new(store.clone(), config.clone());
+    Ok(AppState {
+        store,
+        config,
+        runner,
+        subscribers: Subscribers::default(),
+    })
+}
+
+/// Recover after a restart and start running jobs in the background.
+pub async fn start_runner(state: &AppState) -> Result<(), sqlx::Error> {
+    if state.store.backend == Backend::Sqlite {
+        // Only this process uses the SQLite store: whatever was running died with the last one.
+        let n = state.store.requeue_orphans().await?;
+        if n > 0 {
+            tracing::info!("{n} interrupted jobs queued again");
+        }
+    }
+    if state.config.max_running_jobs > 0 {
+        tokio::spawn(state.runner.clone().dispatch());
+    }
+    Ok(())
+}
+
+/// `dlsm serve`: the API, the web UI and (unless `max_running_jobs` is 0) a runner.
+pub async fn serve(config: Config, addr: SocketAddr) -> Result<(), Box<dyn std::error::Error>> {
+    let state = open(config).await?;
+    start_runner(&state).await?;
+    let listener = tokio::net::TcpListener::bind(addr).await?;
+    eprintln!(
+        "dlsm serve: listening on http://{} (store: {})",
+        listener.local_addr()?,
+        match state.store.backend {
+            Backend::Sqlite => "sqlite",
+            Backend::Postgres => "postgres",
+        }
+    );
+    axum::serve(listener, app(state))
+        .with_graceful_shutdown(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await?;
+    Ok(())
+}
+
+/// `dlsm worker`: take jobs from the shared PostgreSQL store until stopped.
+pub async fn work(config: Config) -> Result<(), Box<dyn std::error::Error>> {
+    let state = open(config).await?;
+    if state.store.backend != Backend::Postgres {
+        return Err(
+            "dlsm worker needs --db postgres://…: a SQLite store belongs to its server".into(),
+        );
+    }
+    eprintln!(
+        "dlsm worker {}: taking up to {} jobs at once",
+        state.config.worker_id, state.config.max_running_jobs
+    );
+    tokio::select! {
+        _ = state.runner.clone().dispatch() => {}
+        _ = tokio::signal::ctrl_c() => {}
+    }
+    Ok(())
+}

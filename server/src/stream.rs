@@ -1,0 +1,323 @@
+//! `GET /api/jobs/{id}/stream`: the websocket (contract: docs/stream.md).
+//!
+//! Each subscriber reads the job's files at its own pace, bounded by what the runner has
+//! published. The runner never waits for a subscriber: a slow one simply finds a newer frame
+//! the next time it can send and skips to it (a keyframe or a delta against what it last got),
+//! so memory per subscriber is one snapshot, whatever the job's length.
+
+use crate::api::JobView;
+use crate::error::{ApiError, ApiResult};
+use crate::files::{read_log, FrameReader, JobFiles, KEYFRAME_EVERY};
+use crate::runner::Published;
+use crate::store::{Heartbeat, JobRow, JobStatus};
+use crate::AppState;
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Path, State};
+use axum::response::Response;
+use dlsm::frame::Snapshot;
+use serde_json::json;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::watch;
+
+/// Where a job is not running in this process, its row is polled this often.
+const POLL_EVERY: Duration = Duration::from_millis(250);
+const STATUS_EVERY: Duration = Duration::from_millis(500);
+
+/// Subscribers per job, to enforce the limit.
+#[derive(Clone, Default)]
+pub struct Subscribers(Arc<Mutex<HashMap<String, usize>>>);
+
+pub struct SubscriberGuard {
+    subs: Subscribers,
+    id: String,
+}
+
+impl Subscribers {
+    fn join(&self, id: &str, max: usize) -> Option<SubscriberGuard> {
+        let mut m = self.0.lock().unwrap();
+        let n = m.entry(id.to_string()).or_insert(0);
+        if *n >= max {
+            return None;
+        }
+        *n += 1;
+        Some(SubscriberGuard {
+            subs: self.clone(),
+            id: id.to_string(),
+        })
+    }
+}
+
+impl Drop for SubscriberGuard {
+    fn drop(&mut self) {
+        let mut m = self.subs.0.lock().unwrap();
+        if let Some(n) = m.get_mut(&self.id) {
+            *n -= 1;
+            if *n == 0 {
+                m.remove(&self.id);
+            }
+        }
+    }
+}
+
+/// Live job stream: state first, then frames, curve points, crack events and status.
+#[utoipa::path(get, path = "/api/jobs/{id}/stream", tag = "jobs", params(("id" = String, Path)),
+    responses((status = 101, description = "Websocket; messages as in docs/stream.md"),
+        (status = 404, body = crate::error::ErrorBody),
+        (status = 429, description = "Too many subscribers", body = crate::error::ErrorBody)))]
+pub async fn job_stream(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    ws: WebSocketUpgrade,
+) -> ApiResult<Response> {
+    if uuid::Uuid::parse_str(&id).is_err() {
+        return Err(ApiError::NotFound(format!("job {id}")));
+    }
+    let job = state
+        .store
+        .job(&id)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("job {id}")))?;
+    let max = state.config.limits.max_subscribers_per_job;
+    let guard = state
+        .subscribers
+        .join(&id, max)
+        .ok_or_else(|| ApiError::TooMany(format!("job {id} already has {max} subscribers")))?;
+    Ok(ws.on_upgrade(move |socket| async move {
+        let _guard = guard;
+        if let Err(e) = Session::new(state, job).run(socket).await {
+            tracing::debug!("stream ended: {e}");
+        }
+    }))
+}
+
+struct Session {
+    state: AppState,
+    job: JobRow,
+    files: JobFiles,
+    live: Option<watch::Receiver<Published>>,
+    /// Joined after the end: every frame in order, not only the newest.
+    replay: bool,
+    lattice_sent: bool,
+    reader: Option<FrameReader>,
+    sent_frame: Option<u64>,
+    have: Option<Snapshot>,
+    since_keyframe: u64,
+    log_offset: u64,
+    last_status: Option<(Instant, JobStatus, i64)>,
+}
+
+type SessionResult = Result<(), String>;
+
+impl Session {
+    fn new(state: AppState, job: JobRow) -> Session {
+        let files = JobFiles::new(&state.config.jobs_dir(), &job.id);
+        let live = state.runner.live.subscribe(&job.id);
+        Session {
+            replay: job.status.is_finished(),
+            state,
+            job,
+            files,
+            live,
+            lattice_sent: false,
+            reader: None,
+            sent_frame: None,
+            have: None,
+            since_keyframe: 0,
+            log_offset: 0,
+            last_status: None,
+        }
+    }
+
+    /// The job's published state: from this process's runner, else from the store.
+    async fn published(&mut self) -> Result<Published, String> {
+        if let Some(rx) = &self.live {
+            let p = *rx.borrow();
+            if !p.status.is_finished() {
+                return Ok(p);
+            }
+        }
+        let row = self
+            .state
+            .store
+            .job(&self.job.id)
+            .await
+            .map_err(|e| e.to_string())?
+            .ok_or("the job was removed")?;
+        if self.live.is_none() && row.status == JobStatus::Running {
+            // It may have started here since the subscriber joined.
+            self.live = self.state.runner.live.subscribe(&row.id);
+        }
+        let p = Published {
+            status: row.status,
+            hb: Heartbeat {
+                step: row.step.max(0) as u64,
+                progress: row.progress,
+                eta_s: row.eta_s,
+                frames: row.frames.max(0) as u64,
+                log_bytes: row.log_bytes.max(0) as u64,
+            },
+        };
+        self.job = row;
+        Ok(p)
+    }
+
+    async fn wait_for_change(&mut self) {
+        match &mut self.live {
+            Some(rx) => {
+                let changed = tokio::time::timeout(Duration::from_secs(1), rx.changed()).await;
+                if let Ok(Err(_)) = changed {
+                    // The job ended here: from now on the store is the source.
+                    self.live = None;
+                }
+            }
+            None => tokio::time::sleep(POLL_EVERY).await,
+        }
+    }
+
+    async fn run(mut self, mut socket: WebSocket) -> SessionResult {
+        let view = JobView::from(&self.job);
+        send_text(&mut socket, json!({"type": "state", "job": view})).await?;
+        loop {
+            let p = self.published().await?;
+            let mut sent_any = false;
+            if p.hb.frames > 0 {
+                sent_any |= self.send_log(&mut socket, p.hb.log_bytes).await?;
+                sent_any |= self.send_frame(&mut socket, &p).await?;
+            }
+            self.send_status(&mut socket, &p, false).await?;
+            let all_sent = self.log_offset >= p.hb.log_bytes
+                && (p.hb.frames == 0 || self.sent_frame == Some(p.hb.frames - 1));
+            if p.status.is_finished() && all_sent {
+                self.send_status(&mut socket, &p, true).await?;
+                let _ = socket.send(Message::Close(None)).await;
+                return Ok(());
+            }
+            if !sent_any {
+                self.wait_for_change().await;
+            }
+        }
+    }
+
+    async fn send_log(&mut self, socket: &mut WebSocket, published: u64) -> Result<bool, String> {
+        if self.log_offset >= published {
+            return Ok(false);
+        }
+        let (lines, next) = read_log(&self.files, self.log_offset, published)
+            .map_err(|e| format!("reading the log: {e}"))?;
+        self.log_offset = next;
+        for line in lines {
+            socket
+                .send(Message::Text(line.into()))
+                .await
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(true)
+    }
+
+    async fn send_frame(&mut self, socket: &mut WebSocket, p: &Published) -> Result<bool, String> {
+        let newest = p.hb.frames - 1;
+        let target = match self.sent_frame {
+            Some(s) if s >= newest => return Ok(false),
+            Some(s) if self.replay => s + 1,
+            None if self.replay => 0,
+            _ => newest,
+        };
+        if !self.lattice_sent {
+            let lattice = tokio::fs::read(self.files.lattice())
+                .await
+                .map_err(|e| format!("reading the lattice: {e}"))?;
+            socket
+                .send(Message::Binary(lattice.into()))
+                .await
+                .map_err(|e| e.to_string())?;
+            self.lattice_sent = true;
+        }
+        let reader = match self.reader.take() {
+            Some(r) => r,
+            None => FrameReader::open(&self.files).map_err(|e| e.to_string())?,
+        };
+        let have = self.have.take();
+        let next_in_order = self.sent_frame.map(|s| s + 1) == Some(target);
+        let keyframe_due = have.is_none() || self.since_keyframe + 1 >= KEYFRAME_EVERY;
+        // File reads and decoding off the async threads.
+        let (reader, snap, bytes, is_key) = tokio::task::spawn_blocking(move || {
+            let mut reader = reader;
+            let r = (|| -> std::io::Result<(Snapshot, Vec<u8>, bool)> {
+                if next_in_order {
+                    let (kind, raw) = reader.raw(target)?;
+                    let snap = dlsm::frame::decode(&raw, have.as_ref()).map_err(|e| {
+                        std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string())
+                    })?;
+                    let is_key = kind == dlsm::frame::KIND_KEYFRAME;
+                    // Stored bytes apply to exactly what this subscriber has.
+                    if is_key || !keyframe_due {
+                        return Ok((snap, raw, is_key));
+                    }
+                    let key = snap.encode_keyframe();
+                    return Ok((snap, key, true));
+                }
+                let snap = reader.snapshot(target)?;
+                let (bytes, is_key) = match (&have, keyframe_due) {
+                    (Some(base), false) => (snap.encode_delta(base), false),
+                    _ => (snap.encode_keyframe(), true),
+                };
+                Ok((snap, bytes, is_key))
+            })();
+            r.map(|(s, b, k)| (reader, s, b, k))
+        })
+        .await
+        .map_err(|e| e.to_string())?
+        .map_err(|e| format!("reading frame {target}: {e}"))?;
+        self.reader = Some(reader);
+        socket
+            .send(Message::Binary(bytes.into()))
+            .await
+            .map_err(|e| e.to_string())?;
+        self.since_keyframe = if is_key { 0 } else { self.since_keyframe + 1 };
+        self.have = Some(snap);
+        self.sent_frame = Some(target);
+        Ok(true)
+    }
+
+    async fn send_status(
+        &mut self,
+        socket: &mut WebSocket,
+        p: &Published,
+        last: bool,
+    ) -> SessionResult {
+        let due = match self.last_status {
+            None => true,
+            Some((at, status, step)) => {
+                status != p.status
+                    || (step != p.hb.step as i64 && at.elapsed() >= STATUS_EVERY)
+                    || last
+            }
+        };
+        if !due {
+            return Ok(());
+        }
+        self.last_status = Some((Instant::now(), p.status, p.hb.step as i64));
+        let mut msg = json!({
+            "type": "status",
+            "status": p.status,
+            "progress": if p.status == JobStatus::Done { 1.0 } else { p.hb.progress },
+            "step": p.hb.step,
+            "eta_s": p.hb.eta_s,
+            "frames": p.hb.frames,
+        });
+        if last {
+            msg["final"] = json!(true);
+            msg["error"] = json!(self.job.error);
+        }
+        send_text(socket, msg).await
+    }
+}
+
+async fn send_text(socket: &mut WebSocket, v: serde_json::Value) -> SessionResult {
+    socket
+        .send(Message::Text(v.to_string().into()))
+        .await
+        .map_err(|e| e.to_string())
+}
