@@ -1,0 +1,59 @@
+//! A job submitted over REST gives the same summary.json (but the wall clock), curves and final
+//! frame as running the spec directly, as `dlsm run` does.
+
+mod common;
+
+use common::*;
+use dlsm::{Limits, Simulation, Spec};
+use std::time::Duration;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn rest_job_equals_a_direct_run() {
+    let s = start(1, |_| {}).await;
+    let a = s.addr;
+    let id = submit(a, BEAM_SPEC).await;
+
+    // The same steps as `dlsm run` (cli/src/main.rs), on another thread count.
+    let direct = tokio::task::spawn_blocking(|| {
+        let spec = Spec::from_json(BEAM_SPEC).unwrap();
+        let mut sim = Simulation::new(&spec, &Limits::default(), 0).unwrap();
+        while sim.is_running() {
+            sim.advance(2_000);
+            sim.take_frames();
+        }
+        let summary = serde_json::to_value(sim.summary()).unwrap();
+        (summary, sim.curve().to_csv(), sim.snapshot().encode_keyframe())
+    });
+
+    let view = wait_finished(a, &id, Duration::from_secs(120)).await;
+    assert_eq!(view["status"], "done", "{view}");
+    assert_eq!(view["progress"], 1.0);
+    let (summary, csv, last_frame) = direct.await.unwrap();
+
+    let r = get(a, &format!("/api/jobs/{id}/summary")).await;
+    assert_eq!(r.status, 200);
+    let rest = r.json();
+    assert!(rest["wall_seconds"].as_f64().unwrap() > 0.0);
+    assert_eq!(without_wall_clock(rest), without_wall_clock(summary));
+
+    let r = get(a, &format!("/api/jobs/{id}/curves.csv")).await;
+    assert_eq!(r.header("content-type"), Some("text/csv"));
+    assert_eq!(r.text(), csv);
+
+    let frames = view["frames"].as_u64().unwrap();
+    assert!(frames > 2);
+    let r = get(a, &format!("/api/jobs/{id}/frames/{}", frames - 1)).await;
+    assert_eq!(r.status, 200);
+    assert_eq!(r.body, last_frame, "the last frame is the final state");
+    let first = get(a, &format!("/api/jobs/{id}/frames/0")).await;
+    let f0 = dlsm::frame::decode(&first.body, None).unwrap();
+    assert_eq!(f0.step, 0);
+    assert_eq!(get(a, &format!("/api/jobs/{id}/frames/{frames}")).await.status, 404);
+
+    let r = get(a, &format!("/api/jobs/{id}/vtk.zip")).await;
+    assert_eq!(r.status, 200);
+    assert!(r.body.starts_with(b"PK"));
+    let text = String::from_utf8_lossy(&r.body);
+    assert!(text.contains("frames.pvd"));
+    assert!(text.contains(&format!("vtk/frame_{:06}.vtp", frames - 1)));
+}
