@@ -23,7 +23,7 @@ impl Uniform {
         }
     }
 
-    pub fn next(&mut self) -> f64 {
+    pub fn next_f64(&mut self) -> f64 {
         (self.rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 }
@@ -58,8 +58,8 @@ pub fn place_aggregates(
     let mut grid: Vec<Vec<usize>> = vec![Vec::new(); ncx * ncy];
     while (centres.len() as f64) * one < target && attempts < max_attempts {
         attempts += 1;
-        let x = bbox[0] + r + u.next() * (bbox[2] - bbox[0] - 2.0 * r);
-        let y = bbox[1] + r + u.next() * (bbox[3] - bbox[1] - 2.0 * r);
+        let x = bbox[0] + r + u.next_f64() * (bbox[2] - bbox[0] - 2.0 * r);
+        let y = bbox[1] + r + u.next_f64() * (bbox[3] - bbox[1] - 2.0 * r);
         if !inside(x, y, r) {
             continue;
         }
@@ -94,18 +94,18 @@ mod tests {
         let a: Vec<f64> = (0..5)
             .map({
                 let mut u = Uniform::new(7, 1);
-                move |_| u.next()
+                move |_| u.next_f64()
             })
             .collect();
         let b: Vec<f64> = (0..5)
             .map({
                 let mut u = Uniform::new(7, 1);
-                move |_| u.next()
+                move |_| u.next_f64()
             })
             .collect();
         assert_eq!(a, b);
         let mut c = Uniform::new(8, 1);
-        assert_ne!(a[0], c.next());
+        assert_ne!(a[0], c.next_f64());
     }
 
     #[test]
@@ -113,7 +113,7 @@ mod tests {
         // Median of Weibull(m, 1) is (ln 2)^(1/m).
         let m = 6.0;
         let mut u = Uniform::new(1, 1);
-        let mut v: Vec<f64> = (0..20001).map(|_| weibull(u.next(), m)).collect();
+        let mut v: Vec<f64> = (0..20001).map(|_| weibull(u.next_f64(), m)).collect();
         v.sort_by(|a, b| a.partial_cmp(b).unwrap());
         let median = v[10000];
         assert!((median - 2f64.ln().powf(1.0 / m)).abs() < 0.01, "{median}");

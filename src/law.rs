@@ -67,7 +67,10 @@ impl Envelope {
 #[inline(always)]
 pub fn damage(u: f64, uu: f64, d1: f64, d2: f64) -> f64 {
     let u1 = d1 * uu;
-    if !(u >= u1) {
+    // `u >= u1` is false for NaN too: NaN input stays undamaged here.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    let below_peak = !(u >= u1);
+    if below_peak {
         // Includes compression and the elastic (u' = ∞) case; NaN input stays undamaged here and is
         // caught by the solver's own NaN check.
         return 0.0;

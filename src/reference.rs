@@ -41,8 +41,8 @@ impl ReferenceSim {
         let pos: Vec<[f64; 2]> = site.iter().map(|&s| lat.position(s)).collect();
         let key = |p: [f64; 2]| {
             (
-                (p[0] / lat.d * 2.0).round() as i64,
-                (p[1] / lat.h).round() as i64,
+                ((p[0] - lat.x0) / lat.d * 2.0).round() as i64,
+                ((p[1] - lat.y0) / lat.h).round() as i64,
             )
         };
         let index: HashMap<(i64, i64), usize> =
@@ -66,7 +66,12 @@ impl ReferenceSim {
         for (i, &s) in site.iter().enumerate() {
             for k in 0..3 {
                 if lat.bond_present[s] & (1 << k) != 0 {
-                    let j = nb[i][k].expect("bonded neighbour exists");
+                    let j = nb[i][k].unwrap_or_else(|| {
+                        panic!(
+                            "bonded neighbour of site {s} dir {k} at {:?} not found",
+                            pos[i]
+                        )
+                    });
                     bond_of[i][k] = Some(bonds.len());
                     bond_of[j][k + 3] = Some(bonds.len());
                     bonds.push((i, j, k));
@@ -112,6 +117,7 @@ impl ReferenceSim {
         }
     }
 
+    #[allow(clippy::needless_range_loop)]
     pub fn step(&mut self, p: StepParams) -> RowSums {
         let n = self.pos.len();
         let mut sums = RowSums::default();

@@ -253,7 +253,7 @@ fn assemble(
             let (a, b) = (lat.site_material[s] as usize, lat.site_material[t] as usize);
             bond_class[k * ns + s] = (a * nm + b) as u8;
             if let Some((u, m)) = weib.as_mut() {
-                zeta[k * ns + s] = weibull(u.next(), *m) as f32;
+                zeta[k * ns + s] = weibull(u.next_f64(), *m) as f32;
             }
         }
     }

@@ -168,6 +168,17 @@ pub struct Simulation {
 impl Simulation {
     /// Validate and build; `threads` = 0 uses every core (the answer does not depend on it).
     pub fn new(spec: &Spec, limits: &Limits, threads: usize) -> Result<Simulation, SpecError> {
+        Self::with_chunks(spec, limits, threads, None)
+    }
+
+    /// As [`Simulation::new`], splitting the rows into `chunks` pieces instead of choosing by size
+    /// (tests use it to show that neither threads nor chunks change the result).
+    pub fn with_chunks(
+        spec: &Spec,
+        limits: &Limits,
+        threads: usize,
+        chunks: Option<usize>,
+    ) -> Result<Simulation, SpecError> {
         spec.validate(limits)?;
         let spec = spec.filled();
         let built = build(&spec)?;
@@ -177,7 +188,10 @@ impl Simulation {
             .time_step_s
             .unwrap_or_else(|| spec.solver.time_step_safety * critical_time_step(&built));
         let state = State::new(model);
-        let stepper = Stepper::new(model, threads);
+        let stepper = match chunks {
+            Some(n) => Stepper::with_chunks(model, n, threads),
+            None => Stepper::new(model, threads),
+        };
         let columns = columns_for(&spec.scenario);
         let stop = spec.stop.clone();
         let n_bc = model.bc_sites.len();
@@ -288,12 +302,15 @@ impl Simulation {
                 break;
             }
             let step = self.state.step;
-            if step % CHECK_EVERY == 0 {
+            if step.is_multiple_of(CHECK_EVERY) {
                 self.check();
             }
-            if self.status == Status::Running && step % self.curve_every == 0 {
+            if self.status == Status::Running && step.is_multiple_of(self.curve_every) {
                 self.record_point();
-                if self.points % self.spec.output.frame_every_points == 0 {
+                if self
+                    .points
+                    .is_multiple_of(self.spec.output.frame_every_points)
+                {
                     self.push_snapshot();
                 }
             }

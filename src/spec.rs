@@ -111,6 +111,10 @@ pub struct BeamSpec {
     pub gauge_offset_mm: f64,
     /// Strain gauge base length (mm).
     pub gauge_length_mm: f64,
+    /// Radius of the elastic zones around the supports and the load pad (mm), standing for the
+    /// steel bearing plates of a lab test so that the beam does not crush locally; default 1.5 D.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bearing_radius_mm: Option<f64>,
 }
 
 impl Default for BeamSpec {
@@ -125,6 +129,7 @@ impl Default for BeamSpec {
             load_velocity_mm_s: 1.0,
             gauge_offset_mm: 10.0,
             gauge_length_mm: 20.0,
+            bearing_radius_mm: None,
         }
     }
 }
@@ -941,7 +946,7 @@ impl Spec {
         }
         if c.errors.iter().all(|e| e.field != "particle_size_mm") {
             let sites = self.estimated_sites();
-            if !(sites <= limits.max_sites as f64) {
+            if sites.is_nan() || sites > limits.max_sites as f64 {
                 c.err(
                     "particle_size_mm",
                     format!(

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Every test of DLSM Lab, from a fresh clone: installs what the tests need, then runs them.
+# This is the README's test command; .ci/run calls it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TERM_COLOR=never
+step() { printf '\n=== %s ===\n' "$*"; }
+
+step "format and lints"
+cargo fmt --all -- --check
+cargo clippy --workspace --release --all-targets -- -D warnings
+
+# Services and tools that some tests need, installed by the project's own scripts.
+if [ -x scripts/setup-postgres.sh ]; then
+  step "PostgreSQL for the scale-out test"
+  scripts/setup-postgres.sh
+fi
+
+step "cargo tests (core, CLI, server)"
+cargo test --workspace --release
+
+if [ -x scripts/test-web.sh ]; then
+  step "browser lab (WASM + headless Chromium)"
+  scripts/test-web.sh
+fi
+echo
+echo "all tests passed"

@@ -1,0 +1,142 @@
+//! Bad specs are refused before any work, with an error naming the field.
+use dlsm::{Limits, Simulation, Spec};
+
+fn errors(text: &str) -> Vec<(String, String)> {
+    let spec = match Spec::from_json(text) {
+        Ok(s) => s,
+        Err(e) => return e.errors.into_iter().map(|f| (f.field, f.message)).collect(),
+    };
+    match Simulation::new(&spec, &Limits::default(), 1) {
+        Ok(_) => vec![],
+        Err(e) => e.errors.into_iter().map(|f| (f.field, f.message)).collect(),
+    }
+}
+
+fn assert_field(text: &str, field: &str) {
+    let e = errors(text);
+    assert!(
+        e.iter().any(|(f, _)| f == field),
+        "expected an error on {field} for {text}, got {e:?}"
+    );
+    for (_, m) in &e {
+        assert!(!m.is_empty());
+    }
+}
+
+const BEAM: &str = r#""scenario": {"kind": "three_point_bending"}"#;
+
+#[test]
+fn unknown_fields_are_refused_by_name() {
+    assert_field(
+        &format!(r#"{{{BEAM}, "particle_size": 5}}"#),
+        "particle_size",
+    );
+    assert_field(
+        r#"{"scenario": {"kind": "three_point_bending", "lenght_mm": 5}}"#,
+        "lenght_mm",
+    );
+    assert_field(
+        &format!(r#"{{{BEAM}, "law": {{"kind": "quasi_brittle", "zeta": 1}}}}"#),
+        "zeta",
+    );
+}
+
+#[test]
+fn negative_or_zero_sizes_are_refused() {
+    assert_field(
+        &format!(r#"{{{BEAM}, "particle_size_mm": -5}}"#),
+        "particle_size_mm",
+    );
+    assert_field(
+        &format!(r#"{{{BEAM}, "particle_size_mm": 0}}"#),
+        "particle_size_mm",
+    );
+    assert_field(
+        r#"{"scenario": {"kind": "three_point_bending", "depth_mm": -100}}"#,
+        "scenario.depth_mm",
+    );
+}
+
+#[test]
+fn a_poisson_ratio_that_makes_the_shear_spring_negative_is_refused() {
+    let e = errors(&format!(
+        r#"{{{BEAM}, "material": {{"grade": "C20", "nu": 0.4}}}}"#
+    ));
+    let m = &e
+        .iter()
+        .find(|(f, _)| f == "material.nu")
+        .expect("material.nu error")
+        .1;
+    assert!(m.contains("0.3333"), "message names the limit: {m}");
+    // 0.3 is fine in plane stress but not in plane strain (limit 1/4).
+    assert!(errors(&format!(r#"{{{BEAM}, "material": {{"nu": 0.3}}, "particle_size_mm": 10, "stop": {{"max_steps": 1}}}}"#)).is_empty());
+    assert_field(
+        &format!(r#"{{{BEAM}, "material": {{"nu": 0.3}}, "plane": "strain"}}"#),
+        "material.nu",
+    );
+}
+
+#[test]
+fn xi_at_or_below_the_bilinear_limit_is_refused() {
+    assert_field(
+        &format!(r#"{{{BEAM}, "law": {{"kind": "quasi_brittle", "xi": 0.375}}}}"#),
+        "law.xi",
+    );
+    assert_field(
+        &format!(r#"{{{BEAM}, "law": {{"kind": "quasi_brittle", "xi": 0.2}}}}"#),
+        "law.xi",
+    );
+}
+
+#[test]
+fn a_lattice_over_the_memory_limit_is_refused_with_the_smallest_allowed_size() {
+    let e = errors(&format!(r#"{{{BEAM}, "particle_size_mm": 0.01}}"#));
+    let m = &e
+        .iter()
+        .find(|(f, _)| f == "particle_size_mm")
+        .expect("size error")
+        .1;
+    assert!(m.contains("limit"), "{m}");
+}
+
+#[test]
+fn a_notch_deeper_than_the_beam_is_refused() {
+    assert_field(
+        r#"{"scenario": {"kind": "three_point_bending", "notch_depth_mm": 120}}"#,
+        "scenario.notch_depth_mm",
+    );
+}
+
+#[test]
+fn wrong_types_and_malformed_json_get_errors_not_panics() {
+    for text in [
+        "",
+        "{",
+        "[]",
+        "null",
+        r#"{"scenario": 5}"#,
+        r#"{"scenario": {"kind": "bogus"}}"#,
+        &format!(r#"{{{BEAM}, "particle_size_mm": "five"}}"#),
+        &format!(r#"{{{BEAM}, "seed": -1}}"#),
+        &format!(r#"{{{BEAM}, "seed": 1e400}}"#),
+        &format!(r#"{{{BEAM}, "particle_size_mm": 1e400}}"#),
+        &format!(r#"{{{BEAM}, "heterogeneity": {{"weibull_m": 0}}}}"#),
+        &format!(r#"{{{BEAM}, "solver": {{"time_step_s": -1}}}}"#),
+        &format!(r#"{{{BEAM}, "stop": {{"max_steps": 0}}}}"#),
+        r#"{"scenario": {"kind": "lining_in_rock", "block_size_mm": 100}}"#,
+        r#"{"scenario": {"kind": "uniaxial", "width_mm": 1e308, "height_mm": 1e308}}"#,
+    ] {
+        assert!(!errors(text).is_empty(), "accepted: {text}");
+    }
+}
+
+#[test]
+fn every_error_is_reported_at_once() {
+    let e = errors(&format!(
+        r#"{{{BEAM}, "particle_size_mm": -1, "law": {{"kind": "quasi_brittle", "xi": 0.1, "theta": -1}}}}"#
+    ));
+    let fields: Vec<&str> = e.iter().map(|(f, _)| f.as_str()).collect();
+    for f in ["particle_size_mm", "law.xi", "law.theta"] {
+        assert!(fields.contains(&f), "{f} missing in {fields:?}");
+    }
+}

@@ -1,0 +1,73 @@
+//! The notched beam: the quasi-brittle law gives a curved pre-peak load–CMOD curve, the brittle
+//! law a straight one (the paper's Figs. 7 and 12).
+mod common;
+use dlsm::sim::col;
+use serde_json::json;
+
+fn beam(law: serde_json::Value) -> dlsm::Simulation {
+    common::run(json!({
+        "scenario": {"kind": "three_point_bending", "load_velocity_mm_s": 1},
+        "particle_size_mm": 10,
+        "law": law,
+        "loading": {"control": "constant"},
+        "stop": {"load_drop_fraction": 0.7}
+    }))
+}
+
+/// Secant stiffness (load / CMOD) at 90% of the peak before the peak, over the initial stiffness.
+/// With `to_first_break`, "peak" means the load at which the first bond broke.
+fn secant_ratio(sim: &dlsm::Simulation, to_first_break: bool) -> f64 {
+    let load = sim.curve().column(col::LOAD).unwrap();
+    let cmod = sim.curve().column(col::CMOD).unwrap();
+    let broken = sim.curve().column(col::BROKEN).unwrap();
+    let (mut ipk, mut peak) =
+        load.iter()
+            .enumerate()
+            .fold((0, 0.0), |a, (i, &l)| if l > a.1 { (i, l) } else { a });
+    if to_first_break {
+        ipk = broken.iter().position(|&b| b > 0.0).unwrap();
+        peak = load[ipk];
+    }
+    // Initial stiffness: a least-squares slope over 15–40% of the peak on the way up.
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for i in 0..ipk {
+        if load[i] > 0.15 * peak && load[i] < 0.4 * peak {
+            sxy += load[i] * cmod[i];
+            sxx += cmod[i] * cmod[i];
+        }
+    }
+    let k0 = sxy / sxx;
+    let i90 = (0..ipk).find(|&i| load[i] >= 0.9 * peak).unwrap();
+    (load[i90] / cmod[i90]) / k0
+}
+
+#[test]
+fn quasi_brittle_pre_peak_is_curved_and_brittle_is_straight_until_it_cracks() {
+    let qb = beam(json!({"kind": "quasi_brittle", "theta": 1.5, "xi": 0.5}));
+    let br = beam(json!({"kind": "brittle", "u_ultimate_mm": 6e-4}));
+    // The brittle lattice is linear up to its first broken bond; after it, the beam still gains
+    // ~10% load while the crack grows from the notch (see docs/model.md).
+    let (rq, rb) = (secant_ratio(&qb, false), secant_ratio(&br, true));
+    assert!(rq < 0.9, "quasi-brittle secant ratio {rq}");
+    assert!(rb > 0.95, "brittle secant ratio {rb}");
+    for s in [&qb, &br] {
+        let sum = s.summary();
+        assert!(sum.peak_load_kN > 0.5, "peak {}", sum.peak_load_kN);
+        assert!(sum.broken_bonds > 0);
+        assert!(sum.cmod_at_peak_mm.unwrap() > 0.0);
+    }
+}
+
+#[test]
+fn brittle_peak_load_is_proportional_to_the_ultimate_deformation() {
+    let peaks: Vec<f64> = [4e-4, 8e-4]
+        .iter()
+        .map(|u| {
+            beam(json!({"kind": "brittle", "u_ultimate_mm": u}))
+                .summary()
+                .peak_load_kN
+        })
+        .collect();
+    let ratio = peaks[1] / peaks[0];
+    assert!((ratio - 2.0).abs() < 0.2, "{peaks:?}");
+}

@@ -1,0 +1,160 @@
+//! Same spec and seed: bit-identical curves and damage whatever the threads or row chunks, and the
+//! fast kernel agrees bit for bit with the straightforward reference step.
+mod common;
+use dlsm::kernel::{StepParams, StepReport, Stepper};
+use dlsm::model::State;
+use dlsm::reference::ReferenceSim;
+use dlsm::scenario::build;
+use dlsm::{Limits, Simulation};
+use serde_json::json;
+
+fn beam() -> serde_json::Value {
+    json!({
+        "scenario": {"kind": "three_point_bending", "load_velocity_mm_s": 20},
+        "particle_size_mm": 5,
+        "heterogeneity": {"weibull_m": 4.0},
+        "stop": {"cmod_mm": 0.15},
+        "seed": 7
+    })
+}
+
+fn run_with(threads: usize, chunks: usize) -> Simulation {
+    let mut sim = Simulation::with_chunks(
+        &common::spec(beam()),
+        &Limits::default(),
+        threads,
+        Some(chunks),
+    )
+    .unwrap();
+    sim.run();
+    sim
+}
+
+#[test]
+fn one_and_two_threads_give_bit_identical_curves_and_damage() {
+    let a = run_with(1, 1);
+    let b = run_with(2, 2);
+    let c = run_with(2, 5);
+    assert_eq!(b.threads_chunks(), 2);
+    assert!(
+        a.state
+            .damage
+            .iter()
+            .filter(|&&d| d > 0.0 && d < 1.0)
+            .count()
+            > 10,
+        "the test must damage the beam"
+    );
+    for other in [&b, &c] {
+        assert_eq!(a.state.step, other.state.step);
+        assert_eq!(a.curve().rows.len(), other.curve().rows.len());
+        for (ra, rb) in a.curve().rows.iter().zip(&other.curve().rows) {
+            for (x, y) in ra.iter().zip(rb) {
+                assert!(
+                    x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()),
+                    "curves differ: {x} vs {y}"
+                );
+            }
+        }
+        assert!(a.state.damage == other.state.damage, "damage differs");
+        assert!(
+            a.state.ux == other.state.ux && a.state.uy == other.state.uy,
+            "displacements differ"
+        );
+    }
+}
+
+#[test]
+fn the_same_seed_repeats_and_another_seed_differs() {
+    let a = common::run(beam());
+    let b = common::run(beam());
+    assert_eq!(a.curve(), b.curve());
+    let mut other = beam();
+    other["seed"] = json!(8);
+    let c = common::run(other);
+    assert_ne!(a.state.damage, c.state.damage);
+}
+
+/// Drive the fast kernel and the reference with the same model for `steps` steps.
+fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) {
+    let spec = common::spec(spec).filled();
+    let built = build(&spec).unwrap();
+    let m = &built.model;
+    let mut st = State::new(m);
+    let mut fast = Stepper::with_chunks(m, chunks, 1);
+    let mut reference = ReferenceSim::from_model(m);
+    let dt = 0.5 * dlsm::sim::critical_time_step(&built);
+    let mut rep = StepReport::default();
+    let mut damaged = false;
+    for n in 0..steps {
+        // A fast ramp so that bonds soften and break within the comparison.
+        let p = StepParams {
+            dt,
+            rate: 200.0 * (n as f64 / steps as f64),
+            alpha: 0.6,
+        };
+        fast.step(m, &mut st, p, &mut rep);
+        reference.step(p);
+    }
+    for (k, &s) in reference.site.iter().enumerate() {
+        assert_eq!(
+            st.ux[s].to_bits(),
+            reference.u[k][0].to_bits(),
+            "ux of particle {k}"
+        );
+        assert_eq!(
+            st.uy[s].to_bits(),
+            reference.u[k][1].to_bits(),
+            "uy of particle {k}"
+        );
+        assert_eq!(
+            st.vx[s].to_bits(),
+            reference.v[k][0].to_bits(),
+            "vx of particle {k}"
+        );
+    }
+    let lat = &m.lattice;
+    for (b, &(i, j, k)) in reference.bonds.iter().enumerate() {
+        let _ = j;
+        let s = reference.site[i];
+        assert_eq!(
+            st.damage[lat.bond_index(s, k)],
+            reference.damage[b],
+            "damage of bond {b}"
+        );
+        damaged |= reference.damage[b] > 0.0;
+    }
+    assert!(damaged, "the comparison should include damage");
+}
+
+#[test]
+fn fast_kernel_matches_the_reference_step_on_a_weibull_beam() {
+    compare_with_reference(
+        json!({"scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 60, "notch_depth_mm": 20},
+               "particle_size_mm": 4, "heterogeneity": {"weibull_m": 3.0}}),
+        3000,
+        3,
+    );
+}
+
+#[test]
+fn fast_kernel_matches_the_reference_step_with_aggregates_shear_damage_and_a_brittle_law() {
+    compare_with_reference(
+        json!({"scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 60, "notch_depth_mm": 20},
+               "particle_size_mm": 2, "law": {"kind": "brittle", "u_ultimate_mm": 4e-4, "u_shear_ultimate_mm": 8e-4},
+               "heterogeneity": {"aggregates": {"diameter_mm": 8, "area_fraction": 0.4}}}),
+        1500,
+        2,
+    );
+}
+
+#[test]
+fn fast_kernel_matches_the_reference_step_on_a_lining_in_rock() {
+    compare_with_reference(
+        json!({"scenario": {"kind": "lining_in_rock", "block_size_mm": 9000, "lambda": 0.5},
+               "material": {"grade": "C60"}, "particle_size_mm": 150,
+               "law": {"kind": "quasi_brittle", "shear_damage": true}}),
+        2000,
+        2,
+    );
+}
