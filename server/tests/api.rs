@@ -14,9 +14,17 @@ async fn bad_input_gets_json_errors_with_the_right_status() {
 
     let r = post_json(a, "/api/jobs", "{\"scenario\": ").await;
     assert_eq!(r.status, 400, "{}", r.text());
-    assert!(r.json()["error"].as_str().unwrap().contains("malformed JSON"));
+    assert!(r.json()["error"]
+        .as_str()
+        .unwrap()
+        .contains("malformed JSON"));
 
-    let r = post_json(a, "/api/jobs", r#"{"scenario": {"kind": "uniaxial"}, "colour": 1}"#).await;
+    let r = post_json(
+        a,
+        "/api/jobs",
+        r#"{"scenario": {"kind": "uniaxial"}, "colour": 1}"#,
+    )
+    .await;
     assert_eq!(r.status, 422, "{}", r.text());
     assert_eq!(r.json()["fields"][0]["field"], "colour");
 
@@ -30,12 +38,23 @@ async fn bad_input_gets_json_errors_with_the_right_status() {
     let v = r.json();
     assert_eq!(v["fields"][0]["field"], "particle_size_mm");
     // The allowed range is in the message.
-    assert!(v["fields"][0]["message"].as_str().unwrap().contains("(0,"), "{v}");
+    assert!(
+        v["fields"][0]["message"].as_str().unwrap().contains("(0,"),
+        "{v}"
+    );
     assert!(v["error"].is_string());
 
-    let r = post_json(a, "/api/jobs", r#"{"scenario": {"kind": "uniaxial", "width_mm": "wide"}}"#).await;
+    let r = post_json(
+        a,
+        "/api/jobs",
+        r#"{"scenario": {"kind": "uniaxial", "width_mm": "wide"}}"#,
+    )
+    .await;
     assert_eq!(r.status, 422, "{}", r.text());
-    let msg = r.json()["fields"][0]["message"].as_str().unwrap().to_string();
+    let msg = r.json()["fields"][0]["message"]
+        .as_str()
+        .unwrap()
+        .to_string();
     assert!(msg.contains("invalid type"), "{msg}");
 
     // Over the server's lattice limit.
@@ -74,7 +93,12 @@ async fn bad_input_gets_json_errors_with_the_right_status() {
     assert_eq!(r.status, 422);
     assert_eq!(r.json()["fields"][0]["field"], "grade");
 
-    let r = post_json(a, "/api/sweeps", r#"{"spec": {"scenario": {"kind": "uniaxial"}}, "vary": {"seed": 3}}"#).await;
+    let r = post_json(
+        a,
+        "/api/sweeps",
+        r#"{"spec": {"scenario": {"kind": "uniaxial"}}, "vary": {"seed": 3}}"#,
+    )
+    .await;
     assert_eq!(r.status, 422, "{}", r.text());
     assert_eq!(r.json()["fields"][0]["field"], "vary.seed");
     let r = post_json(
@@ -94,7 +118,10 @@ async fn jobs_are_accepted_listed_and_cancelled() {
     assert_eq!(r.status, 201);
     let id = r.json()["id"].as_str().unwrap().to_string();
     assert_eq!(r.json()["status"], "queued");
-    assert_eq!(r.header("location"), Some(format!("/api/jobs/{id}").as_str()));
+    assert_eq!(
+        r.header("location"),
+        Some(format!("/api/jobs/{id}").as_str())
+    );
     assert!(uuid::Uuid::parse_str(&id).is_ok());
     let id2 = submit(a, UNIAXIAL_SPEC).await;
     assert_ne!(id, id2);
@@ -128,16 +155,29 @@ async fn jobs_are_accepted_listed_and_cancelled() {
         .collect();
     assert_eq!(
         kinds,
-        ["uniaxial", "three_point_bending", "lining_test", "lining_in_rock"]
+        [
+            "uniaxial",
+            "three_point_bending",
+            "lining_test",
+            "lining_in_rock"
+        ]
     );
-    assert!(p["grades"].as_array().unwrap().iter().any(|g| g["name"] == "C60"));
+    assert!(p["grades"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|g| g["name"] == "C60"));
     // A preset spec is itself a valid job.
     let spec = p["scenarios"][0]["spec"].to_string();
     assert_eq!(post_json(a, "/api/jobs", &spec).await.status, 201);
 
-    let v = post_json(a, "/api/params", r#"{"grade": "C60", "particle_size_mm": 50}"#)
-        .await
-        .json();
+    let v = post_json(
+        a,
+        "/api/params",
+        r#"{"grade": "C60", "particle_size_mm": 50}"#,
+    )
+    .await
+    .json();
     // Table 4 of the paper (corrected), as the core's own test.
     assert!((v["u_ultimate_mm"].as_f64().unwrap() - 0.0664).abs() < 1e-4);
     assert!((v["delta1"].as_f64().unwrap() - 0.1122).abs() < 1e-4);
@@ -261,7 +301,9 @@ async fn openapi_document_matches_the_routes() {
         let body: &[u8] = match route.as_str() {
             "POST /api/jobs" => UNIAXIAL_SPEC.as_bytes(),
             "POST /api/params" => b"{}",
-            "POST /api/sweeps" => br#"{"spec": {"scenario": {"kind": "uniaxial"}}, "vary": {"seed": [1, 2]}}"#,
+            "POST /api/sweeps" => {
+                br#"{"spec": {"scenario": {"kind": "uniaxial"}}, "vary": {"seed": [1, 2]}}"#
+            }
             _ => b"",
         };
         let r = http(a, method, &path, Some(body)).await;

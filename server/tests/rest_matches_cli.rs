@@ -22,7 +22,11 @@ async fn rest_job_equals_a_direct_run() {
             sim.take_frames();
         }
         let summary = serde_json::to_value(sim.summary()).unwrap();
-        (summary, sim.curve().to_csv(), sim.snapshot().encode_keyframe())
+        (
+            summary,
+            sim.curve().to_csv(),
+            sim.snapshot().encode_keyframe(),
+        )
     });
 
     let view = wait_finished(a, &id, Duration::from_secs(120)).await;
@@ -48,7 +52,12 @@ async fn rest_job_equals_a_direct_run() {
     let first = get(a, &format!("/api/jobs/{id}/frames/0")).await;
     let f0 = dlsm::frame::decode(&first.body, None).unwrap();
     assert_eq!(f0.step, 0);
-    assert_eq!(get(a, &format!("/api/jobs/{id}/frames/{frames}")).await.status, 404);
+    assert_eq!(
+        get(a, &format!("/api/jobs/{id}/frames/{frames}"))
+            .await
+            .status,
+        404
+    );
 
     let r = get(a, &format!("/api/jobs/{id}/vtk.zip")).await;
     assert_eq!(r.status, 200);

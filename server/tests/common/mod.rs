@@ -87,7 +87,14 @@ fn parse(raw: &[u8]) -> Answer {
         .expect("an HTTP head");
     let head = String::from_utf8_lossy(&raw[..end]).to_string();
     let mut lines = head.split("\r\n");
-    let status: u16 = lines.next().unwrap().split(' ').nth(1).unwrap().parse().unwrap();
+    let status: u16 = lines
+        .next()
+        .unwrap()
+        .split(' ')
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
     let headers: Vec<(String, String)> = lines
         .filter_map(|l| l.split_once(':'))
         .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
@@ -145,7 +152,10 @@ pub async fn wait_finished(addr: SocketAddr, id: &str, timeout: Duration) -> Val
                 return v;
             }
         }
-        assert!(t0.elapsed() < timeout, "job {id} did not finish in {timeout:?}");
+        assert!(
+            t0.elapsed() < timeout,
+            "job {id} did not finish in {timeout:?}"
+        );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
 }
@@ -184,7 +194,8 @@ pub async fn wait_healthy(addr: SocketAddr, timeout: Duration) {
         if let Ok(Ok(mut s)) =
             tokio::time::timeout(Duration::from_secs(1), tokio::net::TcpStream::connect(addr)).await
         {
-            let req = format!("GET /api/health HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
+            let req =
+                format!("GET /api/health HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
             if s.write_all(req.as_bytes()).await.is_ok() {
                 let mut raw = Vec::new();
                 let _ = s.read_to_end(&mut raw).await;
@@ -193,7 +204,10 @@ pub async fn wait_healthy(addr: SocketAddr, timeout: Duration) {
                 }
             }
         }
-        assert!(t0.elapsed() < timeout, "server at {addr} never became healthy");
+        assert!(
+            t0.elapsed() < timeout,
+            "server at {addr} never became healthy"
+        );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
 }
