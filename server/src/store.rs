@@ -81,6 +81,8 @@ pub struct JobRow {
     pub attempts: i64,
     pub completions: i64,
     pub lease_owner: Option<String>,
+    /// The worker that last claimed the job (kept after it ends).
+    pub ran_by: Option<String>,
 }
 
 /// What a runner reports while a job runs (also renews its lease).
@@ -108,7 +110,7 @@ pub fn now_ms() -> i64 {
 }
 
 const JOB_COLUMNS: &str = "id, created_ms, status, spec, sweep_id, sweep_values, progress, step, \
-    started_ms, finished_ms, eta_s, error, frames, log_bytes, attempts, completions, lease_owner";
+    started_ms, finished_ms, eta_s, error, frames, log_bytes, attempts, completions, lease_owner, ran_by";
 
 const SCHEMA: &[&str] = &[
     "CREATE TABLE IF NOT EXISTS jobs (
@@ -132,7 +134,8 @@ const SCHEMA: &[&str] = &[
         completions BIGINT NOT NULL DEFAULT 0,
         lease_owner TEXT,
         lease_until_ms BIGINT,
-        cancel_requested BIGINT NOT NULL DEFAULT 0
+        cancel_requested BIGINT NOT NULL DEFAULT 0,
+        ran_by TEXT
     )",
     "CREATE INDEX IF NOT EXISTS jobs_by_status ON jobs (status, created_ms)",
     "CREATE INDEX IF NOT EXISTS jobs_by_created ON jobs (created_ms)",
@@ -164,6 +167,7 @@ fn job_from_row(r: &AnyRow) -> Result<JobRow, sqlx::Error> {
         attempts: r.try_get("attempts")?,
         completions: r.try_get("completions")?,
         lease_owner: r.try_get("lease_owner")?,
+        ran_by: r.try_get("ran_by")?,
     })
 }
 
@@ -312,7 +316,7 @@ impl Store {
             Backend::Sqlite => "",
         };
         let q = format!(
-            "UPDATE jobs SET status = 'running', lease_owner = $1, lease_until_ms = $2, \
+            "UPDATE jobs SET status = 'running', lease_owner = $1, ran_by = $1, lease_until_ms = $2, \
                started_ms = $3, attempts = attempts + 1, progress = 0, step = 0, frames = 0, \
                log_bytes = 0, eta_s = NULL \
              WHERE id = (SELECT id FROM jobs \

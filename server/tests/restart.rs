@@ -21,7 +21,13 @@ impl Drop for Server {
 
 fn serve(data: &Path, port: u16) -> Server {
     let child = Command::new(dlsm_bin())
-        .args(["serve", "--addr", &format!("127.0.0.1:{port}"), "--jobs", "1"])
+        .args([
+            "serve",
+            "--addr",
+            &format!("127.0.0.1:{port}"),
+            "--jobs",
+            "1",
+        ])
         .arg("--data-dir")
         .arg(data)
         .arg("--web-dir")

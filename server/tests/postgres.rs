@@ -1,0 +1,205 @@
+//! Scale-out: one API server (running nothing itself) and two `dlsm worker` processes on one
+//! PostgreSQL run a sweep of 6 jobs; each job runs exactly once, both workers take part, and the
+//! API server streams a job that a worker runs.
+//!
+//! Needs PostgreSQL on loopback: `scripts/setup-postgres.sh` installs and starts it (the test
+//! runs it when it cannot connect). `DLSM_PG_URL` overrides the URL; `DLSM_SKIP_PG=1` skips.
+
+mod common;
+
+use common::*;
+use futures_util::StreamExt;
+use serde_json::Value;
+use sqlx::Executor;
+use std::collections::HashSet;
+use std::net::SocketAddr;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use tokio_tungstenite::tungstenite::Message;
+
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn dlsm(args: &[&str], data: &Path) -> Proc {
+    Proc(
+        Command::new(dlsm_bin())
+            .args(args)
+            .arg("--data-dir")
+            .arg(data)
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start dlsm"),
+    )
+}
+
+async fn admin_pool(url: &str) -> Result<sqlx::AnyPool, sqlx::Error> {
+    sqlx::any::install_default_drivers();
+    sqlx::any::AnyPoolOptions::new()
+        .max_connections(1)
+        .acquire_timeout(Duration::from_secs(5))
+        .connect(url)
+        .await
+}
+
+/// Connect, setting PostgreSQL up first if it is not there.
+async fn postgres(url: &str) -> sqlx::AnyPool {
+    if let Ok(p) = admin_pool(url).await {
+        return p;
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/setup-postgres.sh");
+    eprintln!("no PostgreSQL at {url}; running {}", script.display());
+    let ok = Command::new("bash")
+        .arg(&script)
+        .status()
+        .expect("run setup-postgres.sh");
+    assert!(ok.success(), "scripts/setup-postgres.sh failed");
+    admin_pool(url)
+        .await
+        .unwrap_or_else(|e| panic!("PostgreSQL at {url} is not reachable after set-up: {e}"))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn api_server_and_two_workers_run_a_sweep_once_each() {
+    if std::env::var("DLSM_SKIP_PG").as_deref() == Ok("1") {
+        eprintln!("SKIPPED: the PostgreSQL scale-out test (DLSM_SKIP_PG=1)");
+        return;
+    }
+    let base_url = std::env::var("DLSM_PG_URL")
+        .unwrap_or_else(|_| "postgres://dlsm:dlsm@127.0.0.1:5432/dlsm".to_string());
+    let admin = postgres(&base_url).await;
+    // A database of its own, so runs never see each other's jobs.
+    let db = format!("dlsm_test_{}", uuid::Uuid::new_v4().simple());
+    admin
+        .execute(format!("CREATE DATABASE {db}").as_str())
+        .await
+        .unwrap();
+    let (prefix, _) = base_url.rsplit_once('/').unwrap();
+    let url = format!("{prefix}/{db}");
+
+    let dir = tempfile::tempdir().unwrap();
+    // Workers and the API server share the data directory (frames, as on a shared volume).
+    let data = dir.path().join("data");
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let api = dlsm(
+        &[
+            "serve",
+            "--addr",
+            &addr.to_string(),
+            "--db",
+            &url,
+            "--jobs",
+            "0",
+        ],
+        &data,
+    );
+    wait_healthy(addr, Duration::from_secs(60)).await;
+    let workers: Vec<Proc> = (0..2)
+        .map(|_| dlsm(&["worker", "--db", &url, "--jobs", "1"], &data))
+        .collect();
+
+    let health = get(addr, "/api/health").await.json();
+    assert_eq!(health["store"], "postgres");
+    let r = post_json(
+        addr,
+        "/api/sweeps",
+        &format!(
+            r#"{{"spec": {BEAM_SPEC}, "vary": {{"seed": [1, 2, 3], "material.grade": ["C20", "C40"]}}}}"#
+        ),
+    )
+    .await;
+    assert_eq!(r.status, 201, "{}", r.text());
+    let sweep = r.json();
+    let sweep_id = sweep["id"].as_str().unwrap().to_string();
+    let ids: Vec<String> = sweep["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(ids.len(), 6);
+
+    // The API server streams the last job live although a worker runs it.
+    let url_ws = format!("ws://{addr}/api/jobs/{}/stream", ids[5]);
+    let (mut ws, _) = tokio_tungstenite::connect_async(url_ws).await.unwrap();
+    let mut frames = 0;
+    let mut final_status = Value::Null;
+    let mut points = 0;
+    while let Some(m) = tokio::time::timeout(Duration::from_secs(120), ws.next())
+        .await
+        .expect("the stream stalls")
+    {
+        match m.unwrap() {
+            Message::Binary(b) if b[5] != dlsm::frame::KIND_LATTICE => frames += 1,
+            Message::Text(t) => {
+                let v: Value = serde_json::from_str(&t).unwrap();
+                if v["type"] == "points" {
+                    points += v["rows"].as_array().unwrap().len();
+                }
+                if v["final"] == true {
+                    final_status = v;
+                }
+            }
+            Message::Close(_) => break,
+            _ => {}
+        }
+    }
+    assert_eq!(final_status["status"], "done", "{final_status}");
+    assert!(
+        frames >= 1 && points > 10,
+        "{frames} frames, {points} points"
+    );
+
+    let t0 = Instant::now();
+    let view = loop {
+        let v = get(addr, &format!("/api/sweeps/{sweep_id}")).await.json();
+        if v["status"] != "queued" && v["status"] != "running" {
+            break v;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(180),
+            "the sweep did not finish: {v}"
+        );
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    };
+    assert_eq!(view["status"], "done", "{view}");
+    assert_eq!(view["done"], 6);
+    let rows = view["table"]["rows"].as_array().unwrap();
+    let col = |name: &str| {
+        view["table"]["columns"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|c| c == name)
+            .unwrap()
+    };
+    for r in rows {
+        assert!(r[col("peak_load_kN")].as_f64().unwrap() > 0.0);
+    }
+    drop(workers);
+    drop(api);
+
+    let store = dlsm_server::store::Store::open(Some(&url), &data)
+        .await
+        .unwrap();
+    let mut ran_by = HashSet::new();
+    for id in &ids {
+        let row = store.job(id).await.unwrap().unwrap();
+        assert_eq!(row.attempts, 1, "job {id} was claimed once");
+        assert_eq!(row.completions, 1, "job {id} completed once");
+        ran_by.insert(row.ran_by.unwrap());
+    }
+    assert_eq!(ran_by.len(), 2, "both workers ran jobs: {ran_by:?}");
+    drop(store);
+    let _ = admin
+        .execute(format!("DROP DATABASE IF EXISTS {db} WITH (FORCE)").as_str())
+        .await;
+}
