@@ -11,7 +11,7 @@
 
 use crate::lattice::{Lattice, ABSENT, DIRS};
 use crate::law::damage;
-use crate::model::{BcRule, Dof, Model, State, NO_BC};
+use crate::model::{Dof, Model, State, NO_BC};
 
 /// Per-row energy increments and totals, reduced in row order after the step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -169,10 +169,6 @@ pub fn integrate_dof(
     }
 }
 
-const FREE: BcRule = BcRule {
-    x: Dof::Free,
-    y: Dof::Free,
-};
 
 /// What the step needs besides the state.
 #[derive(Clone, Copy, Debug)]
@@ -242,6 +238,13 @@ struct ChunkMut<'a> {
 }
 
 /// Cluster strain (εxx, εyy, εxy) of every site of row j into `out` (layout [comp][i]).
+/// `n` values of `v` from `start`: the loops below index only such windows, so the bounds are
+/// checked once per row instead of once per access.
+#[inline(always)]
+fn window(v: &[f64], start: usize, n: usize) -> &[f64] {
+    &v[start..start + n]
+}
+
 fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
     let lat = &sh.model.lattice;
     let nx = lat.nx;
@@ -250,22 +253,30 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
         return;
     }
     let off = Lattice::offsets(nx, j % 2 == 1);
-    let (ux, uy) = (sh.ux, sh.uy);
     let w = &sh.model.table.w;
+    // Every slice below covers the row's real sites (columns 1..nx-1), shifted by a neighbour
+    // offset; cutting them to one length up front lets the loop run without bounds checks.
+    let n = nx - 2;
+    let r0 = j * nx + 1;
+    let at = |o: isize| (r0 as isize + o) as usize;
+    let (ux0, uy0) = (&sh.ux[r0..r0 + n], &sh.uy[r0..r0 + n]);
+    let nbx: [&[f64]; 6] = std::array::from_fn(|k| window(sh.ux, at(off[k]), n));
+    let nby: [&[f64]; 6] = std::array::from_fn(|k| window(sh.uy, at(off[k]), n));
+    let mask = &sh.mask[r0..r0 + n];
+    let mat = &lat.site_material[r0..r0 + n];
     let (exx, rest) = out.split_at_mut(nx);
     let (eyy, exy) = rest.split_at_mut(nx);
-    for i in 1..nx - 1 {
-        let s = j * nx + i;
-        if lat.site_material[s] == ABSENT {
+    let (exx, eyy, exy) = (&mut exx[1..1 + n], &mut eyy[1..1 + n], &mut exy[1..1 + n]);
+    for i in 0..n {
+        if mat[i] == ABSENT {
             continue;
         }
-        let wm = &w[sh.mask[s] as usize];
-        let (u0, v0) = (ux[s], uy[s]);
+        let wm = &w[mask[i] as usize];
+        let (u0, v0) = (ux0[i], uy0[i]);
         let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
         for k in 0..6 {
-            let t = (s as isize + off[k]) as usize;
-            let dx = ux[t] - u0;
-            let dy = uy[t] - v0;
+            let dx = nbx[k][i] - u0;
+            let dy = nby[k][i] - v0;
             gxx += wm[k][0] * dx;
             gxy += wm[k][1] * dx;
             gyx += wm[k][0] * dy;
@@ -308,36 +319,41 @@ fn bond_row(
     let mut events = Vec::new();
     let [d0, d1, d2] = dmg;
     let mut dmg_dirs = [d0, d1, d2];
+    let n_real = nx - 2;
+    let r0 = j * nx + 1;
+    let present = &lat.bond_present[r0..r0 + n_real];
     for (k, dk) in dmg_dirs.iter_mut().enumerate().skip(k0) {
         let n = DIRS[k];
         let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
-        // The neighbour's strain: same row for E, next row for NE/NW.
-        let (nb_strain, nb_row_start) = if k == 0 {
-            (s_cur, j * nx)
-        } else {
-            (s_next, (j + 1) * nx)
-        };
-        for i in 1..nx - 1 {
-            let s = j * nx + i;
-            if lat.bond_present[s] & (1 << k) == 0 {
+        let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
+        // The neighbour's strain: same row for E, next row for NE/NW; its column is i + shift.
+        let (nb_strain, shift) = if k == 0 { (s_cur, 1isize) } else { (s_next, off[k] - nx as isize) };
+        let nb0 = (1 + shift) as usize;
+        let (nsx, nsy, nsxy) = (
+            &nb_strain[nb0..nb0 + n_real],
+            &nb_strain[nx + nb0..nx + nb0 + n_real],
+            &nb_strain[2 * nx + nb0..2 * nx + nb0 + n_real],
+        );
+        let (csx, csy, csxy) = (&s_cur[1..1 + n_real], &s_cur[nx + 1..nx + 1 + n_real], &s_cur[2 * nx + 1..2 * nx + 1 + n_real]);
+        let t0 = (r0 as isize + off[k]) as usize;
+        let (uxs, uys) = (&ux[r0..r0 + n_real], &uy[r0..r0 + n_real]);
+        let (uxt, uyt) = (&ux[t0..t0 + n_real], &uy[t0..t0 + n_real]);
+        let b0 = k * ns + r0;
+        let (cls, zeta) = (&m.bond_class[b0..b0 + n_real], &m.zeta[b0..b0 + n_real]);
+        let dk = &mut dk[1..1 + n_real];
+        for i in 0..n_real {
+            if present[i] & (1 << k) == 0 {
                 continue;
             }
-            let t = (s as isize + off[k]) as usize;
-            let it = t - nb_row_start;
-            let eb = [
-                0.5 * (s_cur[i] + nb_strain[it]),
-                0.5 * (s_cur[nx + i] + nb_strain[nx + it]),
-                0.5 * (s_cur[2 * nx + i] + nb_strain[2 * nx + it]),
-            ];
-            let b = k * ns + s;
-            let c = &sh.classes[m.bond_class[b] as usize];
+            let eb = [0.5 * (csx[i] + nsx[i]), 0.5 * (csy[i] + nsy[i]), 0.5 * (csxy[i] + nsxy[i])];
+            let c = &sh.classes[cls[i] as usize];
             let d_old = dk[i];
             let (f, d_new, e) = bond_response(
                 c,
-                m.zeta[b] as f64,
+                zeta[i] as f64,
                 d_old,
                 n,
-                [ux[t] - ux[s], uy[t] - uy[s]],
+                [uxt[i] - uxs[i], uyt[i] - uys[i]],
                 eb,
                 d,
                 sh.shear_damage,
@@ -352,7 +368,7 @@ fn bond_row(
                 let left = d_new as f64 >= exit && (d_old as f64) < exit;
                 if broke || left {
                     events.push(BondEvent {
-                        bond: b as u32,
+                        bond: (b0 + i) as u32,
                         broke,
                         left_cluster: left,
                     });
@@ -377,38 +393,51 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
     let base = c.r0 * nx;
     let sums = &mut c.rows[j - c.r0];
     // Row j-1 neighbours: SW owns the NE bond into this site, SE owns the NW bond.
-    let (sw, se) = if odd { (0isize, 1isize) } else { (-1, 0) };
-    let fe = |comp: usize, i: usize| f_cur[comp * nx + i];
-    let fne = |comp: usize, i: usize| f_cur[(2 + comp) * nx + i];
-    let fnw = |comp: usize, i: usize| f_cur[(4 + comp) * nx + i];
-    let pne = |comp: usize, i: usize| f_prev[(2 + comp) * nx + i];
-    let pnw = |comp: usize, i: usize| f_prev[(4 + comp) * nx + i];
-    for i in 1..nx - 1 {
-        let s = j * nx + i;
-        let mat = lat.site_material[s];
-        if mat == ABSENT {
+    let (sw, se) = if odd { (1usize, 2usize) } else { (0, 1) };
+    let n = nx - 2;
+    let r0 = j * nx + 1;
+    // Slices of the row's real sites: own bonds at column i, the west neighbour's E bond at i-1,
+    // the SW/SE neighbours' NE/NW bonds in the row below.
+    let col = |buf, comp: usize, from: usize| window(buf, comp * nx + from, n);
+    let (fex, fey) = (col(f_cur, 0, 1), col(f_cur, 1, 1));
+    let (fwx, fwy) = (col(f_cur, 0, 0), col(f_cur, 1, 0));
+    let (fnex, fney) = (col(f_cur, 2, 1), col(f_cur, 3, 1));
+    let (fnwx, fnwy) = (col(f_cur, 4, 1), col(f_cur, 5, 1));
+    let (pnex, pney) = (col(f_prev, 2, sw), col(f_prev, 3, sw));
+    let (pnwx, pnwy) = (col(f_prev, 4, se), col(f_prev, 5, se));
+    let mat = &lat.site_material[r0..r0 + n];
+    let bc = &m.bc_slot[r0..r0 + n];
+    let (ux, uy) = (&sh.ux[r0..r0 + n], &sh.uy[r0..r0 + n]);
+    let l0 = r0 - base;
+    let (vxs, vys) = (&mut c.vx[l0..l0 + n], &mut c.vy[l0..l0 + n]);
+    let (ux2, uy2) = (&mut c.ux2[l0..l0 + n], &mut c.uy2[l0..l0 + n]);
+    for i in 0..n {
+        let mt = mat[i];
+        if mt == ABSENT {
             continue;
         }
-        let isw = (i as isize + sw) as usize;
-        let ise = (i as isize + se) as usize;
-        let fx = fe(0, i) - fe(0, i - 1) + fne(0, i) + fnw(0, i) - pne(0, isw) - pnw(0, ise);
-        let fy = fe(1, i) - fe(1, i - 1) + fne(1, i) + fnw(1, i) - pne(1, isw) - pnw(1, ise);
-        let mass = m.mass[mat as usize];
-        let slot = m.bc_slot[s];
-        let rule = if slot == NO_BC {
-            FREE
+        let fx = fex[i] - fwx[i] + fnex[i] + fnwx[i] - pnex[i] - pnwx[i];
+        let fy = fey[i] - fwy[i] + fney[i] + fnwy[i] - pney[i] - pnwy[i];
+        let mass = m.mass[mt as usize];
+        let slot = bc[i];
+        let (vxo, vyo) = (vxs[i], vys[i]);
+        let (vx, vy) = if slot == NO_BC {
+            (
+                integrate_dof(Dof::Free, fx, vxo, mass, p.dt, p.rate, p.alpha, sums),
+                integrate_dof(Dof::Free, fy, vyo, mass, p.dt, p.rate, p.alpha, sums),
+            )
         } else {
             c.bcf[slot as usize - c.slot0] = [fx, fy];
-            m.bc_rules[m.bc_sites[slot as usize].1 as usize]
+            let rule = m.bc_rules[m.bc_sites[slot as usize].1 as usize];
+            (
+                integrate_dof(rule.x, fx, vxo, mass, p.dt, p.rate, p.alpha, sums),
+                integrate_dof(rule.y, fy, vyo, mass, p.dt, p.rate, p.alpha, sums),
+            )
         };
-        let l = s - base;
-        let (vxo, vyo) = (c.vx[l], c.vy[l]);
-        let vx = integrate_dof(rule.x, fx, vxo, mass, p.dt, p.rate, p.alpha, sums);
-        let vy = integrate_dof(rule.y, fy, vyo, mass, p.dt, p.rate, p.alpha, sums);
-        c.vx[l] = vx;
-        c.vy[l] = vy;
-        c.ux2[l] = sh.ux[s] + vx * p.dt;
-        c.uy2[l] = sh.uy[s] + vy * p.dt;
+        vxs[i] = vx;
+        vys[i] = vy;
+        ux2[i] = ux[i] + vx * p.dt;
+        uy2[i] = uy[i] + vy * p.dt;
         sums.kinetic += 0.5 * mass * (vx * vx + vy * vy);
     }
 }
