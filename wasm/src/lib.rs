@@ -1,0 +1,370 @@
+//! The DLSM core in WebAssembly: what the browser lab's Web Worker drives.
+//!
+//! A [`Lab`] is one run built from the same JSON spec as `dlsm run`. The worker steps it in
+//! batches and, between batches, hands the page the latest damage frame (the core's binary
+//! encoding, `src/frame.rs`), the curve points recorded since the last call and, at the end, the
+//! summary. [`params`] is the micro-parameter calculator behind the sliders.
+//!
+//! Everything that crosses into JavaScript is either bytes (`Uint8Array`), a flat `Float64Array`
+//! or a JSON string, so the JavaScript side needs no generated classes besides `Lab`.
+
+use dlsm::frame::{encode_lattice, Snapshot};
+use dlsm::material::{Grade, Plane};
+use dlsm::model::Dof;
+use dlsm::params::{micro_params, spring_stiffness, QuasiBrittleFactors, XI_MIN};
+use dlsm::{Limits, Simulation, Spec, SpecError};
+use serde::Serialize;
+use wasm_bindgen::prelude::*;
+
+/// Largest lattice (sites of the bounding grid) a browser run may have: memory and patience.
+pub const BROWSER_MAX_SITES: u64 = 250_000;
+
+/// The limits a spec must fit to run in the browser.
+pub fn browser_limits() -> Limits {
+    Limits {
+        max_sites: BROWSER_MAX_SITES,
+        ..Limits::default()
+    }
+}
+
+/// The field errors of a refused spec, as the JSON text `{"errors": [{"field", "message"}]}`.
+fn spec_error_json(e: &SpecError) -> String {
+    serde_json::to_string(e).unwrap_or_else(|_| "{\"errors\":[]}".into())
+}
+
+/// A refused spec as a JavaScript `Error` whose message lists every field and whose `fields`
+/// property holds the errors as objects (parsed from JSON on the JS side: `JSON.parse(e.fields)`).
+fn spec_error_js(e: &SpecError) -> JsValue {
+    let err = js_error(&e.to_string());
+    let _ = set_property(&err, "fields", &JsValue::from_str(&spec_error_json(e)));
+    err
+}
+
+#[wasm_bindgen]
+extern "C" {
+    #[wasm_bindgen(js_name = Error)]
+    fn new_js_error(message: &str) -> JsValue;
+    #[wasm_bindgen(js_namespace = Reflect, js_name = set, catch)]
+    fn reflect_set(target: &JsValue, key: &JsValue, value: &JsValue) -> Result<bool, JsValue>;
+}
+
+fn js_error(message: &str) -> JsValue {
+    #[cfg(target_arch = "wasm32")]
+    {
+        new_js_error(message)
+    }
+    #[cfg(not(target_arch = "wasm32"))]
+    {
+        let _ = message;
+        JsValue::NULL
+    }
+}
+
+fn set_property(target: &JsValue, key: &str, value: &JsValue) -> Result<bool, JsValue> {
+    #[cfg(target_arch = "wasm32")]
+    {
+        reflect_set(target, &JsValue::from_str(key), value)
+    }
+    #[cfg(not(target_arch = "wasm32"))]
+    {
+        let _ = (target, key, value);
+        Ok(false)
+    }
+}
+
+/// Parse and validate a spec for the browser; the native side of [`Lab::new`].
+pub fn build_simulation(spec_json: &str) -> Result<Simulation, SpecError> {
+    let spec = Spec::from_json(spec_json)?;
+    Simulation::new(&spec, &browser_limits(), 1)
+}
+
+/// One run in the browser.
+#[wasm_bindgen]
+pub struct Lab {
+    sim: Simulation,
+    /// Curve rows already handed out by [`Lab::new_points`].
+    points_sent: usize,
+    /// Snapshots recorded by the run and not yet handed out.
+    pending: std::collections::VecDeque<Snapshot>,
+}
+
+#[wasm_bindgen]
+impl Lab {
+    /// Build a run from a JSON spec; a bad spec throws an `Error` naming every refused field.
+    #[wasm_bindgen(constructor)]
+    pub fn new(spec_json: &str) -> Result<Lab, JsValue> {
+        let sim = build_simulation(spec_json).map_err(|e| spec_error_js(&e))?;
+        Ok(Lab {
+            sim,
+            points_sent: 0,
+            pending: Default::default(),
+        })
+    }
+
+    /// Take up to `batch` steps; returns how many were taken (0 once the run has ended).
+    pub fn step(&mut self, batch: u32) -> u32 {
+        let n = self.sim.advance(batch as u64) as u32;
+        self.pending.extend(self.sim.take_frames());
+        while self.pending.len() > 4096 {
+            self.pending.pop_front();
+        }
+        n
+    }
+
+    pub fn running(&self) -> bool {
+        self.sim.is_running()
+    }
+
+    /// 0–1 towards the nearest stop criterion.
+    pub fn progress(&self) -> f64 {
+        self.sim.progress()
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> f64 {
+        self.sim.state.step as f64
+    }
+
+    /// Bonds in the lattice (for throughput figures).
+    pub fn bonds(&self) -> u32 {
+        self.sim.built.model.lattice.count_bonds() as u32
+    }
+
+    /// The static lattice (kind-1 message: particle positions in mm, bond end points).
+    pub fn lattice(&self) -> Vec<u8> {
+        encode_lattice(&self.sim.built.model.lattice)
+    }
+
+    /// The current state as a keyframe (kind 2: damage per bond, displacements in mm).
+    pub fn frame(&self) -> Vec<u8> {
+        self.sim.snapshot().encode_keyframe()
+    }
+
+    /// The oldest recorded snapshot not yet handed out, as a keyframe; `undefined` when none.
+    pub fn next_recorded_frame(&mut self) -> Option<Vec<u8>> {
+        self.pending.pop_front().map(|s| s.encode_keyframe())
+    }
+
+    /// The curve's column names (JSON array of strings, units in the names).
+    pub fn columns(&self) -> String {
+        serde_json::to_string(&self.sim.curve().columns).unwrap_or_default()
+    }
+
+    /// Curve rows recorded since the last call, flattened row by row (`columns().length` per row).
+    pub fn new_points(&mut self) -> Vec<f64> {
+        let rows = &self.sim.curve().rows;
+        let out: Vec<f64> = rows[self.points_sent.min(rows.len())..]
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        self.points_sent = rows.len();
+        out
+    }
+
+    /// `summary.json` of the run so far (JSON text; `wall_seconds` is for the caller to fill in).
+    pub fn summary(&self) -> String {
+        serde_json::to_string(&self.sim.summary()).unwrap_or_default()
+    }
+
+    /// The spec with every default written out (JSON text).
+    pub fn filled_spec(&self) -> String {
+        serde_json::to_string(&self.sim.spec).unwrap_or_default()
+    }
+
+    /// Supports, loads and measuring points for the view (JSON text), see [`markers`].
+    pub fn markers(&self) -> String {
+        serde_json::to_string(&markers(&self.sim)).unwrap_or_default()
+    }
+}
+
+/// Where a marker is drawn: a particle (index in the lattice message's order) and its position.
+#[derive(Serialize, Debug, PartialEq)]
+pub struct Marker {
+    pub particle: u32,
+    pub x_mm: f64,
+    pub y_mm: f64,
+}
+
+/// What the view marks on the specimen.
+#[derive(Serialize, Debug, Default, PartialEq)]
+pub struct Markers {
+    /// Both directions held.
+    pub fixed: Vec<Marker>,
+    /// One direction held: rollers; `axis` 0 = x held, 1 = y held.
+    pub rollers: Vec<(Marker, u8)>,
+    /// Prescribed-velocity particles with their direction (unit vector) of loading.
+    pub loads: Vec<(Marker, [f64; 2])>,
+    /// Measuring points: name and the particles of the gauge (two ends).
+    pub gauges: Vec<(String, Marker, Marker)>,
+}
+
+/// Boundary conditions and probes of a run, in the lattice message's particle order.
+pub fn markers(sim: &Simulation) -> Markers {
+    let model = &sim.built.model;
+    let lat = &model.lattice;
+    let mut index = vec![u32::MAX; lat.sites()];
+    for (k, s) in lat.particles().enumerate() {
+        index[s] = k as u32;
+    }
+    let at = |s: usize| {
+        let p = lat.position(s);
+        Marker {
+            particle: index[s],
+            x_mm: p[0] * 1e3,
+            y_mm: p[1] * 1e3,
+        }
+    };
+    let mut m = Markers::default();
+    for &(s, r) in &model.bc_sites {
+        let s = s as usize;
+        let rule = model.bc_rules[r as usize];
+        let v = |d: Dof| match d {
+            Dof::Velocity(v) => v,
+            _ => 0.0,
+        };
+        let (vx, vy) = (v(rule.x), v(rule.y));
+        if vx != 0.0 || vy != 0.0 {
+            let n = (vx * vx + vy * vy).sqrt();
+            m.loads.push((at(s), [vx / n, vy / n]));
+            continue;
+        }
+        let held = |d: Dof| !matches!(d, Dof::Free);
+        match (held(rule.x), held(rule.y)) {
+            (true, true) => m.fixed.push(at(s)),
+            (true, false) => m.rollers.push((at(s), 0)),
+            (false, true) => m.rollers.push((at(s), 1)),
+            (false, false) => {}
+        }
+    }
+    let p = &sim.built.probes;
+    for (name, pair) in [
+        ("CMOD", p.cmod),
+        ("strain gauge", p.gauge),
+        ("axial gauge", p.axial),
+        ("lateral gauge", p.lateral),
+    ] {
+        if let Some(q) = pair {
+            m.gauges.push((name.to_string(), at(q.a), at(q.b)));
+        }
+    }
+    m
+}
+
+/// The micro-parameters for the sliders (JSON text): u' (mm), δ1, δ2, u_n* (mm), u_f (mm),
+/// k_n and k_s (N/m), and the material's E (GPa), ν, σ_t (MPa), G_F (N/m).
+///
+/// `plane` is `"stress"` or `"strain"`; a bad argument throws an `Error` saying which.
+#[wasm_bindgen]
+pub fn params(
+    grade: &str,
+    particle_size_mm: f64,
+    theta: f64,
+    xi: f64,
+    gamma: f64,
+    plane: &str,
+    thickness_mm: f64,
+) -> Result<String, JsValue> {
+    params_json(
+        grade,
+        particle_size_mm,
+        theta,
+        xi,
+        gamma,
+        plane,
+        thickness_mm,
+    )
+    .map_err(|e| js_error(&e))
+}
+
+/// The native side of [`params`].
+pub fn params_json(
+    grade: &str,
+    d_mm: f64,
+    theta: f64,
+    xi: f64,
+    gamma: f64,
+    plane: &str,
+    thickness_mm: f64,
+) -> Result<String, String> {
+    let g = Grade::parse(grade).ok_or_else(|| {
+        format!("grade: unknown grade {grade:?}; use one of C20, C40, C60, C80, C100, granite")
+    })?;
+    let plane = match plane {
+        "stress" => Plane::Stress,
+        "strain" => Plane::Strain,
+        _ => {
+            return Err(format!(
+                "plane: use \"stress\" or \"strain\"; got {plane:?}"
+            ))
+        }
+    };
+    if !(d_mm.is_finite() && d_mm > 0.0) {
+        return Err(format!(
+            "particle_size_mm: must be a positive number of mm; got {d_mm}"
+        ));
+    }
+    if !(xi.is_finite() && xi > XI_MIN) {
+        return Err(format!("xi: must exceed {XI_MIN}; got {xi}"));
+    }
+    if !(theta.is_finite() && theta > 0.0 && gamma.is_finite() && gamma > 0.0) {
+        return Err("theta and gamma must be positive".into());
+    }
+    if !(thickness_mm.is_finite() && thickness_mm > 0.0) {
+        return Err(format!(
+            "thickness_mm: must be positive; got {thickness_mm}"
+        ));
+    }
+    let m = g.properties();
+    let p = micro_params(&m, d_mm * 1e-3, &QuasiBrittleFactors { gamma, theta, xi });
+    let (kn, ks) = spring_stiffness(&m, plane, thickness_mm * 1e-3);
+    Ok(serde_json::json!({
+        "grade": g.name(),
+        "particle_size_mm": d_mm,
+        "theta": theta, "xi": xi, "gamma": gamma,
+        "u_ultimate_mm": p.u_ultimate_m * 1e3,
+        "delta1": p.delta1,
+        "delta2": p.delta2,
+        "u_peak_mm": p.u_peak_m * 1e3,
+        "u_final_opening_mm": p.u_final_opening_m * 1e3,
+        "beta": dlsm::params::BETA,
+        "k_n_N_m": kn,
+        "k_s_N_m": ks,
+        "E_GPa": m.youngs_modulus_pa / 1e9,
+        "nu": m.poisson_ratio,
+        "tensile_strength_MPa": m.tensile_strength_pa / 1e6,
+        "fracture_energy_N_m": m.fracture_energy_n_m,
+    })
+    .to_string())
+}
+
+/// Size of the lattice a spec would build, without building it (JSON text):
+/// `{"sites", "max_sites", "fits", "errors"}` where `errors` are the spec's field errors, if any.
+#[wasm_bindgen]
+pub fn check_spec(spec_json: &str) -> String {
+    check_spec_json(spec_json)
+}
+
+/// The native side of [`check_spec`].
+pub fn check_spec_json(spec_json: &str) -> String {
+    let (sites, errors) = match Spec::from_json(spec_json) {
+        Ok(spec) => (
+            spec.estimated_sites(),
+            spec.validate(&browser_limits()).err().map(|e| e.errors),
+        ),
+        Err(e) => (f64::NAN, Some(e.errors)),
+    };
+    serde_json::json!({
+        "sites": if sites.is_finite() { sites } else { 0.0 },
+        "max_sites": BROWSER_MAX_SITES,
+        "fits": errors.is_none(),
+        "errors": errors.unwrap_or_default(),
+    })
+    .to_string()
+}
+
+/// The crate's wasm-bindgen version, for the page's "about" line.
+#[wasm_bindgen]
+pub fn version() -> String {
+    env!("CARGO_PKG_VERSION").into()
+}

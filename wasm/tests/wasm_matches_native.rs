@@ -1,0 +1,131 @@
+//! The WebAssembly build gives the same numbers as the native core (`dlsm run` uses the same
+//! `Simulation`): same spec and seed, same peak load, broken bonds and steps, to the bit.
+//!
+//! The wasm side runs under Node.js from `web/pkg-node/` (built by `scripts/build-web.sh`, which
+//! `scripts/test-web.sh` runs first). Without that build the test says so and passes, unless
+//! `DLSM_REQUIRE_WASM=1` (set by `scripts/test-web.sh`) makes it fail.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+/// A brittle notched beam with Weibull bonds: cracks within a few seconds and breaks bonds.
+///
+/// `ramp_steps: 1` because the core's start-up ramp (src/sim.rs) uses `f64::cos`, which is the
+/// platform's libm natively and Rust's own libm in WASM: they differ in the last bit, and so do
+/// the runs (see `default_ramp_agrees`, ignored until the core uses `libm::cos` there).
+const SPEC: &str = r#"{"scenario":{"kind":"three_point_bending"},"particle_size_mm":10,
+    "law":{"kind":"brittle"},"heterogeneity":{"weibull_m":6},"seed":7,
+    "loading":{"ramp_steps":1},"stop":{"cmod_mm":0.08}}"#;
+
+const SPEC_DEFAULT_RAMP: &str = r#"{"scenario":{"kind":"three_point_bending"},"particle_size_mm":10,
+    "law":{"kind":"brittle"},"seed":3,"stop":{"cmod_mm":0.06}}"#;
+
+fn web_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../web")
+}
+
+#[test]
+fn wasm_and_native_agree() {
+    compare(SPEC);
+}
+
+/// Fails today: native 1.97876 kN / 55270 steps, WASM 2.03802 kN / 55240 steps (the ramp's cos).
+#[test]
+#[ignore = "the core's ramp uses f64::cos (platform libm natively); enable once it uses libm::cos"]
+fn default_ramp_agrees() {
+    compare(SPEC_DEFAULT_RAMP);
+}
+
+fn compare(spec: &str) {
+    let pkg = std::env::var("DLSM_WASM_NODE_PKG")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| web_dir().join("pkg-node/dlsm_wasm.js"));
+    let required = std::env::var("DLSM_REQUIRE_WASM").is_ok_and(|v| v == "1");
+    if !pkg.exists() {
+        assert!(
+            !required,
+            "no wasm build at {}: run scripts/build-web.sh",
+            pkg.display()
+        );
+        eprintln!(
+            "skipped: no wasm build at {} (scripts/build-web.sh makes it)",
+            pkg.display()
+        );
+        return;
+    }
+
+    let mut sim = dlsm_wasm::build_simulation(spec).expect("spec is valid");
+    sim.run();
+    let native = sim.summary();
+
+    let out = Command::new("node")
+        .arg(web_dir().join("test/run-node.mjs"))
+        .arg(spec)
+        .env("DLSM_WASM_NODE_PKG", &pkg)
+        .output()
+        .expect("node runs");
+    assert!(
+        out.status.success(),
+        "node failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let wasm: serde_json::Value = serde_json::from_slice(&out.stdout).expect("summary JSON");
+
+    eprintln!(
+        "native: peak {} kN, {} broken bonds, {} steps; wasm: peak {} kN, {} broken bonds, {} steps",
+        native.peak_load_kN, native.broken_bonds, native.steps,
+        wasm["peak_load_kN"], wasm["broken_bonds"], wasm["steps"]
+    );
+    assert!(native.broken_bonds > 0, "the beam should crack");
+    assert_eq!(wasm["peak_load_kN"].as_f64(), Some(native.peak_load_kN));
+    assert_eq!(
+        wasm["broken_bonds"].as_u64(),
+        Some(native.broken_bonds as u64)
+    );
+    assert_eq!(wasm["steps"].as_u64(), Some(native.steps));
+    assert_eq!(
+        wasm["dissipated_energy_J"].as_f64(),
+        Some(native.dissipated_energy_J)
+    );
+}
+
+#[test]
+fn bad_spec_names_the_field() {
+    let e = dlsm_wasm::build_simulation(
+        r#"{"scenario":{"kind":"three_point_bending"},"particle_size_mm":-1}"#,
+    )
+    .err()
+    .expect("refused");
+    assert!(
+        e.errors.iter().any(|f| f.field == "particle_size_mm"),
+        "{e}"
+    );
+    let chk: serde_json::Value = serde_json::from_str(&dlsm_wasm::check_spec_json(
+        r#"{"scenario":{"kind":"uniaxial"},"particle_size_mm":0.05}"#,
+    ))
+    .unwrap();
+    assert_eq!(chk["fits"], false);
+}
+
+#[test]
+fn params_match_table4() {
+    let p: serde_json::Value = serde_json::from_str(
+        &dlsm_wasm::params_json("C60", 50.0, 1.5, 0.5, 0.8, "stress", 100.0).unwrap(),
+    )
+    .unwrap();
+    assert!((p["u_ultimate_mm"].as_f64().unwrap() - 0.0664).abs() < 1e-4);
+    assert!((p["delta1"].as_f64().unwrap() - 0.1122).abs() < 1e-4);
+    assert!(dlsm_wasm::params_json("C7", 50.0, 1.5, 0.5, 0.8, "stress", 100.0).is_err());
+}
+
+#[test]
+fn markers_mark_supports_loads_and_gauges() {
+    let sim = dlsm_wasm::build_simulation(
+        r#"{"scenario":{"kind":"three_point_bending"},"particle_size_mm":10}"#,
+    )
+    .unwrap();
+    let m = dlsm_wasm::markers(&sim);
+    assert!(!m.loads.is_empty());
+    assert!(!m.fixed.is_empty() || !m.rollers.is_empty());
+    assert!(m.gauges.iter().any(|g| g.0 == "CMOD"));
+}

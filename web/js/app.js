@@ -1,0 +1,675 @@
+// DLSM Lab, the page: sliders → spec → a run in the Web Worker (or on the server) → view and curves.
+
+import init, { params as microParams, check_spec as checkSpec } from '../pkg/dlsm_wasm.js';
+import { decodeLattice, decodeFrame, damageCounts } from './frames.js';
+import { SpecimenView } from './view.js';
+import { Chart, CHARTS, RUN_COLOURS, drawLaw, fmt } from './charts.js';
+import { ServerRuns } from './server.js';
+
+const $ = (id) => document.getElementById(id);
+const GRADES = ['C20', 'C40', 'C60', 'C80', 'C100'];
+
+/** Per scenario: particle-size range (mm), default size and rate, share of the bounding box that
+ *  is specimen, and the steps a run takes at D = dRef (measured; steps grow as 1/D). */
+const SCN = {
+  three_point_bending: { name: 'Three-point bending', d: [2.5, 20], dDefault: 10, rate: 1, fill: 0.99, dRef: 10, stepsRef: 220000, plane: 'stress', thickness: 100 },
+  lining_test: { name: 'Lining load test', d: [10, 100], dDefault: 50, rate: 5, fill: 0.149, dRef: 50, stepsRef: 400000, plane: 'strain', thickness: 1000 },
+  lining_in_rock: { name: 'Lining in rock', d: [30, 100], dDefault: 100, rate: 5, fill: 0.9, dRef: 100, stepsRef: 400000, plane: 'strain', thickness: 1000 },
+  uniaxial: { name: 'Uniaxial test', d: [2, 25], dDefault: 5, rate: 10, fill: 1, dRef: 5, stepsRef: 150000, plane: 'stress', thickness: 100 },
+};
+
+const ui = {
+  kind: 'three_point_bending',
+  grade: 0,
+  law: 'quasi_brittle',
+  theta: 1.5,
+  xi: 0.5,
+  uult: 6,
+  d: 10,
+  weibull: 0,
+  seed: 1,
+  lambda: 1,
+  rate: 1,
+  where: 'browser',
+};
+/** The spec from the URL: fields the sliders do not control (stop criteria, geometry) survive. */
+let baseSpec = {};
+
+// ---------------------------------------------------------------- spec ↔ URL
+
+function buildSpec() {
+  const s = JSON.parse(JSON.stringify(baseSpec));
+  const c = SCN[ui.kind];
+  if (!s.scenario || s.scenario.kind !== ui.kind) s.scenario = { kind: ui.kind };
+  s.scenario.load_velocity_mm_s = round(ui.rate, 4);
+  if (ui.kind === 'lining_in_rock') s.scenario.lambda = ui.lambda;
+  else delete s.scenario.lambda;
+  s.material = { ...(s.material || {}), grade: GRADES[ui.grade] };
+  s.particle_size_mm = ui.d;
+  if (ui.law === 'brittle') {
+    s.law = { ...(s.law && s.law.kind === 'brittle' ? s.law : {}), kind: 'brittle', u_ultimate_mm: round(ui.uult * 1e-4, 8) };
+  } else {
+    s.law = { ...(s.law && s.law.kind === 'quasi_brittle' ? s.law : {}), kind: 'quasi_brittle', theta: ui.theta, xi: ui.xi };
+  }
+  s.heterogeneity = { ...(s.heterogeneity || {}) };
+  if (ui.weibull > 0) s.heterogeneity.weibull_m = ui.weibull; else delete s.heterogeneity.weibull_m;
+  if (!Object.keys(s.heterogeneity).length) delete s.heterogeneity;
+  s.seed = ui.seed;
+  void c;
+  return s;
+}
+
+function round(v, n) { const k = 10 ** n; return Math.round(v * k) / k; }
+
+function specToUi(s) {
+  baseSpec = s;
+  const k = s.scenario && s.scenario.kind;
+  if (SCN[k]) ui.kind = k;
+  const c = SCN[ui.kind];
+  const g = s.material && s.material.grade ? GRADES.indexOf(s.material.grade) : 0;
+  ui.grade = g >= 0 ? g : 0;
+  if (s.law && s.law.kind === 'brittle') {
+    ui.law = 'brittle';
+    if (s.law.u_ultimate_mm) ui.uult = s.law.u_ultimate_mm * 1e4;
+  } else {
+    ui.law = 'quasi_brittle';
+    if (s.law && s.law.theta) ui.theta = s.law.theta;
+    if (s.law && s.law.xi) ui.xi = s.law.xi;
+  }
+  ui.d = s.particle_size_mm || c.dDefault;
+  ui.weibull = (s.heterogeneity && s.heterogeneity.weibull_m) || 0;
+  ui.seed = s.seed ?? 1;
+  ui.lambda = (s.scenario && s.scenario.lambda) || 1;
+  ui.rate = (s.scenario && s.scenario.load_velocity_mm_s) || c.rate;
+}
+
+function writeUrl() {
+  const spec = buildSpec();
+  const h = '#spec=' + encodeURIComponent(JSON.stringify(spec)) + (ui.where === 'server' ? '&where=server' : '');
+  history.replaceState(null, '', h);
+}
+
+function readUrl() {
+  const h = new URLSearchParams(location.hash.slice(1));
+  const spec = h.get('spec');
+  if (spec) {
+    try { specToUi(JSON.parse(spec)); } catch (e) { console.warn('bad spec in the URL', e); }
+  } else {
+    specToUi({ scenario: { kind: 'three_point_bending' } });
+  }
+  if (h.get('where') === 'server') ui.where = 'server';
+}
+
+// ---------------------------------------------------------------- controls
+
+const dToSlider = (d) => { const [a, b] = SCN[ui.kind].d; return Math.round(1000 * Math.log(d / a) / Math.log(b / a)); };
+const sliderToD = (v) => { const [a, b] = SCN[ui.kind].d; const d = a * (b / a) ** (v / 1000); return d < 10 ? round(d, 1) : Math.round(d); };
+const magValue = () => Math.round(10 ** Number($('mag').value));
+
+function syncControls() {
+  for (const b of document.querySelectorAll('.scn')) b.classList.toggle('active', b.dataset.kind === ui.kind);
+  $('grade').value = ui.grade;
+  for (const r of document.querySelectorAll('input[name=law]')) r.checked = r.value === ui.law;
+  $('theta').value = ui.theta;
+  $('xi').value = ui.xi;
+  $('uult').value = ui.uult;
+  $('dsize').value = dToSlider(ui.d);
+  $('weibull').value = ui.weibull;
+  $('seed').value = ui.seed;
+  $('lambda').value = ui.lambda;
+  $('rate').value = Math.log10(ui.rate / SCN[ui.kind].rate);
+  for (const r of document.querySelectorAll('input[name=where]')) r.checked = r.value === ui.where;
+  showValues();
+}
+
+let measuredRate = Number(localStorage.getItem('dlsm.rate')) || 2.5e7; // bond-steps per second
+
+function showValues() {
+  const c = SCN[ui.kind];
+  $('grade-out').textContent = GRADES[ui.grade];
+  $('theta-out').textContent = ui.theta.toFixed(2);
+  $('xi-out').textContent = ui.xi.toFixed(2);
+  $('uult-out').textContent = `${ui.uult.toFixed(1)} ×10⁻⁴ mm`;
+  $('dsize-out').textContent = `${ui.d} mm`;
+  $('weibull-out').textContent = ui.weibull > 0 ? `m = ${ui.weibull}` : 'homogeneous';
+  $('lambda-out').textContent = ui.lambda.toFixed(2);
+  $('rate-out').textContent = `${fmt(ui.rate)} mm/s`;
+  for (const el of document.querySelectorAll('.qb')) el.hidden = ui.law !== 'quasi_brittle';
+  for (const el of document.querySelectorAll('.br')) el.hidden = ui.law !== 'brittle';
+  const rock = ui.kind === 'lining_in_rock';
+  $('s-lambda').classList.toggle('disabled', !rock);
+  $('lambda').disabled = !rock;
+  $('lambda-info').textContent = rock
+    ? `σh/σv = ${ui.lambda.toFixed(2)}: horizontal boundaries at ${fmt(ui.lambda * ui.rate)} mm/s, vertical at ${fmt(ui.rate)} mm/s`
+    : 'only for the lining in rock';
+  $('mag-out').textContent = `×${magValue()}`;
+  updateParams();
+  updateEstimate();
+  showWhere();
+}
+
+function updateParams() {
+  const c = SCN[ui.kind];
+  const th = (baseSpec.scenario && baseSpec.scenario.thickness_mm) || c.thickness;
+  let p;
+  try {
+    p = JSON.parse(microParams(GRADES[ui.grade], ui.d, ui.theta, ui.xi, 0.8, baseSpec.plane || c.plane, th));
+  } catch (e) {
+    $('micro').innerHTML = `<tr><td colspan=2>${e.message || e}</td></tr>`;
+    return;
+  }
+  $('grade-props').textContent = `E ${p.E_GPa} GPa · σt ${p.tensile_strength_MPa} MPa · GF ${p.fracture_energy_N_m} N/m · ν ${p.nu}`;
+  const rows = ui.law === 'brittle'
+    ? [['u′ (brittle)', `${fmt(ui.uult * 1e-4)} mm`], ['k_n', `${fmt(p.k_n_N_m)} N/m`], ['k_s', `${fmt(p.k_s_N_m)} N/m`]]
+    : [['u′', `${fmt(p.u_ultimate_mm)} mm`], ['δ₁', p.delta1.toFixed(4)], ['δ₂', p.delta2.toFixed(4)],
+      ['u*ₙ = δ₁u′', `${fmt(p.u_peak_mm)} mm`], ['k_n', `${fmt(p.k_n_N_m)} N/m`], ['k_s', `${fmt(p.k_s_N_m)} N/m`]];
+  $('micro').innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td data-param="${k}">${v}</td></tr>`).join('');
+  drawLaw($('lawplot'), ui.law === 'brittle' ? { brittle: true, u_ultimate_mm: ui.uult * 1e-4 } : p);
+}
+
+function updateEstimate() {
+  const c = SCN[ui.kind];
+  const chk = JSON.parse(checkSpec(JSON.stringify(buildSpec())));
+  const particles = Math.round(estimateParticles(buildSpec()) || chk.sites * c.fill);
+  const bonds = 3 * particles;
+  const learnt = Number(localStorage.getItem(`dlsm.steps.${ui.kind}`));
+  const steps = (learnt || c.stepsRef) * (c.dRef / ui.d);
+  const secs = (steps * bonds) / measuredRate;
+  const t = secs < 90 ? `${Math.max(1, Math.round(secs))} s` : `${Math.round(secs / 60)} min`;
+  const over = chk.sites > chk.max_sites;
+  $('dsize-info').innerHTML = `≈ ${particles.toLocaleString()} particles, ${bonds.toLocaleString()} bonds · run ≈ ${t} in this browser` +
+    `<br>browser limit: ${chk.max_sites.toLocaleString()} lattice sites${over ? ' — <b>too large here: run it on the server</b>' : ''}`;
+  const errs = chk.errors.filter((e) => !(ui.where === 'server' && over && e.field === 'particle_size_mm'));
+  $('spec-errors').textContent = errs.map((e) => `${e.field}: ${e.message}`).join('\n');
+  return { fits: chk.fits, errors: errs };
+}
+
+/** Particles of the specimen from its geometry (scenario defaults as in src/spec.rs). */
+function estimateParticles(spec) {
+  const s = spec.scenario, D = spec.particle_size_mm, row = D * Math.sqrt(3) / 2;
+  const rect = (w, h) => (w / D + 1) * (h / row + 1);
+  const area = (a) => a / (D * row);
+  switch (s.kind) {
+    case 'three_point_bending': {
+      const L = s.length_mm ?? 500, H = s.depth_mm ?? 100, n = s.notch_depth_mm ?? 40, nw = s.notch_width_mm ?? 2;
+      return rect(L, H) - (n / row) * Math.max(0, nw / D);
+    }
+    case 'uniaxial': return rect(s.width_mm ?? 100, s.height_mm ?? 200);
+    case 'lining_test': {
+      const ri = s.inner_radius_mm ?? 2700, t = s.lining_thickness_mm ?? 300;
+      return area(Math.PI * ((ri + t) ** 2 - ri ** 2));
+    }
+    case 'lining_in_rock': {
+      const ri = s.inner_radius_mm ?? 2700, b = s.block_size_mm ?? 15000;
+      return rect(b, b) - area(Math.PI * ri * ri);
+    }
+    default: return 0;
+  }
+}
+
+function showWhere() {
+  $('where-server').disabled = !server.available;
+}
+
+// ---------------------------------------------------------------- runs
+
+let runSeq = 0;
+const runs = [];           // finished runs kept for the overlay, newest first
+let current = null;        // the run on screen
+
+function newRun(spec, source) {
+  const c = SCN[spec.scenario.kind];
+  const lawName = spec.law.kind === 'brittle' ? 'brittle' : 'quasi-brittle';
+  const label = `${spec.material.grade} · ${lawName} · D ${spec.particle_size_mm}` +
+    (spec.scenario.kind === 'lining_in_rock' ? ` · λ ${spec.scenario.lambda}` : '') +
+    (spec.heterogeneity && spec.heterogeneity.weibull_m ? ` · m ${spec.heterogeneity.weibull_m}` : '');
+  return {
+    id: ++runSeq, spec, request: spec, kind: spec.scenario.kind, label, source, scenarioName: c.name,
+    colour: RUN_COLOURS[(runSeq - 1) % RUN_COLOURS.length],
+    columns: [], data: {}, frames: [], frameBytes: 0, summary: null, lattice: null, markers: null,
+    latest: null, steps: 0, progress: 0, running: true, overlay: true, done: false,
+  };
+}
+
+function addPoints(run, flat) {
+  const nc = run.columns.length;
+  if (!nc) return;
+  for (let r = 0; r + nc <= flat.length; r += nc) {
+    for (let j = 0; j < nc; j++) (run.data[run.columns[j]] ||= []).push(flat[r + j]);
+  }
+}
+
+const MAX_FRAME_BYTES = 150e6;
+function addFrame(run, buf) {
+  const f = decodeFrame(buf);
+  run.frames.push(f);
+  run.frameBytes += f.damage.byteLength + (f.disp ? f.disp.byteLength : 0);
+  // Bounded memory: thin the older half once over budget.
+  if (run.frameBytes > MAX_FRAME_BYTES && run.frames.length > 8) {
+    run.frames = run.frames.filter((_, i) => i % 2 === 0 || i === run.frames.length - 1);
+    run.frameBytes = run.frames.reduce((s, x) => s + x.damage.byteLength + (x.disp ? x.disp.byteLength : 0), 0);
+  }
+}
+
+// ---------------------------------------------------------------- worker
+
+const worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
+let workerReady = false;
+let playing = false;
+let pendingLoad = null;
+
+worker.onmessage = (e) => {
+  const m = e.data;
+  if (m.type === 'ready') {
+    workerReady = true;
+    if (pendingLoad) { worker.postMessage(pendingLoad); pendingLoad = null; }
+  } else if (m.type === 'loaded') {
+    if (!current || current.source !== 'browser') return;
+    current.columns = m.columns;
+    current.spec = m.spec;
+    current.lattice = decodeLattice(m.lattice);
+    current.markers = m.markers;
+    view.setLattice(current.lattice, current.markers);
+    $('busy').hidden = true;
+    setStatus(`ready: ${current.lattice.particles.toLocaleString()} particles, ${current.lattice.bonds.toLocaleString()} bonds — press Play`);
+    if (autoPlay) { autoPlay = false; play(); }
+  } else if (m.type === 'error') {
+    $('busy').hidden = true;
+    $('spec-errors').textContent = m.fields && m.fields.length ? m.fields.map((f) => `${f.field}: ${f.message}`).join('\n') : m.message;
+    setStatus('the spec was refused');
+    setPlaying(false);
+  } else if (m.type === 'tick') {
+    const run = current;
+    if (!run || run.source !== 'browser') return;
+    addPoints(run, new Float64Array(m.points));
+    for (const f of m.recorded) addFrame(run, f);
+    run.latest = decodeFrame(m.frame);
+    run.steps = m.steps;
+    run.progress = m.progress;
+    run.running = m.running;
+    if (m.summary) run.summary = m.summary;
+    if (m.rate > 0) run.rate = m.rate;
+    liveUpdate(run);
+  } else if (m.type === 'done') {
+    const run = current;
+    if (!run || run.source !== 'browser') return;
+    run.summary = m.summary;
+    run.running = false;
+    if (run.rate) { measuredRate = run.rate; localStorage.setItem('dlsm.rate', String(Math.round(run.rate))); }
+    finishRun(run);
+  }
+};
+
+let autoPlay = false;
+
+function loadRun() {
+  const spec = buildSpec();
+  setPlaying(false);
+  if (ui.where === 'server') {
+    current = newRun(spec, 'server');
+    view.setLattice({ particles: 0, bonds: 0, particleSize: 1, x: new Float32Array(), y: new Float32Array(), a: new Uint32Array(), b: new Uint32Array(), bbox: [0, 0, 1, 1] }, null);
+    setStatus('on the server: press Play to submit the job');
+    refreshCharts();
+    return;
+  }
+  current = newRun(spec, 'browser');
+  $('busy').hidden = false;
+  const msg = { type: 'load', spec };
+  if (workerReady) worker.postMessage(msg); else pendingLoad = msg;
+  setScrub();
+  refreshCharts();
+}
+
+function play() {
+  if (!current) return;
+  if (current.done) { autoPlay = true; loadRun(); return; }
+  if (current.source === 'server') { server.submit(current); setPlaying(true); return; }
+  worker.postMessage({ type: 'play' });
+  setPlaying(true);
+}
+
+function pause() {
+  if (current && current.source === 'browser') worker.postMessage({ type: 'pause' });
+  setPlaying(false);
+}
+
+function setPlaying(p) {
+  playing = p;
+  $('play').textContent = p ? '❚❚ Pause' : '▶ Play';
+  $('play').classList.toggle('playing', p);
+}
+
+// ---------------------------------------------------------------- live display
+
+let scrubIndex = -1;       // -1: live
+let hoverStep = null;
+let lastChartAt = 0;
+
+function liveUpdate(run) {
+  if (run !== current) return;
+  if (scrubIndex < 0 && hoverStep == null && run.latest) view.setFrame(run.latest);
+  const now = performance.now();
+  if (now - lastChartAt > 150 || !run.running) { lastChartAt = now; refreshCharts(); }
+  setScrub();
+  showHud(run);
+}
+
+function showHud(run) {
+  const f = shownFrame(run);
+  const counts = f ? damageCounts(f.damage) : { intact: 0, soft: 0, broken: 0 };
+  const s = run.summary || {};
+  const peak = s.peak_load_kN != null ? `${fmt(s.peak_load_kN)} kN` : '–';
+  $('hud').innerHTML = `${run.scenarioName} · ${view.renderer}<br>step ${Math.round(f ? f.step : run.steps).toLocaleString()}` +
+    ` · t ${f ? fmt(f.timeS) : 0} s<br>broken <b style="color:var(--broken)">${counts.broken}</b> · softening ${counts.soft}` +
+    `<br>peak load ${peak}` + (run.rate ? `<br>${fmt(run.rate)} bond-steps/s` : '');
+  $('progress-bar').style.width = `${Math.round(100 * (run.running ? run.progress : 1))}%`;
+  if (run.running && playing) setStatus(`running… ${Math.round(run.progress * 100)} %`);
+}
+
+function shownFrame(run) {
+  if (hoverStep != null) return nearestFrame(run, hoverStep) || run.latest;
+  if (scrubIndex >= 0) return run.frames[scrubIndex] || run.latest;
+  return run.latest;
+}
+
+function nearestFrame(run, step) {
+  const fr = run.frames;
+  if (!fr.length) return null;
+  let lo = 0, hi = fr.length - 1;
+  while (lo < hi) { const m = (lo + hi) >> 1; if (fr[m].step < step) lo = m + 1; else hi = m; }
+  if (lo > 0 && Math.abs(fr[lo - 1].step - step) < Math.abs(fr[lo].step - step)) lo--;
+  return fr[lo];
+}
+
+function finishRun(run) {
+  run.done = true;
+  run.running = false;
+  setPlaying(false);
+  refreshCharts();
+  showHud(run);
+  if (!runs.includes(run)) runs.unshift(run);
+  if (s0(run).status === 'done' && run.source === 'browser' && run.request.stop == null) {
+    // Learn how many steps this scenario takes, for the run-time estimate.
+    const c = SCN[run.kind];
+    localStorage.setItem(`dlsm.steps.${run.kind}`, String(Math.round(run.summary.steps * run.spec.particle_size_mm / c.dRef)));
+  }
+  while (runs.length > 12) runs.pop();
+  renderRuns();
+  setScrub();
+  const s = run.summary || {};
+  const status = s.status === 'failed' ? `failed: ${s.error}` : `done: ${s.stop_reason}`;
+  setStatus(`${status} · ${s.steps?.toLocaleString()} steps` + (s.wall_seconds ? ` in ${s.wall_seconds.toFixed(1)} s` : '') +
+    ` · peak ${fmt(s.peak_load_kN || 0)} kN · ${s.broken_bonds} broken bonds`);
+  document.body.dataset.runState = s.status === 'failed' ? 'failed' : 'done';
+}
+
+function s0(run) { return run.summary || {}; }
+
+function setStatus(t) { $('status-text').textContent = t; }
+
+// Charts: the live run and the ticked finished runs of the same scenario.
+const charts = [new Chart($('chart1'), onHover), new Chart($('chart2'), onHover)];
+function refreshCharts() {
+  if (!current) return;
+  const defs = CHARTS[current.kind];
+  const others = runs.filter((r) => r !== current && r.overlay && r.kind === current.kind);
+  const events = (current.summary && current.summary.crack_sequence) || [];
+  defs.forEach((d, i) => {
+    $(`chart${i + 1}-title`).textContent = d.title;
+    charts[i].update(d, [current, ...others], events);
+  });
+  $('events').innerHTML = events.slice(0, 12).map((e) => `<span class="ev">${e.location} · ${fmt(e.stress_MPa)} MPa · step ${e.step}</span>`).join('');
+}
+
+function onHover(step) {
+  if (!current || !current.frames.length) return;
+  hoverStep = step;
+  const f = shownFrame(current);
+  if (f) view.setFrame(f);
+  showHud(current);
+}
+
+function setScrub() {
+  const run = current;
+  const n = run ? run.frames.length : 0;
+  const s = $('scrub');
+  s.max = Math.max(0, n - 1);
+  s.disabled = n < 2;
+  if (scrubIndex < 0) s.value = s.max;
+  $('replay').disabled = n < 2;
+  $('live').disabled = scrubIndex < 0;
+  $('frame-label').textContent = scrubIndex < 0 ? (run && run.done ? 'end of run' : 'live') : `frame ${scrubIndex + 1}/${n} · step ${run.frames[scrubIndex].step}`;
+}
+
+let replayTimer = null;
+function replay() {
+  const run = current;
+  if (!run || run.frames.length < 2) return;
+  clearInterval(replayTimer);
+  scrubIndex = 0;
+  replayTimer = setInterval(() => {
+    if (run !== current || scrubIndex < 0) { clearInterval(replayTimer); return; }
+    view.setFrame(run.frames[scrubIndex]);
+    $('scrub').value = scrubIndex;
+    setScrub();
+    showHud(run);
+    scrubIndex++;
+    if (scrubIndex >= run.frames.length) { clearInterval(replayTimer); scrubIndex = run.frames.length - 1; setScrub(); }
+  }, Math.max(30, 4000 / run.frames.length));
+}
+
+function renderRuns() {
+  const ul = $('runs');
+  ul.innerHTML = '';
+  for (const r of runs) {
+    const li = document.createElement('li');
+    li.className = r === current ? 'current' : '';
+    const s = r.summary || {};
+    li.innerHTML = `<input type="checkbox" ${r.overlay ? 'checked' : ''} title="overlay">` +
+      `<span class="dot" style="background:${r.colour}"></span><span class="name">${r.scenarioName}: ${r.label}` +
+      `${r.source === 'server' ? ' · server' : ''}</span><span class="meta">${fmt(s.peak_load_kN || 0)} kN</span>` +
+      `<button class="small" title="show this run">open</button><button class="small" title="remove">✕</button>`;
+    const [cb] = li.getElementsByTagName('input');
+    const [open, del] = li.getElementsByTagName('button');
+    cb.onchange = () => { r.overlay = cb.checked; refreshCharts(); };
+    open.onclick = () => openRun(r);
+    del.onclick = () => { runs.splice(runs.indexOf(r), 1); renderRuns(); refreshCharts(); };
+    ul.appendChild(li);
+  }
+}
+
+function openRun(r) {
+  pause();
+  current = r;
+  scrubIndex = -1;
+  hoverStep = null;
+  if (r.lattice) view.setLattice(r.lattice, r.markers);
+  if (r.latest) view.setFrame(r.latest);
+  specToUi(r.request || r.spec);
+  syncControls();
+  writeUrl();
+  renderRuns();
+  refreshCharts();
+  setScrub();
+  showHud(r);
+}
+
+// ---------------------------------------------------------------- downloads
+
+function download(name, href) {
+  const a = document.createElement('a');
+  a.href = href;
+  a.download = name;
+  document.body.appendChild(a);
+  a.click();
+  a.remove();
+}
+
+function curvesCsv(run) {
+  const cols = run.columns;
+  const n = cols.length ? (run.data[cols[0]] || []).length : 0;
+  const lines = [cols.join(',')];
+  for (let i = 0; i < n; i++) lines.push(cols.map((c) => run.data[c][i]).join(','));
+  return lines.join('\n') + '\n';
+}
+
+// ---------------------------------------------------------------- wiring
+
+let view;
+let server;
+let reloadTimer = null;
+
+function changed() {
+  showValues();
+  writeUrl();
+  // A run in progress keeps going; any other state rebuilds the specimen for the new values.
+  const busy = current && current.steps > 0 && current.running;
+  if (busy) { setStatus('changes apply at Reset'); return; }
+  clearTimeout(reloadTimer);
+  reloadTimer = setTimeout(loadRun, 250);
+}
+
+function wire() {
+  for (const b of document.querySelectorAll('.scn')) {
+    b.onclick = () => {
+      if (ui.kind === b.dataset.kind) return;
+      ui.kind = b.dataset.kind;
+      baseSpec = { scenario: { kind: ui.kind } };
+      const c = SCN[ui.kind];
+      ui.d = c.dDefault;
+      ui.rate = c.rate;
+      syncControls();
+      forceReload();
+    };
+  }
+  const num = (id, key, f = Number) => $(id).addEventListener('input', () => { ui[key] = f($(id).value); changed(); });
+  num('grade', 'grade');
+  num('theta', 'theta');
+  num('xi', 'xi');
+  num('uult', 'uult');
+  num('weibull', 'weibull');
+  num('lambda', 'lambda');
+  num('seed', 'seed', (v) => Math.max(0, Math.floor(Number(v) || 0)));
+  $('dsize').addEventListener('input', () => { ui.d = sliderToD(Number($('dsize').value)); changed(); });
+  $('rate').addEventListener('input', () => { ui.rate = round(SCN[ui.kind].rate * 10 ** Number($('rate').value), 3); changed(); });
+  for (const r of document.querySelectorAll('input[name=law]')) r.onchange = () => { ui.law = r.value; changed(); };
+  for (const r of document.querySelectorAll('input[name=where]')) r.onchange = () => { ui.where = r.value; showValues(); writeUrl(); forceReload(); };
+  $('dice').onclick = () => { ui.seed = Math.floor(Math.random() * 1e6); syncControls(); changed(); };
+  $('play').onclick = () => (playing ? pause() : play());
+  $('step').onclick = () => {
+    if (!current || current.source !== 'browser') return;
+    if (current.done) return;
+    setPlaying(false);
+    worker.postMessage({ type: 'step', steps: 1000 });
+  };
+  $('reset').onclick = () => forceReload();
+  $('mag').addEventListener('input', () => { view.setMagnification(magValue()); $('mag-out').textContent = `×${magValue()}`; });
+  $('show-intact').onchange = () => view.setShowIntact($('show-intact').checked);
+  $('fit').onclick = () => view.fit();
+  $('png').onclick = () => download('dlsm-view.png', view.toPng(current ? `${current.scenarioName}: ${current.label}` : 'DLSM Lab'));
+  $('csv').onclick = () => {
+    if (!current) return;
+    const url = URL.createObjectURL(new Blob([curvesCsv(current)], { type: 'text/csv' }));
+    download(`dlsm-${current.kind}-curves.csv`, url);
+    setTimeout(() => URL.revokeObjectURL(url), 5000);
+  };
+  $('share').onclick = async () => {
+    writeUrl();
+    try { await navigator.clipboard.writeText(location.href); setStatus('link copied: it opens exactly this run'); } catch (_) { setStatus(location.href); }
+  };
+  $('clear-runs').onclick = () => { runs.length = 0; renderRuns(); refreshCharts(); };
+  $('scrub').addEventListener('input', () => {
+    clearInterval(replayTimer);
+    scrubIndex = Number($('scrub').value);
+    if (current && scrubIndex >= current.frames.length - 1 && !current.done) scrubIndex = -1;
+    const f = current && shownFrame(current);
+    if (f) view.setFrame(f);
+    setScrub();
+    if (current) showHud(current);
+  });
+  $('replay').onclick = replay;
+  $('live').onclick = () => {
+    clearInterval(replayTimer);
+    scrubIndex = -1;
+    if (current && current.latest) view.setFrame(current.latest);
+    setScrub();
+  };
+  document.getElementById('viewport').addEventListener('mouseenter', () => { hoverStep = null; });
+  for (const el of [$('chart1'), $('chart2')]) {
+    el.addEventListener('mouseleave', () => {
+      hoverStep = null;
+      if (current) { const f = shownFrame(current); if (f) view.setFrame(f); showHud(current); }
+    });
+  }
+  document.addEventListener('keydown', (e) => {
+    if (e.code === 'Space' && e.target === document.body) { e.preventDefault(); $('play').click(); }
+  });
+  window.addEventListener('hashchange', () => {
+    const before = JSON.stringify(buildSpec());
+    readUrl();
+    if (JSON.stringify(buildSpec()) !== before) { syncControls(); forceReload(); }
+  });
+}
+
+function forceReload() {
+  clearTimeout(reloadTimer);
+  clearInterval(replayTimer);
+  scrubIndex = -1;
+  hoverStep = null;
+  document.body.dataset.runState = 'idle';
+  loadRun();
+}
+
+async function main() {
+  await init();
+  view = new SpecimenView($('view'), $('overlay'), { forceCanvas2d: new URLSearchParams(location.search).has('canvas2d') });
+  server = new ServerRuns({
+    onState: (available, note) => {
+      $('server-state').textContent = available ? 'server: connected' : 'server: unavailable';
+      $('server-state').className = 'pill ' + (available ? 'ok' : 'off');
+      $('jobs-note').textContent = note;
+      if (!available && ui.where === 'server') { ui.where = 'browser'; syncControls(); forceReload(); }
+      showWhere();
+    },
+    onJobs: (jobs) => renderJobs(jobs),
+    run: () => current,
+    onLattice: (run) => { if (run === current) view.setLattice(run.lattice, run.markers); },
+    onUpdate: (run) => liveUpdate(run),
+    onDone: (run) => finishRun(run),
+    onError: (run, msg) => { setStatus(msg); setPlaying(false); },
+    newRun: (spec) => newRun(spec, 'server'),
+  });
+  readUrl();
+  syncControls();
+  wire();
+  $('about').textContent = `renderer: ${view.renderer}`;
+  document.body.dataset.ready = '1';
+  forceReload();
+  server.check();
+}
+
+function renderJobs(jobs) {
+  const ul = $('jobs');
+  ul.innerHTML = '';
+  for (const j of jobs) {
+    const li = document.createElement('li');
+    li.innerHTML = `<span class="name">#${j.id} ${j.scenario || ''}</span><span class="meta">${j.status} ${j.progress != null ? Math.round(100 * j.progress) + '%' : ''}</span><button class="small">watch</button>`;
+    li.querySelector('button').onclick = () => {
+      pause();
+      const run = server.watch(j.id, j.spec);
+      if (run) { current = run; scrubIndex = -1; hoverStep = null; setPlaying(true); refreshCharts(); setScrub(); }
+    };
+    ul.appendChild(li);
+  }
+}
+
+// For tests and the console.
+window.dlsmLab = {
+  get current() { return current; },
+  get runs() { return runs; },
+  get view() { return view; },
+  get ui() { return ui; },
+  brokenPixels: () => view.brokenPixels(),
+};
+
+main().catch((e) => { setStatus(`failed to start: ${e.message || e}`); console.error(e); });

@@ -1,0 +1,155 @@
+// The browser lab in headless Chromium (Debian's /usr/bin/chromium, driven by playwright-core):
+// load the page, run a small beam in the browser to the end, check the curve and the canvas, move
+// sliders, (with a job server) submit a lining job and watch frames arrive, take screenshots.
+//
+//   node web/test/browser.test.mjs BASE_URL [--server]
+// Prints one line per check and "browser: N passed, M failed"; exits non-zero on any failure.
+
+import { chromium } from 'playwright-core';
+import { mkdirSync, mkdtempSync, rmSync } from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+
+const here = path.dirname(fileURLToPath(import.meta.url));
+const base = process.argv[2] || 'http://127.0.0.1:8765/';
+const withServer = process.argv.includes('--server');
+const outDir = path.join(here, '..', 'test-results');
+mkdirSync(outDir, { recursive: true });
+
+let passed = 0, failed = 0;
+function check(name, ok, detail = '') {
+  if (ok) { passed++; console.log(`ok   ${name}${detail ? ' — ' + detail : ''}`); }
+  else { failed++; console.log(`FAIL ${name}${detail ? ' — ' + detail : ''}`); }
+}
+
+// A brittle notched beam: a crack with broken bonds in a few seconds.
+const BEAM = {
+  scenario: { kind: 'three_point_bending', load_velocity_mm_s: 1 },
+  material: { grade: 'C20' },
+  particle_size_mm: 10,
+  law: { kind: 'brittle', u_ultimate_mm: 0.0006 },
+  seed: 1,
+  stop: { cmod_mm: 0.1 },
+};
+
+const userDir = mkdtempSync(path.join(os.tmpdir(), 'dlsm-chromium-'));
+const context = await chromium.launchPersistentContext(userDir, {
+  viewport: { width: 1600, height: 960 },
+  deviceScaleFactor: 1,
+  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
+  headless: true,
+  args: ['--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-component-update',
+    '--no-first-run', '--disable-sync', '--disable-quic', '--enable-unsafe-swiftshader', '--use-angle=swiftshader'],
+});
+const errors = [];
+try {
+  const page = context.pages()[0] || await context.newPage();
+  page.on('pageerror', (e) => errors.push(String(e)));
+  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+
+  // 1. Load the page with the beam in the URL.
+  await page.goto(`${base}#spec=${encodeURIComponent(JSON.stringify(BEAM))}`);
+  await page.waitForSelector('body[data-ready="1"]', { timeout: 30000 });
+  await page.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.lattice, null, { timeout: 30000 });
+  const info = await page.evaluate(() => ({
+    renderer: window.dlsmLab.view.renderer,
+    particles: window.dlsmLab.current.lattice.particles,
+    bonds: window.dlsmLab.current.lattice.bonds,
+    grade: document.getElementById('grade-out').textContent,
+  }));
+  check('page loads the spec from the URL and builds the lattice', info.particles > 100 && info.grade === 'C20',
+    `${info.particles} particles, ${info.bonds} bonds, ${info.renderer}`);
+
+  // 2. Run it in the browser to the end.
+  const t0 = Date.now();
+  await page.click('#play');
+  await page.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
+  const secs = (Date.now() - t0) / 1000;
+  const res = await page.evaluate(() => {
+    const r = window.dlsmLab.current;
+    const load = r.data.load_kN || [];
+    let peak = 0, at = -1;
+    load.forEach((v, i) => { if (v > peak) { peak = v; at = i; } });
+    return { n: load.length, peak, at, last: load[load.length - 1], summary: r.summary, frames: r.frames.length, rate: r.rate };
+  });
+  check('the run finishes in the browser', res.summary && res.summary.status === 'done',
+    `${res.summary && res.summary.stop_reason}, ${res.summary && res.summary.steps} steps in ${secs.toFixed(1)} s, ${Math.round(res.rate || 0).toExponential(2)} bond-steps/s`);
+  check('the curve has points', res.n > 20, `${res.n} points`);
+  check('the curve has a peak', res.peak > 0 && res.at > 0 && res.at < res.n - 1 && res.last < res.peak,
+    `peak ${res.peak.toFixed(3)} kN at point ${res.at}, last ${res.last && res.last.toFixed(3)} kN; summary ${res.summary && res.summary.peak_load_kN}`);
+  // The summary's peak is checked every 10 steps, the curve sampled more coarsely.
+  check('summary peak matches the curve peak', res.summary.peak_load_kN >= 0.999 * res.peak && res.summary.peak_load_kN <= 1.25 * res.peak,
+    `${res.summary.peak_load_kN.toFixed(3)} kN`);
+  check('frames were recorded for the timeline', res.frames > 2, `${res.frames} frames`);
+  check('bonds broke', res.summary.broken_bonds > 0, `${res.summary.broken_bonds} broken bonds`);
+  const broken = await page.evaluate(() => window.dlsmLab.brokenPixels());
+  check('the canvas shows broken bonds (pixels)', broken > 5, `${broken} pixels of the broken colour`);
+  const chartOk = await page.evaluate(() => document.querySelectorAll('#chart1 canvas, #chart2 canvas').length >= 2);
+  check('both charts are drawn', chartOk);
+  await page.screenshot({ path: path.join(outDir, 'lab-beam.png') });
+
+  // The timeline: scrubbing to the first frame shows no broken bonds.
+  await page.locator('#scrub').fill('0');
+  const early = await page.evaluate(() => window.dlsmLab.brokenPixels());
+  check('the timeline scrubber replays earlier frames', early < broken, `${early} broken pixels at the first frame`);
+  await page.click('#live');
+
+  // 3. Sliders: grade changes the micro-parameters.
+  const microBefore = await page.textContent('#micro');
+  await page.locator('#grade').fill('4');
+  await page.waitForFunction(() => document.getElementById('grade-out').textContent === 'C100');
+  const microAfter = await page.textContent('#micro');
+  const propsAfter = await page.textContent('#grade-props');
+  check('the grade slider changes the micro-parameters', microBefore !== microAfter && propsAfter.includes('41.4'),
+    `${propsAfter}`);
+  const hashGrade = await page.evaluate(() => decodeURIComponent(location.hash));
+  check('the spec in the URL follows the sliders', hashGrade.includes('"grade":"C100"'));
+  // ϑ slider moves δ1.
+  const d1Before = await page.textContent('[data-param="δ₁"]').catch(() => null);
+  await page.click('label:has(input[name=law][value=quasi_brittle])');
+  await page.waitForSelector('[data-param="δ₁"]');
+  const d1 = await page.textContent('[data-param="δ₁"]');
+  await page.locator('#theta').fill('2.5');
+  await page.waitForFunction((v) => document.querySelector('[data-param="δ₁"]').textContent !== v, d1);
+  check('the ϑ slider changes δ1', true, `${d1Before} → ${d1} → ${await page.textContent('[data-param="δ₁"]')}`);
+
+  // λ: the lining in rock.
+  await page.click('button[data-kind="lining_in_rock"]');
+  await page.waitForFunction(() => !document.getElementById('lambda').disabled);
+  const lamBefore = await page.textContent('#lambda-info');
+  await page.locator('#lambda').fill('2');
+  await page.waitForFunction(() => document.getElementById('lambda-out').textContent === '2.00');
+  const lamAfter = await page.textContent('#lambda-info');
+  const hashLam = await page.evaluate(() => decodeURIComponent(location.hash));
+  check('the λ slider changes the loading', lamBefore !== lamAfter && hashLam.includes('"lambda":2'), lamAfter);
+  await page.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.lattice && window.dlsmLab.current.kind === 'lining_in_rock', null, { timeout: 60000 });
+  const ring = await page.evaluate(() => window.dlsmLab.current.lattice.particles);
+  check('the lining in rock builds in the browser', ring > 1000, `${ring} particles`);
+
+  // 4. On the server: a lining job watched over the websocket.
+  if (withServer) {
+    const avail = await page.evaluate(() => document.getElementById('server-state').textContent);
+    check('the page finds the job server', avail.includes('connected'), avail);
+    await page.click('button[data-kind="lining_test"]');
+    await page.click('label:has(input[name=where][value=server])');
+    await page.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.source === 'server');
+    await page.click('#play');
+    await page.waitForFunction(() => (window.dlsmLab.current.wsFrames || 0) >= 3, null, { timeout: 120000 });
+    const ws = await page.evaluate(() => ({ frames: window.dlsmLab.current.wsFrames, job: window.dlsmLab.current.jobId, points: (window.dlsmLab.current.data.stress_MPa || []).length }));
+    check('websocket frames of the server job arrive', ws.frames >= 3, `job ${ws.job}: ${ws.frames} frames, ${ws.points} curve points`);
+    await page.screenshot({ path: path.join(outDir, 'lab-server.png') });
+  }
+
+  await page.screenshot({ path: path.join(outDir, 'lab-final.png') });
+  const real = errors.filter((e) => !/favicon|ERR_CONNECTION_REFUSED|404/.test(e));
+  check('no errors in the page', real.length === 0, real.slice(0, 3).join(' | '));
+} catch (e) {
+  check('browser test ran to the end', false, String(e && e.stack || e));
+  if (errors.length) console.log('page errors:', errors.slice(0, 5).join(' | '));
+} finally {
+  await context.close();
+  rmSync(userDir, { recursive: true, force: true });
+}
+console.log(`browser: ${passed} passed, ${failed} failed`);
+process.exit(failed ? 1 : 0);
