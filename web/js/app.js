@@ -308,8 +308,10 @@ function loadRun() {
   if (ui.where === 'server') {
     current = newRun(spec, 'server');
     view.setLattice({ particles: 0, bonds: 0, particleSize: 1, x: new Float32Array(), y: new Float32Array(), a: new Uint32Array(), b: new Uint32Array(), bbox: [0, 0, 1, 1] }, null);
-    setStatus('on the server: press Play to submit the job');
+    setStatus('on the server: press Submit to send the job');
+    setPlaying(false);
     refreshCharts();
+    if (autoPlay) { autoPlay = false; play(); }
     return;
   }
   current = newRun(spec, 'browser');
@@ -330,13 +332,19 @@ function play() {
 
 function pause() {
   if (current && current.source === 'browser') worker.postMessage({ type: 'pause' });
+  if (current && current.source === 'server' && current.jobId && current.running) {
+    // A server job cannot pause: the button cancels it.
+    fetch(`/api/jobs/${current.jobId}`, { method: 'DELETE' }).then(() => setStatus('job cancelled')).catch(() => {});
+  }
   setPlaying(false);
 }
 
 function setPlaying(p) {
   playing = p;
-  $('play').textContent = p ? '❚❚ Pause' : '▶ Play';
+  const srv = current && current.source === 'server';
+  $('play').textContent = srv ? (p ? '■ Cancel job' : '▶ Submit') : (p ? '❚❚ Pause' : '▶ Play');
   $('play').classList.toggle('playing', p);
+  $('step').disabled = !!srv;
 }
 
 // ---------------------------------------------------------------- live display
@@ -468,6 +476,7 @@ function renderRuns() {
     li.innerHTML = `<input type="checkbox" ${r.overlay ? 'checked' : ''} title="overlay">` +
       `<span class="dot" style="background:${r.colour}"></span><span class="name">${r.scenarioName}: ${r.label}` +
       `${r.source === 'server' ? ' · server' : ''}</span><span class="meta">${fmt(s.peak_load_kN || 0)} kN</span>` +
+      (r.source === 'server' && r.jobId ? `<a class="small" href="/api/jobs/${r.jobId}/vtk.zip" download title="ParaView series">VTK</a>` : '') +
       `<button class="small" title="show this run">open</button><button class="small" title="remove">✕</button>`;
     const [cb] = li.getElementsByTagName('input');
     const [open, del] = li.getElementsByTagName('button');
@@ -638,6 +647,7 @@ async function main() {
     onDone: (run) => finishRun(run),
     onError: (run, msg) => { setStatus(msg); setPlaying(false); },
     newRun: (spec) => newRun(spec, 'server'),
+    onKind: (run) => { run.scenarioName = SCN[run.kind].name; if (run === current) refreshCharts(); },
   });
   readUrl();
   syncControls();
@@ -653,7 +663,11 @@ function renderJobs(jobs) {
   ul.innerHTML = '';
   for (const j of jobs) {
     const li = document.createElement('li');
-    li.innerHTML = `<span class="name">#${j.id} ${j.scenario || ''}</span><span class="meta">${j.status} ${j.progress != null ? Math.round(100 * j.progress) + '%' : ''}</span><button class="small">watch</button>`;
+    const when = j.created_ms ? new Date(j.created_ms).toLocaleTimeString() : '';
+    const pct = j.status === 'running' && j.progress != null ? ` ${Math.round(100 * j.progress)}%` : '';
+    const vtk = j.status === 'done' ? ` <a class="small" href="/api/jobs/${j.id}/vtk.zip" download>VTK</a>` : '';
+    li.innerHTML = `<span class="name" title="${j.id}">job ${String(j.id).slice(0, 8)} · ${when}</span>` +
+      `<span class="meta">${j.status}${pct}</span>${vtk}<button class="small">${j.status === 'running' || j.status === 'queued' ? 'watch' : 'replay'}</button>`;
     li.querySelector('button').onclick = () => {
       pause();
       const run = server.watch(j.id, j.spec);

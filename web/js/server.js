@@ -62,19 +62,19 @@ export class ServerRuns {
       return;
     }
     run.jobId = body.id;
+    try { sessionStorage.setItem(`dlsm.job.${body.id}`, JSON.stringify(run.spec)); } catch (_) { /* private mode */ }
     this.listJobs();
     this.connect(run);
   }
 
   /** A run that watches an existing job (running or finished). */
   watch(id, spec) {
-    const run = this.h.newRun(spec || { scenario: { kind: 'lining_test' }, material: { grade: '?' }, particle_size_mm: '?', law: { kind: '' } });
+    let known = spec;
+    try { known = known || JSON.parse(sessionStorage.getItem(`dlsm.job.${id}`) || 'null'); } catch (_) { /* none */ }
+    const run = this.h.newRun(known || { scenario: { kind: 'lining_test' }, material: { grade: 'job' }, particle_size_mm: '?', law: { kind: '' } });
     run.jobId = id;
-    if (!spec) {
-      fetch(`/api/jobs/${id}`).then((r) => r.json()).then((j) => {
-        if (j.spec) { run.spec = j.spec; run.kind = j.spec.scenario.kind; }
-      }).catch(() => {});
-    }
+    run.inferKind = !known;
+    if (!known) run.label = `job ${String(id).slice(0, 8)}`;
     this.connect(run);
     return run;
   }
@@ -114,6 +114,15 @@ export class ServerRuns {
         return false;
       case 'columns':
         run.columns = m.columns;
+        if (run.inferKind) {
+          // A job not submitted from this page: its curve columns tell the scenario.
+          const c = m.columns;
+          const kind = c.includes('cmod_mm') ? 'three_point_bending' : c.includes('horizontal_stress_MPa') ? 'lining_in_rock'
+            : c.includes('axial_strain') ? 'uniaxial' : 'lining_test';
+          run.kind = kind;
+          run.spec = { ...run.spec, scenario: { kind } };
+          this.h.onKind && this.h.onKind(run);
+        }
         return false;
       case 'points': {
         const have = run.columns.length ? (run.data[run.columns[0]] || []).length : 0;

@@ -123,8 +123,11 @@ try {
   const lamAfter = await page.textContent('#lambda-info');
   const hashLam = await page.evaluate(() => decodeURIComponent(location.hash));
   check('the λ slider changes the loading', lamBefore !== lamAfter && hashLam.includes('"lambda":2'), lamAfter);
-  await page.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.lattice && window.dlsmLab.current.kind === 'lining_in_rock', null, { timeout: 60000 });
-  const ring = await page.evaluate(() => window.dlsmLab.current.lattice.particles);
+  // The run rebuilt for λ = 2 (slider changes reload after a short debounce).
+  const ring = await (await page.waitForFunction(() => {
+    const r = window.dlsmLab.current;
+    return r && r.kind === 'lining_in_rock' && r.request.scenario.lambda === 2 && r.lattice && r.lattice.particles;
+  }, null, { timeout: 60000 })).jsonValue();
   check('the lining in rock builds in the browser', ring > 1000, `${ring} particles`);
 
   // 4. On the server: a lining job watched over the websocket.
