@@ -321,7 +321,6 @@ fn bond_row(
     let mut dmg_dirs = [d0, d1, d2];
     let n_real = nx - 2;
     let r0 = j * nx + 1;
-    let present = &lat.bond_present[r0..r0 + n_real];
     for (k, dk) in dmg_dirs.iter_mut().enumerate().skip(k0) {
         let n = DIRS[k];
         let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
@@ -341,10 +340,9 @@ fn bond_row(
         let b0 = k * ns + r0;
         let (cls, zeta) = (&m.bond_class[b0..b0 + n_real], &m.zeta[b0..b0 + n_real]);
         let dk = &mut dk[1..1 + n_real];
+        // Missing bonds are stored fully broken, so they need no test here: their force is zero,
+        // they add no energy and raise no event.
         for i in 0..n_real {
-            if present[i] & (1 << k) == 0 {
-                continue;
-            }
             let eb = [0.5 * (csx[i] + nsx[i]), 0.5 * (csy[i] + nsy[i]), 0.5 * (csxy[i] + nsxy[i])];
             let c = &sh.classes[cls[i] as usize];
             let d_old = dk[i];
