@@ -11,7 +11,7 @@ RUN apt-get update \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
-RUN cargo build --release --locked -p dlsm-cli --bin dlsm
+RUN cargo build --release -p dlsm-cli --bin dlsm
 # The core in WebAssembly and the page's packages into web/ (scripts/build-web.sh).
 RUN if [ -x scripts/build-web.sh ]; then DLSM_WEB_SKIP_NODE=1 scripts/build-web.sh; fi
 

@@ -89,8 +89,8 @@ impl Runner {
                     std::thread::Builder::new()
                         .name(format!("job-{}", &job.id[..8.min(job.id.len())]))
                         .spawn(move || {
+                            let _permit = permit;
                             runner.run_job(job, &handle);
-                            drop(permit);
                         })
                         .expect("spawn a job thread");
                 }
@@ -122,13 +122,24 @@ impl Runner {
                 cancel: cancel.clone(),
             },
         );
-        let outcome = self.simulate(&job, rt, &tx, &cancel);
+        // A panic in a run fails that job; it must not leave it running to be retried forever.
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.simulate(&job, rt, &tx, &cancel)
+        }))
+        .unwrap_or_else(|p| {
+            let what = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Err(format!("the simulation panicked: {what}"))
+        });
         let (status, hb, summary, curves, error) = match outcome {
             Ok(o) => o,
             Err(e) => (JobStatus::Failed, Heartbeat::default(), None, None, Some(e)),
         };
         if status != JobStatus::Running {
-            let owner = &self.config.worker_id;
+            let owner = job.lease_owner.as_deref().unwrap_or_default();
             let r = rt.block_on(self.store.finish(
                 &id,
                 owner,
@@ -174,6 +185,7 @@ impl Runner {
         String,
     > {
         let cfg = &self.config;
+        let lease = job.lease_owner.as_deref().unwrap_or_default();
         let started = Instant::now();
         let spec = Spec::from_json(&job.spec).map_err(|e| e.to_string())?;
         let mut sim = Simulation::new(&spec, &cfg.limits.core(), cfg.threads_per_job)
@@ -252,7 +264,7 @@ impl Runner {
             }
             if last_beat.elapsed() >= HEARTBEAT_EVERY {
                 last_beat = Instant::now();
-                match rt.block_on(self.store.heartbeat(&job.id, &cfg.worker_id, LEASE, &hb)) {
+                match rt.block_on(self.store.heartbeat(&job.id, lease, LEASE, &hb)) {
                     Ok(Some(true)) => {
                         outcome = Some((JobStatus::Cancelled, Some("cancelled".into())));
                         break;

@@ -307,16 +307,23 @@ impl Store {
         }
     }
 
-    /// Take the oldest runnable job: queued, or running under a lease that ran out.
-    pub async fn claim(&self, owner: &str, lease: Duration) -> Result<Option<JobRow>, sqlx::Error> {
+    /// Take the oldest runnable job: queued, or running under a lease that ran out. The lease
+    /// is held by a token new to this claim (`<worker>#<random>`), so even the same worker
+    /// cannot mistake an older attempt's lease for its own.
+    pub async fn claim(
+        &self,
+        worker: &str,
+        lease: Duration,
+    ) -> Result<Option<JobRow>, sqlx::Error> {
         let now = now_ms();
+        let token = format!("{worker}#{}", uuid::Uuid::new_v4().simple());
         let lock = match self.backend {
             Backend::Postgres => "FOR UPDATE SKIP LOCKED",
             // SQLite serialises writers: the UPDATE … WHERE id = (SELECT …) is atomic as it is.
             Backend::Sqlite => "",
         };
         let q = format!(
-            "UPDATE jobs SET status = 'running', lease_owner = $1, ran_by = $1, lease_until_ms = $2, \
+            "UPDATE jobs SET status = 'running', lease_owner = $1, ran_by = $4, lease_until_ms = $2, \
                started_ms = $3, attempts = attempts + 1, progress = 0, step = 0, frames = 0, \
                log_bytes = 0, eta_s = NULL \
              WHERE id = (SELECT id FROM jobs \
@@ -325,9 +332,10 @@ impl Store {
              RETURNING {JOB_COLUMNS}"
         );
         let row = sqlx::query(&q)
-            .bind(owner)
+            .bind(token)
             .bind(now + lease.as_millis() as i64)
             .bind(now)
+            .bind(worker)
             .fetch_optional(&self.pool)
             .await?;
         row.as_ref().map(job_from_row).transpose()

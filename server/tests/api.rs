@@ -318,3 +318,28 @@ async fn openapi_document_matches_the_routes() {
         }
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_running_job_reports_progress_and_can_be_cancelled() {
+    let s = start(1, |_| {}).await;
+    let a = s.addr;
+    let id = submit(a, BEAM_SPEC).await;
+    let t0 = std::time::Instant::now();
+    let v = loop {
+        let v = get(a, &format!("/api/jobs/{id}")).await.json();
+        if v["status"] == "running" && v["progress"].as_f64().unwrap() > 0.05 {
+            break v;
+        }
+        assert_ne!(v["status"], "done", "finished before it could be cancelled");
+        assert!(t0.elapsed() < Duration::from_secs(60));
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    assert!(v["step"].as_u64().unwrap() > 0);
+    assert!(v["eta_s"].as_f64().unwrap() > 0.0, "{v}");
+    assert!(v["elapsed_s"].as_f64().unwrap() > 0.0);
+    let r = http(a, "DELETE", &format!("/api/jobs/{id}"), None).await;
+    assert_eq!(r.status, 200);
+    let v = wait_finished(a, &id, Duration::from_secs(30)).await;
+    assert_eq!(v["status"], "cancelled", "{v}");
+    assert_eq!(get(a, &format!("/api/jobs/{id}/summary")).await.status, 409);
+}
