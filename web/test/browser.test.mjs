@@ -89,6 +89,16 @@ try {
   check('both charts are drawn', chartOk);
   await page.screenshot({ path: path.join(outDir, 'lab-beam.png') });
 
+  // Downloads: the curves as CSV, the view as PNG.
+  const [csv] = await Promise.all([page.waitForEvent('download'), page.click('#csv')]);
+  const csvText = await (await import('node:fs/promises')).readFile(await csv.path(), 'utf8');
+  const csvLines = csvText.trim().split('\n');
+  check('the CSV download has the curve', csvLines[0].includes('load_kN') && csvLines[0].includes('cmod_mm') && csvLines.length === res.n + 1,
+    `${csv.suggestedFilename()}: ${csvLines.length - 1} rows`);
+  const [png] = await Promise.all([page.waitForEvent('download'), page.click('#png')]);
+  const pngHead = (await (await import('node:fs/promises')).readFile(await png.path())).subarray(0, 8);
+  check('the PNG download is a PNG', pngHead[1] === 0x50 && pngHead[2] === 0x4e && pngHead[3] === 0x47, png.suggestedFilename());
+
   // The timeline: scrubbing to the first frame shows no broken bonds.
   await page.locator('#scrub').fill('0');
   const early = await page.evaluate(() => window.dlsmLab.brokenPixels());
@@ -129,6 +139,17 @@ try {
     return r && r.kind === 'lining_in_rock' && r.request.scenario.lambda === 2 && r.lattice && r.lattice.particles;
   }, null, { timeout: 60000 })).jsonValue();
   check('the lining in rock builds in the browser', ring > 1000, `${ring} particles`);
+
+  // The Canvas2D fallback draws the same crack.
+  const p2 = await context.newPage();
+  p2.on('pageerror', (e) => errors.push(String(e)));
+  await p2.goto(`${base}?canvas2d#spec=${encodeURIComponent(JSON.stringify(BEAM))}`);
+  await p2.waitForFunction(() => window.dlsmLab && window.dlsmLab.current && window.dlsmLab.current.lattice, null, { timeout: 30000 });
+  await p2.click('#play');
+  await p2.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
+  const c2 = await p2.evaluate(() => ({ r: window.dlsmLab.view.renderer, px: window.dlsmLab.brokenPixels(), b: window.dlsmLab.current.summary.broken_bonds }));
+  check('the Canvas2D fallback shows broken bonds', c2.r === 'Canvas2D' && c2.px > 5 && c2.b === res.summary.broken_bonds, `${c2.px} pixels, ${c2.b} broken bonds`);
+  await p2.close();
 
   // 4. On the server: a lining job watched over the websocket.
   if (withServer) {
