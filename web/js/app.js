@@ -392,6 +392,11 @@ function nearestFrame(run, step) {
 function finishRun(run) {
   run.done = true;
   run.running = false;
+  if (run !== current) {
+    if (!runs.includes(run)) runs.unshift(run);
+    renderRuns();
+    return;
+  }
   setPlaying(false);
   refreshCharts();
   showHud(run);
@@ -669,7 +674,9 @@ function renderJobs(jobs) {
     li.innerHTML = `<span class="name" title="${j.id}">job ${String(j.id).slice(0, 8)} · ${when}</span>` +
       `<span class="meta">${j.status}${pct}</span>${vtk}<button class="small">${j.status === 'running' || j.status === 'queued' ? 'watch' : 'replay'}</button>`;
     li.querySelector('button').onclick = () => {
-      pause();
+      // Watching another job: a browser run pauses, a server job goes on without us.
+      if (current && current.source === 'browser') pause();
+      else if (current && current.source === 'server') server.detach(current);
       const run = server.watch(j.id, j.spec);
       if (run) { current = run; scrubIndex = -1; hoverStep = null; setPlaying(true); refreshCharts(); setScrub(); }
     };
@@ -684,6 +691,7 @@ window.dlsmLab = {
   get view() { return view; },
   get ui() { return ui; },
   brokenPixels: () => view.brokenPixels(),
+  dropConnection: () => server.drop(current),
 };
 
 main().catch((e) => { setStatus(`failed to start: ${e.message || e}`); console.error(e); });

@@ -79,6 +79,20 @@ export class ServerRuns {
     return run;
   }
 
+  /** Drop the run's connection (as a network failure would); it reconnects by itself. */
+  drop(run) {
+    const ws = run && this.sockets.get(run.id);
+    if (ws) ws.close();
+  }
+
+  /** Stop watching a run (the job goes on on the server). */
+  detach(run) {
+    if (!run) return;
+    run.detached = true;
+    const ws = this.sockets.get(run.id);
+    if (ws) ws.close();
+  }
+
   connect(run) {
     const old = this.sockets.get(run.id);
     if (old) old.close();
@@ -100,10 +114,10 @@ export class ServerRuns {
     };
     ws.onclose = () => {
       this.sockets.delete(run.id);
-      if (finalSeen || run.done) return;
+      if (finalSeen || run.done || run.detached) return;
       // Lost: reconnect and catch up.
       run.reconnects = (run.reconnects || 0) + 1;
-      setTimeout(() => { if (!run.done) this.connect(run); }, Math.min(5000, 500 * run.reconnects));
+      setTimeout(() => { if (!run.done && !run.detached) this.connect(run); }, Math.min(5000, 500 * run.reconnects));
     };
   }
 
@@ -194,11 +208,13 @@ export class ServerRuns {
   }
 
   async finish(run, m) {
-    try {
-      const r = await fetch(`/api/jobs/${run.jobId}/summary`);
-      if (r.ok) run.summary = { ...(run.summary || {}), ...(await r.json()) };
-    } catch (_) { /* keep what the stream gave */ }
-    if (!run.summary) run.summary = { status: m.status, stop_reason: m.status, steps: m.step, error: m.error };
+    if (m.status === 'done') {
+      try {
+        const r = await fetch(`/api/jobs/${run.jobId}/summary`);
+        if (r.ok) run.summary = { ...(run.summary || {}), ...(await r.json()) };
+      } catch (_) { /* keep what the stream gave */ }
+    }
+    if (!run.summary || !run.summary.status) run.summary = { ...(run.summary || {}), status: m.status, stop_reason: m.status, steps: m.step, error: m.error };
     if (m.status === 'failed' && !run.summary.error) run.summary.error = m.error;
     this.h.onDone(run);
   }

@@ -163,6 +163,42 @@ try {
     const ws = await page.evaluate(() => ({ frames: window.dlsmLab.current.wsFrames, job: window.dlsmLab.current.jobId, points: (window.dlsmLab.current.data.stress_MPa || []).length }));
     check('websocket frames of the server job arrive', ws.frames >= 3, `job ${ws.job}: ${ws.frames} frames, ${ws.points} curve points`);
     await page.screenshot({ path: path.join(outDir, 'lab-server.png') });
+
+    // A lost connection reconnects and catches up: no curve point twice, frames keep coming.
+    const before = ws.frames;
+    await page.evaluate(() => window.dlsmLab.dropConnection());
+    await page.waitForFunction((n) => (window.dlsmLab.current.reconnects || 0) >= 1 && window.dlsmLab.current.wsFrames > n + 1, before, { timeout: 120000 });
+    const again = await page.evaluate(() => {
+      const st = window.dlsmLab.current.data.step || [];
+      let mono = true;
+      for (let i = 1; i < st.length; i++) if (!(st[i] > st[i - 1])) mono = false;
+      return { frames: window.dlsmLab.current.wsFrames, points: st.length, mono };
+    });
+    check('a dropped websocket reconnects and catches up', again.mono && again.frames > before,
+      `${again.frames} frames, ${again.points} points, steps increasing: ${again.mono}`);
+
+    // The jobs panel replays a finished job.
+    const small = { scenario: { kind: 'three_point_bending' }, particle_size_mm: 20, law: { kind: 'brittle' }, stop: { cmod_mm: 0.03 } };
+    const job = await page.evaluate(async (spec) => {
+      const r = await fetch('/api/jobs', { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(spec) });
+      const { id } = await r.json();
+      for (let i = 0; i < 600; i++) {
+        const j = await (await fetch(`/api/jobs/${id}`)).json();
+        if (['done', 'failed', 'cancelled'].includes(j.status)) return j;
+        await new Promise((res) => setTimeout(res, 200));
+      }
+      return { id, status: 'timeout' };
+    }, small);
+    check('a small job finishes on the server', job.status === 'done', `job ${job.id}: ${job.status}`);
+    await page.click('#refresh-jobs');
+    const btn = page.locator(`#jobs li:has(span[title="${job.id}"]) button`);
+    await btn.waitFor({ timeout: 15000 });
+    await btn.click();
+    await page.waitForSelector('body[data-run-state="done"]', { timeout: 60000 });
+    const rep = await page.evaluate(() => ({ id: window.dlsmLab.current.jobId, kind: window.dlsmLab.current.kind, frames: window.dlsmLab.current.frames.length,
+      points: (window.dlsmLab.current.data.load_kN || []).length, peak: window.dlsmLab.current.summary && window.dlsmLab.current.summary.peak_load_kN }));
+    check('the jobs panel replays a finished job', rep.id === job.id && rep.kind === 'three_point_bending' && rep.frames >= 2 && rep.points > 5 && rep.peak > 0,
+      `${rep.frames} frames, ${rep.points} points, peak ${rep.peak && rep.peak.toFixed(3)} kN`);
   }
 
   await page.screenshot({ path: path.join(outDir, 'lab-final.png') });
