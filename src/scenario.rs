@@ -502,11 +502,35 @@ fn build_beam(spec: &Spec) -> Result<Built, SpecError> {
         x1: l / 2.0 + nw / 2.0,
         y1: nd,
     };
-    let (mats, aggs) = concrete_materials(spec, &beam, bbox, l * dep, std::slice::from_ref(&notch));
+    let (mut mats, aggs) =
+        concrete_materials(spec, &beam, bbox, l * dep, std::slice::from_ref(&notch));
     let mut geom = Geometry {
         regions: vec![Region::solid(beam, 0)],
     };
     geom.regions.extend(aggs);
+    // Bearing plates: elastic zones of the same stiffness around the supports. Only there: an
+    // unbreakable zone under the load pad would hold the two halves together like a hinge after
+    // the crack has crossed the ligament.
+    let bearing = b.bearing_radius_mm.map(|r| r * mm).unwrap_or(1.5 * d);
+    if bearing > 0.0 {
+        let idx = mats.len() as u8;
+        let mut plate = mats[0].clone();
+        plate.name = "bearing".into();
+        plate.normal = Envelope::ELASTIC;
+        plate.shear = Envelope::ELASTIC;
+        plate.macro_.elastic = true;
+        mats.push(plate);
+        for x in [(l - span) / 2.0, (l + span) / 2.0] {
+            geom.regions.push(Region::solid(
+                Shape::Circle {
+                    cx: x,
+                    cy: 0.0,
+                    r: bearing,
+                },
+                idx,
+            ));
+        }
+    }
     if nd > 0.0 {
         geom.regions.push(Region::cut(notch));
     }
@@ -532,7 +556,7 @@ fn build_beam(spec: &Spec) -> Result<Built, SpecError> {
         },
     ];
     let near = |s: usize, x: f64| (lat.position(s)[0] - x).abs() <= pad;
-    // Every support and the load pad get at least their nearest particle.
+    // The load pad gets at least its nearest particle.
     let nearest_row =
         |x: f64, j: usize| nearest_in(&lat, [x, 0.0], |s| row_of(&lat, s) == j).unwrap();
     let (f0, r0, p0) = (
@@ -542,9 +566,11 @@ fn build_beam(spec: &Spec) -> Result<Built, SpecError> {
     );
     model.set_bcs(rules, |s| {
         let j = row_of(&lat, s);
-        if j == jmin && (s == f0 || near(s, x_fixed)) {
+        // A support is one particle, so the beam can rotate on it as on a lab roller; several
+        // fixed particles would clamp it and crack the bottom face beside the support.
+        if s == f0 {
             Some(0)
-        } else if j == jmin && (s == r0 || near(s, x_roller)) {
+        } else if s == r0 {
             Some(1)
         } else if j == jmax && (s == p0 || near(s, l / 2.0)) {
             Some(2)

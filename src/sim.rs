@@ -143,6 +143,7 @@ pub struct Simulation {
     stop: StopSpec,
     /// Adaptive speed-up factor over the scenario's velocity.
     speedup: f64,
+    measure_filtered: f64,
     rate: f64,
     energies: Energies,
     last_strain: f64,
@@ -213,6 +214,7 @@ impl Simulation {
             dt,
             stop,
             speedup: 1.0,
+            measure_filtered: 0.0,
             rate: 0.0,
             energies: Energies::default(),
             last_strain: 0.0,
@@ -619,13 +621,20 @@ impl Simulation {
         } else {
             0.0
         };
+        // A filtered measure: single crack events spike the gap for a few checks, and a controller
+        // that jumps at every spike makes impacts of its own.
+        self.measure_filtered += 0.1 * (measure - self.measure_filtered);
         if self.state.step < l.ramp_steps {
             return;
         }
-        if measure > 1.0 {
-            self.speedup = (self.speedup * 0.8).max(1.0);
-        } else if measure < 0.5 {
-            self.speedup = (self.speedup * 1.02).min(l.max_speedup);
+        let m = self
+            .measure_filtered
+            .max(measure.min(4.0 * self.measure_filtered.max(0.25)));
+        // Small multiplicative changes keep the boundary's acceleration (an inertial load) small.
+        if m > 1.0 {
+            self.speedup = (self.speedup * 0.97).max(1.0);
+        } else if m < 0.5 {
+            self.speedup = (self.speedup * 1.005).min(l.max_speedup);
         }
     }
 
