@@ -169,7 +169,6 @@ pub fn integrate_dof(
     }
 }
 
-
 /// What the step needs besides the state.
 #[derive(Clone, Copy, Debug)]
 pub struct StepParams {
@@ -326,14 +325,22 @@ fn bond_row(
         let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
         let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
         // The neighbour's strain: same row for E, next row for NE/NW; its column is i + shift.
-        let (nb_strain, shift) = if k == 0 { (s_cur, 1isize) } else { (s_next, off[k] - nx as isize) };
+        let (nb_strain, shift) = if k == 0 {
+            (s_cur, 1isize)
+        } else {
+            (s_next, off[k] - nx as isize)
+        };
         let nb0 = (1 + shift) as usize;
         let (nsx, nsy, nsxy) = (
             &nb_strain[nb0..nb0 + n_real],
             &nb_strain[nx + nb0..nx + nb0 + n_real],
             &nb_strain[2 * nx + nb0..2 * nx + nb0 + n_real],
         );
-        let (csx, csy, csxy) = (&s_cur[1..1 + n_real], &s_cur[nx + 1..nx + 1 + n_real], &s_cur[2 * nx + 1..2 * nx + 1 + n_real]);
+        let (csx, csy, csxy) = (
+            &s_cur[1..1 + n_real],
+            &s_cur[nx + 1..nx + 1 + n_real],
+            &s_cur[2 * nx + 1..2 * nx + 1 + n_real],
+        );
         let t0 = (r0 as isize + off[k]) as usize;
         let (uxs, uys) = (&ux[r0..r0 + n_real], &uy[r0..r0 + n_real]);
         let (uxt, uyt) = (&ux[t0..t0 + n_real], &uy[t0..t0 + n_real]);
@@ -343,7 +350,11 @@ fn bond_row(
         // Missing bonds are stored fully broken, so they need no test here: their force is zero,
         // they add no energy and raise no event.
         for i in 0..n_real {
-            let eb = [0.5 * (csx[i] + nsx[i]), 0.5 * (csy[i] + nsy[i]), 0.5 * (csxy[i] + nsxy[i])];
+            let eb = [
+                0.5 * (csx[i] + nsx[i]),
+                0.5 * (csy[i] + nsy[i]),
+                0.5 * (csxy[i] + nsxy[i]),
+            ];
             let c = &sh.classes[cls[i] as usize];
             let d_old = dk[i];
             let (f, d_new, e) = bond_response(
