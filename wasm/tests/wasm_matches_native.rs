@@ -2,8 +2,9 @@
 //! `Simulation`): same spec and seed, same peak load, broken bonds and steps, to the bit.
 //!
 //! The wasm side runs under Node.js from `web/pkg-node/` (built by `scripts/build-web.sh`, which
-//! `scripts/test-web.sh` runs first). Without that build the test says so and passes, unless
-//! `DLSM_REQUIRE_WASM=1` (set by `scripts/test-web.sh`) makes it fail.
+//! `scripts/test-web.sh` runs first and then sets `DLSM_REQUIRE_WASM=1`). Without that variable
+//! (or `DLSM_WASM_NODE_PKG`) the comparison is skipped: a wasm build left over from older core
+//! sources would compare stale numbers.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -37,10 +38,13 @@ fn default_ramp_agrees() {
 }
 
 fn compare(spec: &str) {
-    let pkg = std::env::var("DLSM_WASM_NODE_PKG")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| web_dir().join("pkg-node/dlsm_wasm.js"));
+    let explicit = std::env::var("DLSM_WASM_NODE_PKG").ok().map(PathBuf::from);
     let required = std::env::var("DLSM_REQUIRE_WASM").is_ok_and(|v| v == "1");
+    if explicit.is_none() && !required {
+        eprintln!("skipped: scripts/test-web.sh builds the wasm and runs this comparison");
+        return;
+    }
+    let pkg = explicit.unwrap_or_else(|| web_dir().join("pkg-node/dlsm_wasm.js"));
     if !pkg.exists() {
         assert!(
             !required,
