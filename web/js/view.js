@@ -367,7 +367,8 @@ export class SpecimenView {
     const centre = [(this.lattice.bbox[0] + this.lattice.bbox[2]) / 2, (this.lattice.bbox[1] + this.lattice.bbox[3]) / 2];
     const outward = (p, axis) => {
       // Screen direction from the specimen toward the support side.
-      if (axis === 1) return p.y_mm < centre[1] ? [0, 1] : [0, -1];
+      // (screen y points down: a support below the specimen has its base below the particle)
+      if (axis === 1) return p.y_mm < centre[1] ? [0, -1] : [0, 1];
       return p.x_mm < centre[0] ? [1, 0] : [-1, 0];
     };
     mk.fixed.forEach((p, i) => {
