@@ -27,6 +27,10 @@ pub struct RunnerArgs {
     /// Longest run in wall-clock seconds; a job running longer is stopped as failed.
     #[arg(long, default_value_t = JobLimits::default().max_wall_seconds)]
     pub max_wall_seconds: f64,
+    /// Seconds a running job's lease lasts without a heartbeat; a dead worker's job is taken
+    /// again after it.
+    #[arg(long, default_value_t = 15.0)]
+    pub lease_seconds: f64,
 }
 
 #[derive(Args)]
@@ -74,6 +78,7 @@ fn config(runner: &RunnerArgs, db: Option<String>) -> Config {
     c.limits.max_sites = runner.max_sites;
     c.limits.max_steps = runner.max_steps;
     c.limits.max_wall_seconds = runner.max_wall_seconds;
+    c.lease = std::time::Duration::from_secs_f64(runner.lease_seconds.max(1.0));
     c
 }
 

@@ -1,6 +1,7 @@
 //! Server and worker settings, with safe defaults (smaller than the core's).
 
 use std::path::PathBuf;
+use std::time::Duration;
 
 #[derive(Clone, Debug)]
 pub struct Config {
@@ -17,6 +18,9 @@ pub struct Config {
     pub threads_per_job: usize,
     /// Identifies this process in job leases.
     pub worker_id: String,
+    /// How long a running job's lease lasts without a heartbeat (renewed every 0.3 s): a dead
+    /// worker's job is taken again after it.
+    pub lease: Duration,
 }
 
 /// Limits a user can set; every one has a safe default.
@@ -67,6 +71,7 @@ impl Config {
             max_running_jobs: 2,
             threads_per_job: 1,
             worker_id: format!("{}-{}", std::process::id(), uuid::Uuid::new_v4().simple()),
+            lease: Duration::from_secs(15),
         }
     }
 

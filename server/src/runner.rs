@@ -14,8 +14,6 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{watch, Notify, Semaphore};
 
-/// A lease a runner renews well before it runs out; a dead worker's job is free after it.
-pub const LEASE: Duration = Duration::from_secs(15);
 const HEARTBEAT_EVERY: Duration = Duration::from_millis(300);
 /// Steps between looks at cancellation, frames and the clock.
 const BATCH_STEPS: u64 = 1000;
@@ -82,7 +80,11 @@ impl Runner {
         let slots = Arc::new(Semaphore::new(self.config.max_running_jobs));
         loop {
             let permit = slots.clone().acquire_owned().await.expect("never closed");
-            match self.store.claim(&self.config.worker_id, LEASE).await {
+            match self
+                .store
+                .claim(&self.config.worker_id, self.config.lease)
+                .await
+            {
                 Ok(Some(job)) => {
                     let runner = self.clone();
                     let handle = tokio::runtime::Handle::current();
@@ -264,7 +266,7 @@ impl Runner {
             }
             if last_beat.elapsed() >= HEARTBEAT_EVERY {
                 last_beat = Instant::now();
-                match rt.block_on(self.store.heartbeat(&job.id, lease, LEASE, &hb)) {
+                match rt.block_on(self.store.heartbeat(&job.id, lease, cfg.lease, &hb)) {
                     Ok(Some(true)) => {
                         outcome = Some((JobStatus::Cancelled, Some("cancelled".into())));
                         break;

@@ -66,23 +66,35 @@ async fn postgres(url: &str) -> sqlx::AnyPool {
         .unwrap_or_else(|e| panic!("PostgreSQL at {url} is not reachable after set-up: {e}"))
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn api_server_and_two_workers_run_a_sweep_once_each() {
-    if std::env::var("DLSM_SKIP_PG").as_deref() == Ok("1") {
+fn skip() -> bool {
+    let skip = std::env::var("DLSM_SKIP_PG").as_deref() == Ok("1");
+    if skip {
         eprintln!("SKIPPED: the PostgreSQL scale-out test (DLSM_SKIP_PG=1)");
-        return;
     }
+    skip
+}
+
+/// A database of its own for one test, so runs never see each other's jobs:
+/// `(admin pool, its URL, its name)`.
+async fn fresh_database() -> (sqlx::AnyPool, String, String) {
     let base_url = std::env::var("DLSM_PG_URL")
         .unwrap_or_else(|_| "postgres://dlsm:dlsm@127.0.0.1:5432/dlsm".to_string());
     let admin = postgres(&base_url).await;
-    // A database of its own, so runs never see each other's jobs.
     let db = format!("dlsm_test_{}", uuid::Uuid::new_v4().simple());
     admin
         .execute(format!("CREATE DATABASE {db}").as_str())
         .await
         .unwrap();
     let (prefix, _) = base_url.rsplit_once('/').unwrap();
-    let url = format!("{prefix}/{db}");
+    (admin, format!("{prefix}/{db}"), db)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn api_server_and_two_workers_run_a_sweep_once_each() {
+    if skip() {
+        return;
+    }
+    let (admin, url, db) = fresh_database().await;
 
     let dir = tempfile::tempdir().unwrap();
     // Workers and the API server share the data directory (frames, as on a shared volume).
@@ -198,6 +210,76 @@ async fn api_server_and_two_workers_run_a_sweep_once_each() {
         ran_by.insert(row.ran_by.unwrap());
     }
     assert_eq!(ran_by.len(), 2, "both workers ran jobs: {ran_by:?}");
+    drop(store);
+    let _ = admin
+        .execute(format!("DROP DATABASE IF EXISTS {db} WITH (FORCE)").as_str())
+        .await;
+}
+
+/// A worker killed mid-run: its lease runs out and another worker runs the job again, to one
+/// completion.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_dead_workers_job_is_taken_again() {
+    if skip() {
+        return;
+    }
+    let (admin, url, db) = fresh_database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let api = dlsm(
+        &[
+            "serve",
+            "--addr",
+            &addr.to_string(),
+            "--db",
+            &url,
+            "--jobs",
+            "0",
+        ],
+        &data,
+    );
+    wait_healthy(addr, Duration::from_secs(60)).await;
+    let lease = ["--lease-seconds", "3"];
+    let worker_args = |lease: &[&'static str]| {
+        let mut a = vec!["worker", "--db", url.as_str(), "--jobs", "1"];
+        a.extend_from_slice(lease);
+        a
+    };
+    let mut first = dlsm(&worker_args(&lease), &data);
+    let id = submit(addr, BEAM_SPEC).await;
+    let store = dlsm_server::store::Store::open(Some(&url), &data)
+        .await
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        let row = store.job(&id).await.unwrap().unwrap();
+        assert_eq!(
+            row.completions, 0,
+            "the job ended before its worker could be killed"
+        );
+        if row.step > 5_000 {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the job never started"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let first_worker = store.job(&id).await.unwrap().unwrap().ran_by.unwrap();
+    first.0.kill().unwrap(); // SIGKILL: no chance to give the job back
+    first.0.wait().unwrap();
+    let second = dlsm(&worker_args(&lease), &data);
+    let view = wait_finished(addr, &id, Duration::from_secs(120)).await;
+    assert_eq!(view["status"], "done", "{view}");
+    let row = store.job(&id).await.unwrap().unwrap();
+    assert!(row.attempts >= 2, "taken again after the lease ran out");
+    assert_eq!(row.completions, 1);
+    assert_ne!(row.ran_by.unwrap(), first_worker);
+    drop(second);
+    drop(api);
     drop(store);
     let _ = admin
         .execute(format!("DROP DATABASE IF EXISTS {db} WITH (FORCE)").as_str())
