@@ -139,7 +139,7 @@ impl RingWatch {
             (a[1] + b[1]) / 2.0 - self.centre[1],
         ];
         let r = (m[0] * m[0] + m[1] * m[1]).sqrt();
-        let ang = m[1].atan2(m[0]).to_degrees();
+        let ang = libm::atan2(m[1], m[0]).to_degrees();
         let loc = Location::of_angle(ang);
         let bin =
             (((ang.rem_euclid(360.0)) / 360.0 * self.bins as f64) as usize).min(self.bins - 1);

@@ -296,7 +296,7 @@ fn concrete_materials(
             // Whole aggregate inside the specimen and clear of cut-outs.
             let ring = (0..8).all(|q| {
                 let t = q as f64 * std::f64::consts::FRAC_PI_4;
-                solid.contains(x + r * t.cos(), y + r * t.sin())
+                solid.contains(x + r * libm::cos(t), y + r * libm::sin(t))
             });
             ring && avoid.iter().all(|c| {
                 !c.crosses([x - r, y], [x + r, y])
@@ -673,7 +673,7 @@ fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
     let polar = |s: usize| {
         let p = lat.position(s);
         let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
-        ((dx * dx + dy * dy).sqrt(), dy.atan2(dx))
+        ((dx * dx + dy * dy).sqrt(), libm::atan2(dy, dx))
     };
     let outer = |s: usize| polar(s).0 > ro - 1.01 * d;
     let in_pad = |s: usize, centre: f64| {
@@ -711,7 +711,7 @@ fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
     });
     let load = slots_with_rule(&model, 0);
     let support = slots_where(&model, |_, r| r >= 1);
-    let width = 2.0 * ro * pad.sin();
+    let width = 2.0 * ro * libm::sin(pad);
     let probes = Probes {
         applied: SlotSet {
             slots: load.clone(),

@@ -331,7 +331,8 @@ impl Simulation {
         let ramp = self.spec.loading.ramp_steps.max(1);
         let t = ((self.state.step + 1) as f64 / ramp as f64).min(1.0);
         // Smooth start: a sudden velocity is an impact.
-        let ramp_f = 0.5 * (1.0 - (std::f64::consts::PI * t).cos());
+        // libm, not the platform's cos: the WASM build must take the same steps bit for bit.
+        let ramp_f = 0.5 * (1.0 - libm::cos(std::f64::consts::PI * t));
         self.rate = ramp_f * self.speedup;
         let p = StepParams {
             dt: self.dt,

@@ -10,10 +10,6 @@ use std::path::PathBuf;
 use std::process::Command;
 
 /// A brittle notched beam with Weibull bonds: cracks within a few seconds and breaks bonds.
-///
-/// `ramp_steps: 1` because the core's start-up ramp (src/sim.rs) uses `f64::cos`, which is the
-/// platform's libm natively and Rust's own libm in WASM: they differ in the last bit, and so do
-/// the runs (see `default_ramp_agrees`, ignored until the core uses `libm::cos` there).
 const SPEC: &str = r#"{"scenario":{"kind":"three_point_bending"},"particle_size_mm":10,
     "law":{"kind":"brittle"},"heterogeneity":{"weibull_m":6},"seed":7,
     "loading":{"ramp_steps":1},"stop":{"cmod_mm":0.08}}"#;
@@ -30,9 +26,9 @@ fn wasm_and_native_agree() {
     compare(SPEC);
 }
 
-/// Fails today: native 1.97876 kN / 55270 steps, WASM 2.03802 kN / 55240 steps (the ramp's cos).
+/// The default start-up ramp: it uses `libm::cos` (the platform's cos differed from WASM's in the
+/// last bit: native 1.97876 kN / 55270 steps against WASM 2.03802 kN / 55240 steps).
 #[test]
-#[ignore = "the core's ramp uses f64::cos (platform libm natively); enable once it uses libm::cos"]
 fn default_ramp_agrees() {
     compare(SPEC_DEFAULT_RAMP);
 }
