@@ -21,7 +21,10 @@ async fn rest_job_equals_a_direct_run() {
             sim.advance(2_000);
             sim.take_frames();
         }
-        let summary = serde_json::to_value(sim.summary()).unwrap();
+        // Through text, as the server's summary is: both sides then go through the same
+        // float parser (serde_json's default one may round a last bit either way).
+        let text = serde_json::to_string_pretty(&sim.summary()).unwrap();
+        let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
         (
             summary,
             sim.curve().to_csv(),
