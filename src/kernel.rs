@@ -539,7 +539,7 @@ pub struct Stepper {
 }
 
 /// Below this many sites a step is too short to share between threads.
-pub const MIN_SITES_PER_CHUNK: usize = 20_000;
+pub const MIN_SITES_PER_CHUNK: usize = 12_000;
 
 impl Stepper {
     /// `threads` = 0 uses all cores. The chunking never changes the result.
