@@ -77,7 +77,7 @@ pub fn default_stop(spec: &Spec) -> StopSpec {
                 let m = spec.material.resolve();
                 let eps_peak = m.tensile_strength_pa / m.youngs_modulus_pa;
                 out.strain = Some(match u.mode {
-                    UniaxialMode::Tension if m.elastic => 1e-4,
+                    _ if m.elastic => 1e-4,
                     UniaxialMode::Tension => 4.0 * eps_peak,
                     UniaxialMode::Compression => 20.0 * eps_peak,
                 });

@@ -736,6 +736,13 @@ impl Simulation {
         ) else {
             return (f64::NAN, f64::NAN, f64::NAN);
         };
+        // The stress column is positive along the load (compressive in compression); E relates it
+        // to the strain of the same sign.
+        let along = match &self.spec.scenario {
+            ScenarioSpec::Uniaxial(u) if u.mode == crate::spec::UniaxialMode::Compression => -1.0,
+            _ => 1.0,
+        };
+        let sig: Vec<f64> = sig.iter().map(|s| along * s).collect();
         let peak = sig.iter().cloned().fold(f64::MIN, |a, b| a.max(b.abs()));
         let ax_max = ax.iter().cloned().fold(0.0, |a: f64, b| a.max(b.abs()));
         let (mut sxy, mut sxx, mut sly) = (0.0, 0.0, 0.0);

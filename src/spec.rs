@@ -556,10 +556,22 @@ impl Checker {
 impl Spec {
     /// Parse a spec from JSON text, with a clear error for malformed JSON or wrong fields.
     pub fn from_json(text: &str) -> Result<Spec, SpecError> {
-        serde_json::from_str::<Spec>(text).map_err(|e| {
-            let field = json_error_field(&e);
-            SpecError::single(field, e.to_string())
-        })
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let spec: Spec = serde_path_to_error::deserialize(de).map_err(|e| {
+            // The path names where serde stopped (`scenario.depth_mm` for a wrong type); an unknown
+            // or missing field is named in the message itself.
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            let named = json_error_field(&inner);
+            let field = match (path.as_str(), named.as_str()) {
+                (".", n) | ("", n) => n.to_string(),
+                (p, "spec") => p.to_string(),
+                (p, n) if p.ends_with(n) => p.to_string(),
+                (p, n) => format!("{p}.{n}"),
+            };
+            SpecError::single(field, inner.to_string())
+        })?;
+        Ok(spec)
     }
 
     pub fn plane(&self) -> Plane {

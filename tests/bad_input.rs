@@ -33,11 +33,11 @@ fn unknown_fields_are_refused_by_name() {
     );
     assert_field(
         r#"{"scenario": {"kind": "three_point_bending", "lenght_mm": 5}}"#,
-        "lenght_mm",
+        "scenario.lenght_mm",
     );
     assert_field(
         &format!(r#"{{{BEAM}, "law": {{"kind": "quasi_brittle", "zeta": 1}}}}"#),
-        "zeta",
+        "law.zeta",
     );
 }
 
@@ -139,4 +139,22 @@ fn every_error_is_reported_at_once() {
     for f in ["particle_size_mm", "law.xi", "law.theta"] {
         assert!(fields.contains(&f), "{f} missing in {fields:?}");
     }
+}
+
+#[test]
+fn a_wrong_type_names_the_field_by_its_path() {
+    assert_field(
+        &format!(r#"{{{BEAM}, "loading": {{"max_speedup": "fast"}}}}"#),
+        "loading.max_speedup",
+    );
+    assert_field(
+        &format!(r#"{{{BEAM}, "heterogeneity": {{"weibull_m": [6]}}}}"#),
+        "heterogeneity.weibull_m",
+    );
+    // Inside the tagged objects (scenario, law) serde buffers the fields, so the path stops at the
+    // object; the message still says what was expected.
+    assert_field(
+        r#"{"scenario": {"kind": "three_point_bending", "depth_mm": "deep"}}"#,
+        "scenario",
+    );
 }
