@@ -58,6 +58,14 @@ pub struct ServeArgs {
     /// Most jobs one sweep may create.
     #[arg(long, default_value_t = JobLimits::default().max_sweep_jobs)]
     pub max_sweep_jobs: usize,
+    /// Token that requests creating, cancelling or deleting work must send as
+    /// `Authorization: Bearer <token>` (default: the environment variable DLSM_TOKEN). Required
+    /// when the address is not loopback.
+    #[arg(long)]
+    pub token: Option<String>,
+    /// Require the token for reads (GET /api/…) too.
+    #[arg(long)]
+    pub private_reads: bool,
 }
 
 #[derive(Args)]
@@ -95,6 +103,10 @@ pub fn serve(a: ServeArgs) -> Result<()> {
     c.limits.max_subscribers_per_job = a.max_subscribers;
     c.limits.max_body_bytes = a.max_body_bytes;
     c.limits.max_sweep_jobs = a.max_sweep_jobs;
+    c.token = a.token.or_else(|| std::env::var("DLSM_TOKEN").ok());
+    c.private_reads = a.private_reads;
+    // Refuse before anything is opened (dlsm_server::serve checks again).
+    c.secure_for(a.addr).map_err(|e| anyhow!(e))?;
     runtime()?
         .block_on(dlsm_server::serve(c, a.addr))
         .map_err(|e| anyhow!("{e}"))

@@ -1,5 +1,6 @@
 //! Server and worker settings, with safe defaults (smaller than the core's).
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -21,6 +22,14 @@ pub struct Config {
     /// How long a running job's lease lasts without a heartbeat (renewed every 0.3 s): a dead
     /// worker's job is taken again after it.
     pub lease: Duration,
+    /// The token (`Authorization: Bearer …`) that requests creating, cancelling or deleting
+    /// work must carry when [`Config::require_token`] is on.
+    pub token: Option<String>,
+    /// Writes under `/api` (POST/DELETE, except the calculator `POST /api/params`) need the
+    /// token. [`crate::serve`] turns it on for any address that is not loopback.
+    pub require_token: bool,
+    /// Reads under `/api` (GET, except `/api/health`) need the token too.
+    pub private_reads: bool,
 }
 
 /// Limits a user can set; every one has a safe default.
@@ -72,7 +81,29 @@ impl Config {
             threads_per_job: 1,
             worker_id: format!("{}-{}", std::process::id(), uuid::Uuid::new_v4().simple()),
             lease: Duration::from_secs(15),
+            token: None,
+            require_token: false,
+            private_reads: false,
         }
+    }
+
+    /// Settle access for a server bound to `addr`: off loopback (or with a token given, or
+    /// with private reads) the token is required; without one the server must not start.
+    pub fn secure_for(&mut self, addr: SocketAddr) -> Result<(), String> {
+        if self.token.as_deref().is_some_and(|t| t.trim().is_empty()) {
+            self.token = None;
+        }
+        if !addr.ip().is_loopback() || self.token.is_some() || self.private_reads {
+            self.require_token = true;
+        }
+        if self.require_token && self.token.is_none() {
+            return Err(format!(
+                "dlsm serve on {addr} needs a token: anyone who can reach a non-loopback \
+                 address (or a server with --private-reads) could otherwise run and cancel jobs; \
+                 pass --token <secret> or set DLSM_TOKEN (or bind to 127.0.0.1)"
+            ));
+        }
+        Ok(())
     }
 
     pub fn jobs_dir(&self) -> PathBuf {

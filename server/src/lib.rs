@@ -7,8 +7,10 @@
 //! - [`store`]: jobs and sweeps in the database, leases for runners;
 //! - [`runner`]: claims and runs jobs, publishes progress;
 //! - [`files`]: a job's frames and message log on disk;
-//! - [`api`], [`sweep`], [`stream`]: the HTTP handlers; [`error`]: their one error type.
+//! - [`api`], [`sweep`], [`stream`]: the HTTP handlers; [`error`]: their one error type;
+//! - [`access`]: the token for writes (off loopback) and the security headers.
 
+pub mod access;
 pub mod api;
 pub mod config;
 pub mod error;
@@ -89,12 +91,18 @@ pub fn app(state: AppState) -> Router {
     let (api, doc) = api_router();
     let web = ServeDir::new(&state.config.web_dir);
     let body_limit = state.config.limits.max_body_bytes;
-    api.route("/api/{*rest}", any(api::api_not_found))
+    let router = api
+        .route("/api/{*rest}", any(api::api_not_found))
         .route("/api", any(api::api_not_found))
         .layer(Extension(Arc::new(doc)))
         .layer(DefaultBodyLimit::max(body_limit))
         .fallback_service(web)
-        .with_state(state)
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            access::check_token,
+        ))
+        .with_state(state);
+    access::security_headers(router)
 }
 
 /// Open the store and make the state; runs nothing yet.
@@ -127,16 +135,23 @@ pub async fn start_runner(state: &AppState) -> Result<(), sqlx::Error> {
 }
 
 /// `dlsm serve`: the API, the web UI and (unless `max_running_jobs` is 0) a runner.
-pub async fn serve(config: Config, addr: SocketAddr) -> Result<(), Box<dyn std::error::Error>> {
+/// Off loopback it refuses to start without a token ([`Config::secure_for`]).
+pub async fn serve(mut config: Config, addr: SocketAddr) -> Result<(), Box<dyn std::error::Error>> {
+    config.secure_for(addr)?;
     let state = open(config).await?;
     start_runner(&state).await?;
     let listener = tokio::net::TcpListener::bind(addr).await?;
     eprintln!(
-        "dlsm serve: listening on http://{} (store: {})",
+        "dlsm serve: listening on http://{} (store: {}; {})",
         listener.local_addr()?,
         match state.store.backend {
             Backend::Sqlite => "sqlite",
             Backend::Postgres => "postgres",
+        },
+        match (state.config.require_token, state.config.private_reads) {
+            (false, _) => "no token needed",
+            (true, false) => "token required for writes",
+            (true, true) => "token required for reads and writes",
         }
     );
     axum::serve(listener, app(state))

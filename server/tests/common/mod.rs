@@ -65,10 +65,25 @@ impl Answer {
 
 /// One request over a fresh connection (`Connection: close`).
 pub async fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&[u8]>) -> Answer {
+    http_with(addr, method, path, body, &[]).await
+}
+
+/// [`http`] with extra header lines, e.g. `("Authorization", "Bearer …")`.
+pub async fn http_with(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    body: Option<&[u8]>,
+    headers: &[(&str, &str)],
+) -> Answer {
     let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
     let body = body.unwrap_or(&[]);
+    let extra: String = headers
+        .iter()
+        .map(|(k, v)| format!("{k}: {v}\r\n"))
+        .collect();
     let head = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n{extra}\
          Content-Type: application/json\r\nContent-Length: {}\r\n\r\n",
         body.len()
     );
