@@ -98,6 +98,129 @@ pub fn micro_params(
     }
 }
 
+/// A request to the micro-parameter calculator, as the command line, the server and the browser
+/// ask it: grade by name, user units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamsQuery<'a> {
+    pub grade: &'a str,
+    pub particle_size_mm: f64,
+    pub theta: f64,
+    pub xi: f64,
+    pub gamma: f64,
+    /// `"stress"` or `"strain"`.
+    pub plane: &'a str,
+    /// Out-of-plane thickness Δ for k_n, k_s (mm).
+    pub thickness_mm: f64,
+}
+
+/// The calculator's answer, in user units.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct ParamsReport {
+    pub grade: String,
+    pub particle_size_mm: f64,
+    pub theta: f64,
+    pub xi: f64,
+    pub gamma: f64,
+    pub u_ultimate_mm: f64,
+    pub delta1: f64,
+    pub delta2: f64,
+    pub u_peak_mm: f64,
+    pub u_final_opening_mm: f64,
+    pub beta: f64,
+    pub k_n_N_m: f64,
+    pub k_s_N_m: f64,
+    pub E_GPa: f64,
+    pub nu: f64,
+    pub tensile_strength_MPa: f64,
+    pub fracture_energy_N_m: f64,
+}
+
+impl ParamsQuery<'_> {
+    /// Check every argument (all problems at once, each naming its field), then compute.
+    pub fn report(&self) -> Result<ParamsReport, crate::spec::SpecError> {
+        use crate::material::Grade;
+        use crate::spec::{FieldError, SpecError};
+        let mut errors = Vec::new();
+        let mut err = |field: &str, message: String| {
+            errors.push(FieldError {
+                field: field.into(),
+                message,
+            })
+        };
+        let grade = Grade::parse(self.grade);
+        if grade.is_none() {
+            err(
+                "grade",
+                format!(
+                    "unknown grade {:?}; use one of C20, C40, C60, C80, C100, granite",
+                    self.grade
+                ),
+            );
+        }
+        for (field, v) in [
+            ("particle_size_mm", self.particle_size_mm),
+            ("theta", self.theta),
+            ("gamma", self.gamma),
+            ("thickness_mm", self.thickness_mm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                err(field, format!("must be a positive number; got {v}"));
+            }
+        }
+        if !(self.xi.is_finite() && self.xi > XI_MIN) {
+            err(
+                "xi",
+                format!(
+                    "must exceed {XI_MIN} (the bilinear law needs u_f > (1 − β) u_1); got {}",
+                    self.xi
+                ),
+            );
+        }
+        let plane = match self.plane {
+            "stress" => Some(Plane::Stress),
+            "strain" => Some(Plane::Strain),
+            other => {
+                err(
+                    "plane",
+                    format!("must be \"stress\" or \"strain\"; got {other:?}"),
+                );
+                None
+            }
+        };
+        let (Some(g), Some(plane), true) = (grade, plane, errors.is_empty()) else {
+            return Err(SpecError { errors });
+        };
+        let m = g.properties();
+        let f = QuasiBrittleFactors {
+            gamma: self.gamma,
+            theta: self.theta,
+            xi: self.xi,
+        };
+        let p = micro_params(&m, self.particle_size_mm * 1e-3, &f);
+        let (kn, ks) = spring_stiffness(&m, plane, self.thickness_mm * 1e-3);
+        Ok(ParamsReport {
+            grade: g.name().into(),
+            particle_size_mm: self.particle_size_mm,
+            theta: self.theta,
+            xi: self.xi,
+            gamma: self.gamma,
+            u_ultimate_mm: p.u_ultimate_m * 1e3,
+            delta1: p.delta1,
+            delta2: p.delta2,
+            u_peak_mm: p.u_peak_m * 1e3,
+            u_final_opening_mm: p.u_final_opening_m * 1e3,
+            beta: BETA,
+            k_n_N_m: kn,
+            k_s_N_m: ks,
+            E_GPa: m.youngs_modulus_pa / 1e9,
+            nu: m.poisson_ratio,
+            tensile_strength_MPa: m.tensile_strength_pa / 1e6,
+            fracture_energy_N_m: m.fracture_energy_n_m,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -110,6 +233,37 @@ mod tests {
         let (hn, hs) = stiffness_half(m.youngs_modulus_pa, m.poisson_ratio, Plane::Strain, 0.1);
         assert_eq!(kn, 2.0 * hn);
         assert_eq!(ks, 2.0 * hs);
+    }
+
+    #[test]
+    fn the_calculator_names_every_bad_argument_at_once() {
+        let q = ParamsQuery {
+            grade: "C25",
+            particle_size_mm: -1.0,
+            theta: 1.5,
+            xi: 0.3,
+            gamma: 0.8,
+            plane: "flat",
+            thickness_mm: 100.0,
+        };
+        let fields: Vec<String> = q
+            .report()
+            .unwrap_err()
+            .errors
+            .into_iter()
+            .map(|e| e.field)
+            .collect();
+        assert_eq!(fields, ["grade", "particle_size_mm", "xi", "plane"]);
+        let ok = ParamsQuery {
+            grade: "c60",
+            particle_size_mm: 50.0,
+            xi: 0.5,
+            plane: "stress",
+            ..q
+        };
+        let r = ok.report().unwrap();
+        assert_eq!(r.grade, "C60");
+        assert!((r.u_ultimate_mm - 0.0664).abs() < 1e-4);
     }
 
     #[test]

@@ -2,8 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
-use dlsm::material::{Grade, Plane};
-use dlsm::params::{micro_params, spring_stiffness, QuasiBrittleFactors, XI_MIN};
+use dlsm::params::ParamsQuery;
 use dlsm::{Limits, Simulation, Spec};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fs;
@@ -187,43 +186,38 @@ fn params(
     thickness_mm: f64,
     json: bool,
 ) -> Result<()> {
-    let Some(g) = Grade::parse(grade) else {
-        bail!("--grade: unknown grade {grade:?}; use one of C20, C40, C60, C80, C100, granite");
-    };
-    if !(d_mm.is_finite() && d_mm > 0.0) {
-        bail!("--particle-size-mm must be a positive number of millimetres; got {d_mm}");
-    }
-    if !(xi.is_finite() && xi > XI_MIN) {
-        bail!("--xi must exceed {XI_MIN} (the bilinear law needs u_f > (1 − β) u_1); got {xi}");
-    }
-    if !(theta.is_finite() && theta > 0.0 && gamma.is_finite() && gamma > 0.0 && thickness_mm > 0.0)
-    {
-        bail!("--theta, --gamma and --thickness-mm must be positive");
-    }
-    let m = g.properties();
-    let p = micro_params(&m, d_mm * 1e-3, &QuasiBrittleFactors { gamma, theta, xi });
     let plane = match plane {
-        PlaneArg::Stress => Plane::Stress,
-        PlaneArg::Strain => Plane::Strain,
+        PlaneArg::Stress => "stress",
+        PlaneArg::Strain => "strain",
     };
-    let (kn, ks) = spring_stiffness(&m, plane, thickness_mm * 1e-3);
+    let q = ParamsQuery {
+        grade,
+        particle_size_mm: d_mm,
+        theta,
+        xi,
+        gamma,
+        plane,
+        thickness_mm,
+    };
+    // The core names fields; here they are flags.
+    let p = q.report().map_err(|e| {
+        let lines: Vec<String> = e
+            .errors
+            .iter()
+            .map(|f| format!("--{}: {}", f.field.replace('_', "-"), f.message))
+            .collect();
+        anyhow::anyhow!(lines.join("\n"))
+    })?;
     if json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "grade": g.name(), "particle_size_mm": d_mm, "theta": theta, "xi": xi, "gamma": gamma,
-                "u_ultimate_mm": p.u_ultimate_m * 1e3, "delta1": p.delta1, "delta2": p.delta2,
-                "u_peak_mm": p.u_peak_m * 1e3, "k_n_N_m": kn, "k_s_N_m": ks,
-            })
-        );
+        println!("{}", serde_json::to_string(&p)?);
     } else {
-        println!("grade            {}", g.name());
+        println!("grade            {}", p.grade);
         println!("particle_size_mm {d_mm}");
-        println!("u_ultimate_mm    {:.6}", p.u_ultimate_m * 1e3);
+        println!("u_ultimate_mm    {:.6}", p.u_ultimate_mm);
         println!("delta1           {:.6}", p.delta1);
         println!("delta2           {:.6}", p.delta2);
-        println!("k_n_N_m          {kn:.6e}");
-        println!("k_s_N_m          {ks:.6e}");
+        println!("k_n_N_m          {:.6e}", p.k_n_N_m);
+        println!("k_s_N_m          {:.6e}", p.k_s_N_m);
     }
     Ok(())
 }

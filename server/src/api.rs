@@ -10,8 +10,7 @@ use axum::extract::{Path, Query, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use dlsm::material::{Grade, Plane};
-use dlsm::params::{micro_params, spring_stiffness, QuasiBrittleFactors, XI_MIN};
+use dlsm::material::Grade;
 use dlsm::Spec;
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
@@ -437,70 +436,28 @@ pub async fn params(
     let (_, value) = json_body(body, state.config.limits.max_body_bytes)?;
     let r: ParamsRequest =
         serde_json::from_value(value).map_err(|e| field_error("body", e.to_string()))?;
-    let g = Grade::parse(&r.grade).ok_or_else(|| {
-        field_error(
-            "grade",
-            format!(
-                "unknown grade {:?}; use one of C20, C40, C60, C80, C100, granite",
-                r.grade
-            ),
-        )
-    })?;
-    let mut errs = Vec::new();
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    for (field, v) in [
-        ("particle_size_mm", r.particle_size_mm),
-        ("theta", r.theta),
-        ("gamma", r.gamma),
-        ("thickness_mm", r.thickness_mm),
-    ] {
-        if !positive(v) {
-            errs.push(dlsm::spec::FieldError {
-                field: field.into(),
-                message: format!("must be a positive number; got {v}"),
-            });
-        }
-    }
-    if !(r.xi.is_finite() && r.xi > XI_MIN) {
-        errs.push(dlsm::spec::FieldError {
-            field: "xi".into(),
-            message: format!("must exceed {XI_MIN}; got {}", r.xi),
-        });
-    }
-    let plane = match r.plane.as_str() {
-        "stress" => Plane::Stress,
-        "strain" => Plane::Strain,
-        other => {
-            errs.push(dlsm::spec::FieldError {
-                field: "plane".into(),
-                message: format!("must be \"stress\" or \"strain\"; got {other:?}"),
-            });
-            Plane::Stress
-        }
-    };
-    if !errs.is_empty() {
-        return Err(ApiError::InvalidSpec(errs));
-    }
-    let m = g.properties();
-    let f = QuasiBrittleFactors {
-        gamma: r.gamma,
-        theta: r.theta,
-        xi: r.xi,
-    };
-    let p = micro_params(&m, r.particle_size_mm * 1e-3, &f);
-    let (kn, ks) = spring_stiffness(&m, plane, r.thickness_mm * 1e-3);
-    Ok(Json(ParamsAnswer {
-        grade: g.name().into(),
+    let q = dlsm::params::ParamsQuery {
+        grade: &r.grade,
         particle_size_mm: r.particle_size_mm,
         theta: r.theta,
         xi: r.xi,
         gamma: r.gamma,
-        u_ultimate_mm: p.u_ultimate_m * 1e3,
+        plane: &r.plane,
+        thickness_mm: r.thickness_mm,
+    };
+    let p = q.report().map_err(|e| ApiError::InvalidSpec(e.errors))?;
+    Ok(Json(ParamsAnswer {
+        grade: p.grade,
+        particle_size_mm: p.particle_size_mm,
+        theta: p.theta,
+        xi: p.xi,
+        gamma: p.gamma,
+        u_ultimate_mm: p.u_ultimate_mm,
         delta1: p.delta1,
         delta2: p.delta2,
-        u_peak_mm: p.u_peak_m * 1e3,
-        k_n_N_m: kn,
-        k_s_N_m: ks,
+        u_peak_mm: p.u_peak_mm,
+        k_n_N_m: p.k_n_N_m,
+        k_s_N_m: p.k_s_N_m,
     }))
 }
 

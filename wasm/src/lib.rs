@@ -9,9 +9,7 @@
 //! or a JSON string, so the JavaScript side needs no generated classes besides `Lab`.
 
 use dlsm::frame::{encode_lattice, Snapshot};
-use dlsm::material::{Grade, Plane};
 use dlsm::model::Dof;
-use dlsm::params::{micro_params, spring_stiffness, QuasiBrittleFactors, XI_MIN};
 use dlsm::{Limits, Simulation, Spec, SpecError};
 use serde::Serialize;
 use wasm_bindgen::prelude::*;
@@ -277,7 +275,7 @@ pub fn params(
     .map_err(|e| js_error(&e))
 }
 
-/// The native side of [`params`].
+/// The native side of [`params`]: the core's calculator, its errors as `field: message` lines.
 pub fn params_json(
     grade: &str,
     d_mm: f64,
@@ -287,55 +285,17 @@ pub fn params_json(
     plane: &str,
     thickness_mm: f64,
 ) -> Result<String, String> {
-    let g = Grade::parse(grade).ok_or_else(|| {
-        format!("grade: unknown grade {grade:?}; use one of C20, C40, C60, C80, C100, granite")
-    })?;
-    let plane = match plane {
-        "stress" => Plane::Stress,
-        "strain" => Plane::Strain,
-        _ => {
-            return Err(format!(
-                "plane: use \"stress\" or \"strain\"; got {plane:?}"
-            ))
-        }
+    let q = dlsm::params::ParamsQuery {
+        grade,
+        particle_size_mm: d_mm,
+        theta,
+        xi,
+        gamma,
+        plane,
+        thickness_mm,
     };
-    if !(d_mm.is_finite() && d_mm > 0.0) {
-        return Err(format!(
-            "particle_size_mm: must be a positive number of mm; got {d_mm}"
-        ));
-    }
-    if !(xi.is_finite() && xi > XI_MIN) {
-        return Err(format!("xi: must exceed {XI_MIN}; got {xi}"));
-    }
-    if !(theta.is_finite() && theta > 0.0 && gamma.is_finite() && gamma > 0.0) {
-        return Err("theta and gamma must be positive".into());
-    }
-    if !(thickness_mm.is_finite() && thickness_mm > 0.0) {
-        return Err(format!(
-            "thickness_mm: must be positive; got {thickness_mm}"
-        ));
-    }
-    let m = g.properties();
-    let p = micro_params(&m, d_mm * 1e-3, &QuasiBrittleFactors { gamma, theta, xi });
-    let (kn, ks) = spring_stiffness(&m, plane, thickness_mm * 1e-3);
-    Ok(serde_json::json!({
-        "grade": g.name(),
-        "particle_size_mm": d_mm,
-        "theta": theta, "xi": xi, "gamma": gamma,
-        "u_ultimate_mm": p.u_ultimate_m * 1e3,
-        "delta1": p.delta1,
-        "delta2": p.delta2,
-        "u_peak_mm": p.u_peak_m * 1e3,
-        "u_final_opening_mm": p.u_final_opening_m * 1e3,
-        "beta": dlsm::params::BETA,
-        "k_n_N_m": kn,
-        "k_s_N_m": ks,
-        "E_GPa": m.youngs_modulus_pa / 1e9,
-        "nu": m.poisson_ratio,
-        "tensile_strength_MPa": m.tensile_strength_pa / 1e6,
-        "fracture_energy_N_m": m.fracture_energy_n_m,
-    })
-    .to_string())
+    let report = q.report().map_err(|e| e.to_string())?;
+    Ok(serde_json::to_string(&report).expect("the report serialises"))
 }
 
 /// Size of the lattice a spec would build, without building it (JSON text):
