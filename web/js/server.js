@@ -157,7 +157,9 @@ export class ServerRuns {
       case 'status': {
         run.steps = m.step;
         run.progress = m.progress;
-        if (m.final || ['done', 'failed', 'cancelled'].includes(m.status)) {
+        // Only the final status ends the run: a finished job's replay says "done" from its first
+        // message on, while its frames are still coming.
+        if (m.final) {
           run.running = false;
           this.finish(run, m);
           return true;
