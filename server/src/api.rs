@@ -7,7 +7,7 @@ use crate::AppState;
 use axum::body::{Body, Bytes};
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{Path, Query, State};
-use axum::http::{header, StatusCode};
+use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use dlsm::material::Grade;
@@ -85,11 +85,36 @@ pub struct PageQuery {
     pub offset: Option<i64>,
 }
 
-/// A request body: over the limit is 413, not valid JSON 400.
+/// The body of a request must be declared JSON: a browser cannot send `application/json`
+/// from a plain HTML form to another origin, so this also keeps cross-site form posts out.
+pub fn require_json(headers: &HeaderMap) -> ApiResult<()> {
+    let ct = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("");
+    let essence = ct.split(';').next().unwrap_or("").trim();
+    if essence.eq_ignore_ascii_case("application/json") {
+        Ok(())
+    } else {
+        Err(ApiError::UnsupportedMediaType(format!(
+            "the body must be JSON sent with `Content-Type: application/json`; got {}",
+            if ct.is_empty() {
+                "no Content-Type".to_string()
+            } else {
+                format!("{ct:?}")
+            }
+        )))
+    }
+}
+
+/// A request body: not declared JSON is 415, over the limit 413, not valid JSON 400 (nesting
+/// deeper than serde_json's limit of 128 levels included).
 pub fn json_body(
+    headers: &HeaderMap,
     body: Result<Bytes, BytesRejection>,
     limit_bytes: usize,
 ) -> ApiResult<(String, serde_json::Value)> {
+    require_json(headers)?;
     let bytes = body.map_err(|r| {
         if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
             ApiError::PayloadTooLarge { limit_bytes }
@@ -110,12 +135,24 @@ pub fn checked_spec(text: &str, state: &AppState) -> ApiResult<Spec> {
     Ok(spec)
 }
 
+/// New work is refused (503 with `Retry-After`) while the server shuts down or its queue is
+/// full: it does not accept work it will not run.
 pub async fn check_queue_room(state: &AppState, more: u64) -> ApiResult<()> {
+    if state.shutdown.is_cancelled() {
+        return Err(ApiError::Unavailable(
+            "the server is shutting down: submit the job again once it is back".into(),
+        ));
+    }
     let queued = state.store.count_queued().await? as u64;
     let max = state.config.limits.max_queued_jobs;
     if queued + more > max {
-        return Err(ApiError::TooMany(format!(
-            "the queue is full: {queued} jobs queued, at most {max}"
+        return Err(ApiError::Unavailable(format!(
+            "the queue is full: {queued} jobs queued, at most {max}{}; try again later",
+            if more > 1 {
+                format!(" (this request adds {more})")
+            } else {
+                String::new()
+            }
         )));
     }
     Ok(())
@@ -151,13 +188,15 @@ fn finished_result(job: &JobRow, what: &str) -> ApiResult<()> {
         (status = 201, description = "Accepted and stored", body = Created, headers(("Location" = String))),
         (status = 400, description = "Malformed JSON", body = ErrorBody),
         (status = 413, description = "Body too large", body = ErrorBody),
+        (status = 415, description = "Not `Content-Type: application/json`", body = ErrorBody),
         (status = 422, description = "Invalid spec, with the fields", body = ErrorBody),
-        (status = 429, description = "Queue full", body = ErrorBody)))]
+        (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
 pub async fn create_job(
     State(state): State<AppState>,
+    headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Response> {
-    let (text, _) = json_body(body, state.config.limits.max_body_bytes)?;
+    let (text, _) = json_body(&headers, body, state.config.limits.max_body_bytes)?;
     checked_spec(&text, &state)?;
     check_queue_room(&state, 1).await?;
     let id = uuid::Uuid::new_v4().to_string();
@@ -431,9 +470,10 @@ fn field_error(field: &str, message: String) -> ApiError {
         (status = 422, body = ErrorBody)))]
 pub async fn params(
     State(state): State<AppState>,
+    headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Json<ParamsAnswer>> {
-    let (_, value) = json_body(body, state.config.limits.max_body_bytes)?;
+    let (_, value) = json_body(&headers, body, state.config.limits.max_body_bytes)?;
     let r: ParamsRequest =
         serde_json::from_value(value).map_err(|e| field_error("body", e.to_string()))?;
     let q = dlsm::params::ParamsQuery {

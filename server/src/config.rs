@@ -45,6 +45,18 @@ pub struct JobLimits {
     pub max_body_bytes: usize,
     /// Most jobs one sweep may create.
     pub max_sweep_jobs: usize,
+    /// A request whose answer is not ready within this time (a slow body, a stuck store) is
+    /// answered 503 with `Retry-After`. Websockets, once upgraded, are not bound by it.
+    pub request_timeout: Duration,
+    /// Largest websocket message (or frame) a client may send; the stream needs none, so a
+    /// larger one closes the socket (code 1009).
+    pub ws_max_message_bytes: usize,
+    /// A websocket client that answers nothing (not even the server's pings) for this long is
+    /// closed (code 1001); pings go out every third of it.
+    pub ws_idle_timeout: Duration,
+    /// A websocket client that does not take a message within this time (it stopped reading)
+    /// is dropped.
+    pub ws_send_timeout: Duration,
 }
 
 impl Default for JobLimits {
@@ -57,6 +69,10 @@ impl Default for JobLimits {
             max_subscribers_per_job: 32,
             max_body_bytes: 256 * 1024,
             max_sweep_jobs: 200,
+            request_timeout: Duration::from_secs(30),
+            ws_max_message_bytes: 16 * 1024,
+            ws_idle_timeout: Duration::from_secs(60),
+            ws_send_timeout: Duration::from_secs(30),
         }
     }
 }

@@ -31,6 +31,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use store::{Backend, Store};
 use stream::Subscribers;
+use tokio_util::sync::CancellationToken;
 use tower_http::services::ServeDir;
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
@@ -43,6 +44,9 @@ pub struct AppState {
     pub config: Arc<Config>,
     pub runner: Runner,
     pub subscribers: Subscribers,
+    /// Cancelled when a graceful shutdown begins: new work is refused (503) and websocket
+    /// streams close with a close frame.
+    pub shutdown: CancellationToken,
 }
 
 #[derive(OpenApi)]
@@ -101,8 +105,32 @@ pub fn app(state: AppState) -> Router {
             state.clone(),
             access::check_token,
         ))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            time_limit,
+        ))
         .with_state(state);
     access::security_headers(router)
+}
+
+/// Every request is answered within `request_timeout` (a slow body or a stuck store included):
+/// 503 with `Retry-After` past it. An upgraded websocket is not a request any more.
+async fn time_limit(
+    axum::extract::State(state): axum::extract::State<AppState>,
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    use axum::response::IntoResponse;
+    let limit = state.config.limits.request_timeout;
+    match tokio::time::timeout(limit, next.run(req)).await {
+        Ok(r) => r,
+        Err(_) => error::ApiError::Unavailable(format!(
+            "the request was not answered within the server's limit of {} s (a body sent too \
+             slowly, or the server is overloaded)",
+            limit.as_secs_f64()
+        ))
+        .into_response(),
+    }
 }
 
 /// Open the store and make the state; runs nothing yet.
@@ -116,6 +144,7 @@ pub async fn open(config: Config) -> Result<AppState, sqlx::Error> {
         config,
         runner,
         subscribers: Subscribers::default(),
+        shutdown: CancellationToken::new(),
     })
 }
 
@@ -154,12 +183,66 @@ pub async fn serve(mut config: Config, addr: SocketAddr) -> Result<(), Box<dyn s
             (true, true) => "token required for reads and writes",
         }
     );
-    axum::serve(listener, app(state))
-        .with_graceful_shutdown(async {
-            let _ = tokio::signal::ctrl_c().await;
-        })
+    let on_signal = {
+        let state = state.clone();
+        async move {
+            let name = stop_signal().await;
+            eprintln!("dlsm serve: {name}: shutting down (new jobs refused, running jobs given back to the queue)");
+            begin_shutdown(&state);
+        }
+    };
+    axum::serve(listener, app(state.clone()))
+        .with_graceful_shutdown(on_signal)
         .await?;
+    finish_shutdown(&state).await;
     Ok(())
+}
+
+/// SIGINT (Ctrl-C) or SIGTERM; returns which.
+pub async fn stop_signal() -> &'static str {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => tokio::select! {
+                _ = tokio::signal::ctrl_c() => "SIGINT",
+                _ = term.recv() => "SIGTERM",
+            },
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+                "SIGINT"
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+        "Ctrl-C"
+    }
+}
+
+/// The first half of a graceful stop: refuse new work, close the streams, stop the runner.
+pub fn begin_shutdown(state: &AppState) {
+    state.shutdown.cancel();
+    state.runner.stop();
+}
+
+/// The second half: wait (bounded) until running jobs are back in the queue and the websocket
+/// clients have had their close frames.
+pub async fn finish_shutdown(state: &AppState) {
+    let jobs = state.runner.live.len();
+    if !state
+        .runner
+        .wait_idle(std::time::Duration::from_secs(30))
+        .await
+    {
+        eprintln!("dlsm: jobs still running after 30 s; their leases will run out");
+    }
+    let t0 = std::time::Instant::now();
+    while state.subscribers.count() > 0 && t0.elapsed() < std::time::Duration::from_secs(5) {
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    eprintln!("dlsm: stopped; {jobs} running jobs given back to the queue");
 }
 
 /// `dlsm worker`: take jobs from the shared PostgreSQL store until stopped.
@@ -176,7 +259,11 @@ pub async fn work(config: Config) -> Result<(), Box<dyn std::error::Error>> {
     );
     tokio::select! {
         _ = state.runner.clone().dispatch() => {}
-        _ = tokio::signal::ctrl_c() => {}
+        name = stop_signal() => {
+            eprintln!("dlsm worker: {name}: giving running jobs back to the queue");
+            begin_shutdown(&state);
+            finish_shutdown(&state).await;
+        }
     }
     Ok(())
 }

@@ -63,6 +63,8 @@ pub struct Runner {
     pub config: Arc<Config>,
     pub live: LiveJobs,
     pub wake: Arc<Notify>,
+    /// Set by [`Runner::stop`]: claim nothing more, give running jobs back to the queue.
+    stopping: Arc<AtomicBool>,
 }
 
 impl Runner {
@@ -72,7 +74,32 @@ impl Runner {
             config,
             live: LiveJobs::default(),
             wake: Arc::new(Notify::new()),
+            stopping: Arc::new(AtomicBool::new(false)),
         }
+    }
+
+    /// A graceful stop: no job is claimed any more, and each running job stops at the end of
+    /// its current batch and goes back to the queue (status `queued`), so that the next start
+    /// (or another worker) runs it again. [`Runner::wait_idle`] waits for them.
+    pub fn stop(&self) {
+        self.stopping.store(true, Ordering::SeqCst);
+        self.wake.notify_waiters();
+    }
+
+    pub fn is_stopping(&self) -> bool {
+        self.stopping.load(Ordering::SeqCst)
+    }
+
+    /// Wait until no job runs here (or `timeout` passes); true when none does.
+    pub async fn wait_idle(&self, timeout: Duration) -> bool {
+        let t0 = Instant::now();
+        while !self.live.is_empty() {
+            if t0.elapsed() >= timeout {
+                return false;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        true
     }
 
     /// Claim and start jobs forever, at most `max_running_jobs` at once.
@@ -80,11 +107,19 @@ impl Runner {
         let slots = Arc::new(Semaphore::new(self.config.max_running_jobs));
         loop {
             let permit = slots.clone().acquire_owned().await.expect("never closed");
+            if self.is_stopping() {
+                return;
+            }
             match self
                 .store
                 .claim(&self.config.worker_id, self.config.lease)
                 .await
             {
+                Ok(Some(job)) if self.is_stopping() => {
+                    let owner = job.lease_owner.as_deref().unwrap_or_default();
+                    let _ = self.store.release(&job.id, owner).await;
+                    return;
+                }
                 Ok(Some(job)) => {
                     let runner = self.clone();
                     let handle = tokio::runtime::Handle::current();
@@ -140,7 +175,7 @@ impl Runner {
             Ok(o) => o,
             Err(e) => (JobStatus::Failed, Heartbeat::default(), None, None, Some(e)),
         };
-        if status != JobStatus::Running {
+        if status.is_finished() {
             let owner = job.lease_owner.as_deref().unwrap_or_default();
             let r = rt.block_on(self.store.finish(
                 &id,
@@ -157,10 +192,9 @@ impl Runner {
         }
         // Subscribers see the final state after it is in the store.
         tx.send_replace(Published {
-            status: if status == JobStatus::Running {
-                JobStatus::Failed
-            } else {
-                status
+            status: match status {
+                JobStatus::Running => JobStatus::Failed,
+                s => s,
             },
             hb,
         });
@@ -168,7 +202,8 @@ impl Runner {
     }
 
     /// Returns `(status, last heartbeat, summary, curves, error)`; status `Running` means the
-    /// lease was lost and the job is someone else's now.
+    /// lease was lost and the job is someone else's now, `Queued` that it was given back to
+    /// the queue by a graceful stop.
     #[allow(clippy::type_complexity)]
     fn simulate(
         &self,
@@ -254,11 +289,33 @@ impl Runner {
                 outcome = Some((JobStatus::Cancelled, Some("cancelled".into())));
                 break;
             }
+            if self.is_stopping() {
+                match rt.block_on(self.store.release(&job.id, lease)) {
+                    Ok(true) => tracing::info!("job {}: given back to the queue", job.id),
+                    Ok(false) => {}
+                    // Still `running` under a lease that runs out: taken again after it.
+                    Err(e) => tracing::warn!("job {}: giving it back failed: {e}", job.id),
+                }
+                return Ok((JobStatus::Queued, hb, None, None, None));
+            }
+            if sim.state.step >= cfg.limits.max_steps {
+                // A spec without `stop.max_steps` gets the core's default, which may be more.
+                outcome = Some((
+                    JobStatus::Failed,
+                    Some(format!(
+                        "stopped at step {}: the server's limit is {} steps; set stop.max_steps \
+                         (or an earlier stop criterion) within it",
+                        sim.state.step, cfg.limits.max_steps
+                    )),
+                ));
+                break;
+            }
             if elapsed > cfg.limits.max_wall_seconds {
                 outcome = Some((
                     JobStatus::Failed,
                     Some(format!(
-                        "stopped after {elapsed:.0} s: the server's limit is {} s",
+                        "stopped after {elapsed:.0} s: the server's limit is {} s; use a coarser \
+                         lattice (particle_size_mm) or an earlier stop criterion",
                         cfg.limits.max_wall_seconds
                     )),
                 ));

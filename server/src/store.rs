@@ -437,6 +437,34 @@ impl Store {
         Ok(r.rows_affected())
     }
 
+    /// Give a running job back to the queue (a graceful stop): the next start, or another
+    /// worker, runs it again from the start at once rather than after its lease runs out.
+    pub async fn release(&self, id: &str, owner: &str) -> Result<bool, sqlx::Error> {
+        let r = sqlx::query(
+            "UPDATE jobs SET status = 'queued', lease_owner = NULL, lease_until_ms = NULL, \
+               progress = 0, step = 0, eta_s = NULL \
+             WHERE id = $1 AND lease_owner = $2 AND status = 'running'",
+        )
+        .bind(id)
+        .bind(owner)
+        .execute(&self.pool)
+        .await?;
+        Ok(r.rows_affected() == 1)
+    }
+
+    /// SQLite's `PRAGMA integrity_check` (`"ok"` when the file is sound); PostgreSQL: `"ok"`
+    /// once a query runs (it has no such check).
+    pub async fn integrity_check(&self) -> Result<String, sqlx::Error> {
+        if self.backend == Backend::Postgres {
+            return self.ping().await.map(|_| "ok".into());
+        }
+        let rows = sqlx::query("PRAGMA integrity_check")
+            .fetch_all(&self.pool)
+            .await?;
+        let lines: Result<Vec<String>, _> = rows.iter().map(|r| r.try_get(0)).collect();
+        Ok(lines?.join("\n"))
+    }
+
     pub async fn insert_sweep(
         &self,
         id: &str,

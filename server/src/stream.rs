@@ -15,11 +15,14 @@ use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Path, State};
 use axum::response::Response;
 use dlsm::frame::Snapshot;
+use futures_util::stream::{SplitSink, SplitStream};
+use futures_util::{SinkExt, StreamExt};
 use serde_json::json;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::watch;
+use tokio_util::sync::CancellationToken;
 
 /// Where a job is not running in this process, its row is polled this often.
 const POLL_EVERY: Duration = Duration::from_millis(250);
@@ -35,6 +38,11 @@ pub struct SubscriberGuard {
 }
 
 impl Subscribers {
+    /// Subscribers connected now, over all jobs.
+    pub fn count(&self) -> usize {
+        self.0.lock().unwrap().values().sum()
+    }
+
     fn join(&self, id: &str, max: usize) -> Option<SubscriberGuard> {
         let mut m = self.0.lock().unwrap();
         let n = m.entry(id.to_string()).or_insert(0);
@@ -84,12 +92,103 @@ pub async fn job_stream(
         .subscribers
         .join(&id, max)
         .ok_or_else(|| ApiError::TooMany(format!("job {id} already has {max} subscribers")))?;
+    let limits = state.config.limits;
+    let ws = ws
+        .max_message_size(limits.ws_max_message_bytes)
+        .max_frame_size(limits.ws_max_message_bytes);
     Ok(ws.on_upgrade(move |socket| async move {
         let _guard = guard;
-        if let Err(e) = Session::new(state, job).run(socket).await {
+        let (sink, stream) = socket.split();
+        let peer = Arc::new(Peer::default());
+        let reader = tokio::spawn(read_peer(stream, peer.clone()));
+        let mut out = Out {
+            sink,
+            send_timeout: limits.ws_send_timeout,
+        };
+        let r = Session::new(state, job, peer.clone()).run(&mut out).await;
+        // Keep the socket a moment after the close frame: the client answers it with its own
+        // (the reader sees it), and a socket closed with unread input (the rest of an
+        // oversized message) is reset, which can make the client lose the close frame.
+        let linger = Duration::from_secs(1);
+        if peer.refusal.lock().unwrap().is_some() {
+            tokio::time::sleep(linger).await;
+        } else {
+            let _ = tokio::time::timeout(linger, peer.gone.cancelled()).await;
+        }
+        reader.abort();
+        if let Err(e) = r {
             tracing::debug!("stream ended: {e}");
         }
     }))
+}
+
+/// Close codes (RFC 6455) the server ends a stream with, besides the normal 1000.
+pub const CLOSE_GOING_AWAY: u16 = 1001;
+pub const CLOSE_POLICY: u16 = 1008;
+pub const CLOSE_TOO_BIG: u16 = 1009;
+
+/// What the client side of a stream has done: the stream needs nothing from it but its
+/// answers to pings (or any message) and, at the end, its close.
+#[derive(Default)]
+struct Peer {
+    last_heard: Mutex<Option<Instant>>,
+    /// Set once the client closed, vanished or broke a limit.
+    gone: CancellationToken,
+    /// Why, when the server should say it in a close frame.
+    refusal: Mutex<Option<(u16, String)>>,
+}
+
+/// Reads what the client sends: the socket must be read for its pongs and close to be seen,
+/// and for the size limit to apply.
+async fn read_peer(mut stream: SplitStream<WebSocket>, peer: Arc<Peer>) {
+    while let Some(msg) = stream.next().await {
+        match msg {
+            Ok(Message::Close(_)) => break,
+            Ok(_) => *peer.last_heard.lock().unwrap() = Some(Instant::now()),
+            Err(e) => {
+                let text = e.to_string();
+                let code = if text.contains("too long") || text.contains("Space limit") {
+                    CLOSE_TOO_BIG
+                } else {
+                    CLOSE_POLICY
+                };
+                *peer.refusal.lock().unwrap() = Some((code, text));
+                break;
+            }
+        }
+    }
+    peer.gone.cancel();
+}
+
+/// The sending half; a client that does not take a message in `send_timeout` is dropped.
+struct Out {
+    sink: SplitSink<WebSocket, Message>,
+    send_timeout: Duration,
+}
+
+impl Out {
+    async fn send(&mut self, m: Message) -> SessionResult {
+        match tokio::time::timeout(self.send_timeout, self.sink.send(m)).await {
+            Ok(r) => r.map_err(|e| e.to_string()),
+            Err(_) => Err(format!(
+                "the client took no message for {} s",
+                self.send_timeout.as_secs_f64()
+            )),
+        }
+    }
+
+    async fn close(&mut self, code: u16, reason: &str) {
+        // The reason of a close frame is at most 123 bytes.
+        let mut reason = reason.to_string();
+        while reason.len() > 120 {
+            reason.pop();
+        }
+        let frame = axum::extract::ws::CloseFrame {
+            code,
+            reason: reason.into(),
+        };
+        let _ = self.send(Message::Close(Some(frame))).await;
+    }
 }
 
 struct Session {
@@ -106,12 +205,15 @@ struct Session {
     since_keyframe: u64,
     log_offset: u64,
     last_status: Option<(Instant, JobStatus, i64)>,
+    peer: Arc<Peer>,
+    started: Instant,
+    last_ping: Instant,
 }
 
 type SessionResult = Result<(), String>;
 
 impl Session {
-    fn new(state: AppState, job: JobRow) -> Session {
+    fn new(state: AppState, job: JobRow, peer: Arc<Peer>) -> Session {
         let files = JobFiles::new(&state.config.jobs_dir(), &job.id);
         let live = state.runner.live.subscribe(&job.id);
         Session {
@@ -127,7 +229,36 @@ impl Session {
             since_keyframe: 0,
             log_offset: 0,
             last_status: None,
+            peer,
+            started: Instant::now(),
+            last_ping: Instant::now(),
         }
+    }
+
+    /// Why the stream must end now, as a close frame (code, reason), if it must.
+    fn must_close(&self) -> Option<(u16, String)> {
+        if self.state.shutdown.is_cancelled() {
+            return Some((CLOSE_GOING_AWAY, "the server is shutting down".into()));
+        }
+        if self.peer.gone.is_cancelled() {
+            return Some(
+                self.peer
+                    .refusal
+                    .lock()
+                    .unwrap()
+                    .clone()
+                    .unwrap_or((1000, String::new())),
+            );
+        }
+        let idle = self.state.config.limits.ws_idle_timeout;
+        let heard = self.peer.last_heard.lock().unwrap().unwrap_or(self.started);
+        if heard.elapsed() > idle {
+            return Some((
+                CLOSE_POLICY,
+                format!("no answer to pings for {} s", idle.as_secs_f64()),
+            ));
+        }
+        None
     }
 
     /// The job's published state: from this process's runner, else from the store.
@@ -164,33 +295,51 @@ impl Session {
     }
 
     async fn wait_for_change(&mut self) {
-        match &mut self.live {
-            Some(rx) => {
-                let changed = tokio::time::timeout(Duration::from_secs(1), rx.changed()).await;
-                if let Ok(Err(_)) = changed {
-                    // The job ended here: from now on the store is the source.
-                    self.live = None;
+        let shutdown = self.state.shutdown.clone();
+        let gone = self.peer.gone.clone();
+        let wait = async {
+            match &mut self.live {
+                Some(rx) => {
+                    let changed = tokio::time::timeout(Duration::from_secs(1), rx.changed()).await;
+                    if let Ok(Err(_)) = changed {
+                        // The job ended here: from now on the store is the source.
+                        self.live = None;
+                    }
                 }
+                None => tokio::time::sleep(POLL_EVERY).await,
             }
-            None => tokio::time::sleep(POLL_EVERY).await,
+        };
+        tokio::select! {
+            _ = wait => {}
+            _ = shutdown.cancelled() => {}
+            _ = gone.cancelled() => {}
         }
     }
 
-    async fn run(mut self, mut socket: WebSocket) -> SessionResult {
+    async fn run(mut self, socket: &mut Out) -> SessionResult {
         let view = JobView::from(&self.job);
-        send_text(&mut socket, json!({"type": "state", "job": view})).await?;
+        send_text(socket, json!({"type": "state", "job": view})).await?;
         loop {
+            if let Some((code, reason)) = self.must_close() {
+                socket.close(code, &reason).await;
+                return Ok(());
+            }
+            let ping_every = self.state.config.limits.ws_idle_timeout / 3;
+            if self.last_ping.elapsed() >= ping_every {
+                self.last_ping = Instant::now();
+                socket.send(Message::Ping(Default::default())).await?;
+            }
             let p = self.published().await?;
             let mut sent_any = false;
             if p.hb.frames > 0 {
-                sent_any |= self.send_log(&mut socket, p.hb.log_bytes).await?;
-                sent_any |= self.send_frame(&mut socket, &p).await?;
+                sent_any |= self.send_log(socket, p.hb.log_bytes).await?;
+                sent_any |= self.send_frame(socket, &p).await?;
             }
-            self.send_status(&mut socket, &p, false).await?;
+            self.send_status(socket, &p, false).await?;
             let all_sent = self.log_offset >= p.hb.log_bytes
                 && (p.hb.frames == 0 || self.sent_frame == Some(p.hb.frames - 1));
             if p.status.is_finished() && all_sent {
-                self.send_status(&mut socket, &p, true).await?;
+                self.send_status(socket, &p, true).await?;
                 let _ = socket.send(Message::Close(None)).await;
                 return Ok(());
             }
@@ -200,7 +349,7 @@ impl Session {
         }
     }
 
-    async fn send_log(&mut self, socket: &mut WebSocket, published: u64) -> Result<bool, String> {
+    async fn send_log(&mut self, socket: &mut Out, published: u64) -> Result<bool, String> {
         if self.log_offset >= published {
             return Ok(false);
         }
@@ -208,15 +357,12 @@ impl Session {
             .map_err(|e| format!("reading the log: {e}"))?;
         self.log_offset = next;
         for line in lines {
-            socket
-                .send(Message::Text(line.into()))
-                .await
-                .map_err(|e| e.to_string())?;
+            socket.send(Message::Text(line.into())).await?;
         }
         Ok(true)
     }
 
-    async fn send_frame(&mut self, socket: &mut WebSocket, p: &Published) -> Result<bool, String> {
+    async fn send_frame(&mut self, socket: &mut Out, p: &Published) -> Result<bool, String> {
         let newest = p.hb.frames - 1;
         let target = match self.sent_frame {
             Some(s) if s >= newest => return Ok(false),
@@ -228,10 +374,7 @@ impl Session {
             let lattice = tokio::fs::read(self.files.lattice())
                 .await
                 .map_err(|e| format!("reading the lattice: {e}"))?;
-            socket
-                .send(Message::Binary(lattice.into()))
-                .await
-                .map_err(|e| e.to_string())?;
+            socket.send(Message::Binary(lattice.into())).await?;
             self.lattice_sent = true;
         }
         let reader = match self.reader.take() {
@@ -271,22 +414,14 @@ impl Session {
         .map_err(|e| e.to_string())?
         .map_err(|e| format!("reading frame {target}: {e}"))?;
         self.reader = Some(reader);
-        socket
-            .send(Message::Binary(bytes.into()))
-            .await
-            .map_err(|e| e.to_string())?;
+        socket.send(Message::Binary(bytes.into())).await?;
         self.since_keyframe = if is_key { 0 } else { self.since_keyframe + 1 };
         self.have = Some(snap);
         self.sent_frame = Some(target);
         Ok(true)
     }
 
-    async fn send_status(
-        &mut self,
-        socket: &mut WebSocket,
-        p: &Published,
-        last: bool,
-    ) -> SessionResult {
+    async fn send_status(&mut self, socket: &mut Out, p: &Published, last: bool) -> SessionResult {
         let due = match self.last_status {
             None => true,
             Some((at, status, step)) => {
@@ -315,9 +450,6 @@ impl Session {
     }
 }
 
-async fn send_text(socket: &mut WebSocket, v: serde_json::Value) -> SessionResult {
-    socket
-        .send(Message::Text(v.to_string().into()))
-        .await
-        .map_err(|e| e.to_string())
+async fn send_text(socket: &mut Out, v: serde_json::Value) -> SessionResult {
+    socket.send(Message::Text(v.to_string().into())).await
 }

@@ -111,12 +111,14 @@ fn invalid(field: impl Into<String>, message: impl Into<String>) -> ApiError {
     request_body(content = Object, description = "`spec` and `vary` (field → list of values)"),
     responses((status = 201, body = SweepCreated, headers(("Location" = String))),
         (status = 400, body = ErrorBody), (status = 413, body = ErrorBody),
-        (status = 422, body = ErrorBody), (status = 429, body = ErrorBody)))]
+        (status = 415, body = ErrorBody), (status = 422, body = ErrorBody),
+        (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
 pub async fn create_sweep(
     State(state): State<AppState>,
+    headers: axum::http::HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Response> {
-    let (_, value) = json_body(body, state.config.limits.max_body_bytes)?;
+    let (_, value) = json_body(&headers, body, state.config.limits.max_body_bytes)?;
     let Value::Object(mut top) = value else {
         return Err(invalid("body", "must be an object with `spec` and `vary`"));
     };
