@@ -228,7 +228,13 @@ impl Runner {
         let mut sim = Simulation::new(&spec, &cfg.limits.core(), cfg.threads_per_job)
             .map_err(|e| e.to_string())?;
         let files = JobFiles::new(&cfg.jobs_dir(), &job.id);
-        let io = |e: std::io::Error| format!("writing the job's files: {e}");
+        let data_dir = cfg.data_dir.display().to_string();
+        let io = |e: std::io::Error| {
+            format!(
+                "writing the job's files failed: {e}; the server's data directory ({data_dir}) \
+                 must be writable and have free space"
+            )
+        };
         files.reset().map_err(io)?;
         std::fs::write(
             files.lattice(),
