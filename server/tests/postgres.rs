@@ -271,13 +271,111 @@ async fn a_dead_workers_job_is_taken_again() {
     let first_worker = store.job(&id).await.unwrap().unwrap().ran_by.unwrap();
     first.0.kill().unwrap(); // SIGKILL: no chance to give the job back
     first.0.wait().unwrap();
+    let t_kill = Instant::now();
     let second = dlsm(&worker_args(&lease), &data);
     let view = wait_finished(addr, &id, Duration::from_secs(120)).await;
     assert_eq!(view["status"], "done", "{view}");
+    eprintln!(
+        "FIGURE worker SIGKILL mid-job (lease 3 s): taken by another worker and done {:.1} s after the kill",
+        t_kill.elapsed().as_secs_f64()
+    );
     let row = store.job(&id).await.unwrap().unwrap();
     assert!(row.attempts >= 2, "taken again after the lease ran out");
     assert_eq!(row.completions, 1);
     assert_ne!(row.ran_by.unwrap(), first_worker);
+    drop(second);
+    drop(api);
+    drop(store);
+    let _ = admin
+        .execute(format!("DROP DATABASE IF EXISTS {db} WITH (FORCE)").as_str())
+        .await;
+}
+
+/// A worker stopped with SIGTERM gives its running job back at once: another worker takes it
+/// long before its lease (60 s) would have run out.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stopped_worker_gives_its_job_back_at_once() {
+    if skip() {
+        return;
+    }
+    let (admin, url, db) = fresh_database().await;
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let port = free_port();
+    let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let api = dlsm(
+        &[
+            "serve",
+            "--addr",
+            &addr.to_string(),
+            "--db",
+            &url,
+            "--jobs",
+            "0",
+        ],
+        &data,
+    );
+    wait_healthy(addr, Duration::from_secs(60)).await;
+    let args = [
+        "worker",
+        "--db",
+        url.as_str(),
+        "--jobs",
+        "1",
+        "--lease-seconds",
+        "60",
+    ];
+    let mut first = dlsm(&args, &data);
+    let id = submit(addr, BEAM_SPEC).await;
+    let store = dlsm_server::store::Store::open(Some(&url), &data)
+        .await
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        let row = store.job(&id).await.unwrap().unwrap();
+        assert_eq!(
+            row.completions, 0,
+            "the job ended before its worker was stopped"
+        );
+        if row.step > 5_000 {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the job never started"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let first_worker = store.job(&id).await.unwrap().unwrap().ran_by.unwrap();
+    let t_term = Instant::now();
+    let ok = Command::new("kill")
+        .args(["-TERM", &first.0.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let status = first.0.wait().unwrap();
+    assert!(status.success(), "a clean exit: {status}");
+    let row = store.job(&id).await.unwrap().unwrap();
+    assert_eq!(
+        row.status.as_str(),
+        "queued",
+        "given back, not left running"
+    );
+    let second = dlsm(&args, &data);
+    let view = wait_finished(addr, &id, Duration::from_secs(120)).await;
+    assert_eq!(view["status"], "done", "{view}");
+    let took = t_term.elapsed().as_secs_f64();
+    assert!(
+        took < 55.0,
+        "taken again before the 60 s lease ran out: {took:.1} s"
+    );
+    let row = store.job(&id).await.unwrap().unwrap();
+    assert_eq!(row.attempts, 2);
+    assert_eq!(row.completions, 1);
+    assert_ne!(row.ran_by.unwrap(), first_worker);
+    eprintln!(
+        "FIGURE worker SIGTERM mid-job (lease 60 s): given back, taken by another worker and done {took:.1} s after the signal"
+    );
     drop(second);
     drop(api);
     drop(store);
