@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 mod bench;
+mod calibrate;
 mod serve;
+mod validate;
 
 #[derive(Parser)]
 #[command(
@@ -76,6 +78,10 @@ enum Cmd {
     Serve(serve::ServeArgs),
     /// Take jobs from a shared PostgreSQL job store (scale-out for `dlsm serve --db postgres://…`).
     Worker(serve::WorkerArgs),
+    /// Rerun the paper's studies (validation/): plots, curves and report.md; non-zero exit if a check fails.
+    Validate(validate::ValidateArgs),
+    /// Find ϑ and ξ so that a beam spec hits a target peak load and CMOD at peak.
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -129,6 +135,8 @@ fn main() {
         Cmd::Bench(a) => bench::bench(a),
         Cmd::Serve(a) => serve::serve(a),
         Cmd::Worker(a) => serve::worker(a),
+        Cmd::Validate(a) => validate::validate(a),
+        Cmd::Calibrate(a) => calibrate::calibrate(a),
     };
     if let Err(e) = r {
         eprintln!("error: {e:#}");
