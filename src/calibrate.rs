@@ -102,7 +102,7 @@ pub fn peak_of(load: &[f64], cmod: &[f64]) -> Option<(f64, f64)> {
         return None;
     }
     let peak = load[..n].iter().cloned().fold(f64::MIN, f64::max);
-    if !(peak > 0.0) {
+    if peak.is_nan() || peak <= 0.0 {
         return None;
     }
     let lim = PEAK_BAND * peak;
@@ -178,7 +178,8 @@ pub fn calibrate(
     progress: &mut dyn FnMut(&Trial),
 ) -> Result<Calibration, SpecError> {
     check_spec(spec, limits)?;
-    if !(targets.peak_load_kN > 0.0) || !(targets.cmod_at_peak_mm > 0.0) {
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !positive(targets.peak_load_kN) || !positive(targets.cmod_at_peak_mm) {
         return Err(SpecError::single(
             "targets",
             "the target peak load and CMOD at peak must be positive",

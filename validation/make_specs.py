@@ -81,10 +81,12 @@ def studies(quick):
     s["4-brittle"] = {f"brittle_u{u:.0f}e-4": beam(d, brittle(u * 1e-4), {"load_drop_fraction": 0.7})
                       for u in [4, 6, 8, 10]}
     # 5. Aggregates (Fig. 9): brittle mortar 6e-4 mm, aggregate 10e-4 mm
+    # Both on a 200 x 40 mm beam (span 160, notch 16 mm) at D = 2 mm: the paper's 500 x 100 mm
+    # beam at a lattice fine enough for 2-10 mm aggregates is hours of computing.
     if quick:
         d, geom, sizes = 2, SMALL, [4]
     else:
-        d, geom, sizes = 2, None, [2, 4, 6, 8, 10]
+        d, geom, sizes = 2, SMALL, [2, 4, 6, 8, 10]
     cases = {"homogeneous_mortar": beam(d, brittle(6e-4), {"load_drop_fraction": 0.7}, geom=geom),
              "homogeneous_aggregate": beam(d, brittle(10e-4), {"load_drop_fraction": 0.7}, geom=geom)}
     for a in sizes:
@@ -114,8 +116,8 @@ def studies(quick):
         s["7-grades"][f"quasi_brittle_{g}"] = b
     # 8. Particle-size objectivity
     ds = [20, 10] if quick else [20, 10, 5]
-    drop = 0.5 if quick else 0.05
-    s["8-particle-size"] = {f"quasi_brittle_D{dd:04.1f}mm": beam(dd, qb(), {"load_drop_fraction": drop})
+    stop = {"load_drop_fraction": 0.5} if quick else {"load_drop_fraction": 0.05, "cmod_mm": 1.5}
+    s["8-particle-size"] = {f"quasi_brittle_D{dd:04.1f}mm": beam(dd, qb(), dict(stop))
                             for dd in ds}
     # 9. Linings (Figs. 15-17)
     cases = {"lining_test_C60": lining_test(50, "C60")}

@@ -327,7 +327,7 @@ pub fn validate(a: ValidateArgs) -> Result<()> {
             continue;
         }
         eprintln!("study {}: {}", st.number, st.name);
-        let dir = a.out.join(format!("{}", st.slug()));
+        let dir = a.out.join(st.slug());
         fs::create_dir_all(&dir)?;
         let runs = results.remove(st.dir).unwrap_or_default();
         let ctx = studies::Ctx {

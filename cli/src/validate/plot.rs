@@ -193,11 +193,14 @@ pub fn draw(c: &Chart, stem: &Path) -> Result<()> {
 
 /// A damage picture: bond segments (mm) coloured by damage (0–1), on a light outline of the
 /// specimen's particles (a subsample is enough to show the shape).
+/// A segment (mm) and its damage.
+pub type Segment = ((f64, f64), (f64, f64), f64);
+
 pub struct Damage {
     pub title: String,
     pub outline: Vec<(f64, f64)>,
     /// ((x0, y0), (x1, y1), damage).
-    pub bonds: Vec<((f64, f64), (f64, f64), f64)>,
+    pub bonds: Vec<Segment>,
 }
 
 fn render_damage<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, d: &Damage) -> Result<()>

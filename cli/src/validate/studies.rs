@@ -539,7 +539,8 @@ fn tables(ctx: &Ctx, _: &Runs) -> Result<StudyOut> {
         ..Default::default()
     };
     // (table, grade, D mm, ϑ, ξ, printed u', δ1, δ2)
-    let rows: [(&str, Grade, f64, f64, f64, f64, f64, f64); 9] = [
+    type Row = (&'static str, Grade, f64, f64, f64, f64, f64, f64);
+    let rows: [Row; 9] = [
         ("2", Grade::C20, 1.0, 1.0, 1.0, 0.2019, 0.0004, 0.1075),
         ("2", Grade::C20, 1.0, 1.0, 0.5, 0.1154, 0.0007, 0.3754),
         ("2", Grade::C20, 1.0, 1.5, 0.5, 0.0770, 0.0016, 0.3760),
