@@ -11,7 +11,30 @@
 
 use crate::lattice::{Lattice, ABSENT, DIRS};
 use crate::law::damage;
-use crate::model::{Dof, Model, State, NO_BC};
+use crate::model::{Dof, Model, State};
+
+/// Calls `$f` in its AVX2 build where the CPU has it, else in the portable one.
+macro_rules! wide {
+    ($simd:expr, $f:ident($($a:expr),* $(,)?)) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if $simd {
+                // SAFETY: `$simd` is true only where the CPU reported AVX2 at run time.
+                unsafe { wide::avx2::$f($($a),*) }
+            } else {
+                wide::plain::$f($($a),*)
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = $simd;
+            wide::plain::$f($($a),*)
+        }
+    }};
+}
+
+/// The cluster mask of a particle with all six neighbours.
+const FULL_CLUSTER: u8 = 63;
 
 /// Per-row energy increments and totals, reduced in row order after the step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -86,6 +109,30 @@ pub fn f32_up(x: f64) -> f32 {
     }
 }
 
+/// A bond's normal deformation u_n, shear deformation u_s and |u_s|².
+#[inline(always)]
+fn deformation(n: [f64; 2], du: [f64; 2], eb: [f64; 3], len: f64) -> (f64, [f64; 2], f64) {
+    let un = du[0] * n[0] + du[1] * n[1];
+    // Shear deformation u_s = l (ε n − (nᵀ ε n) n) from the bond strain (Eq. 21 with the length).
+    let tx = eb[0] * n[0] + eb[2] * n[1];
+    let ty = eb[2] * n[0] + eb[1] * n[1];
+    let tn = tx * n[0] + ty * n[1];
+    let usx = len * (tx - tn * n[0]);
+    let usy = len * (ty - tn * n[1]);
+    (un, [usx, usy], usx * usx + usy * usy)
+}
+
+/// Whether a bond is at or past its peak (normal, or shear where shear damages) and not yet
+/// broken: only then can `bond_response` give it more damage than it has.
+#[inline(always)]
+fn may_grow<const SHEAR: bool>(c: &KClass, zeta: f64, d_old: f32, un: f64, us2: f64) -> bool {
+    let mut grows = un >= c.d1 * (zeta * c.uu);
+    if SHEAR {
+        grows |= us2.sqrt() >= c.sd1 * (zeta * c.suu);
+    }
+    grows & (d_old < 1.0)
+}
+
 /// The response of one bond: force on its owner (the reaction on the other end is the opposite),
 /// its new stored damage, the elastic energy measure kn·un² + ks·|us|².
 #[inline(always)]
@@ -100,14 +147,7 @@ pub fn bond_response(
     len: f64,
     shear_damage: bool,
 ) -> ([f64; 2], f32, f64) {
-    let un = du[0] * n[0] + du[1] * n[1];
-    // Shear deformation u_s = l (ε n − (nᵀ ε n) n) from the bond strain (Eq. 21 with the length).
-    let tx = eb[0] * n[0] + eb[2] * n[1];
-    let ty = eb[2] * n[0] + eb[1] * n[1];
-    let tn = tx * n[0] + ty * n[1];
-    let usx = len * (tx - tn * n[0]);
-    let usy = len * (ty - tn * n[1]);
-    let us2 = usx * usx + usy * usy;
+    let (un, [usx, usy], us2) = deformation(n, du, eb, len);
     let mut dnew = damage(un, zeta * c.uu, c.d1, c.d2);
     if shear_damage {
         let ds = damage(us2.sqrt(), zeta * c.suu, c.sd1, c.sd2);
@@ -195,6 +235,15 @@ struct Scratch {
     f_cur: Vec<f64>,
     halo: Vec<f32>,
     events: Vec<BondEvent>,
+    tmp: RowTmp,
+}
+
+/// Per-row values of one pass (energies, flags), summed or scanned right after it.
+struct RowTmp {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    flag: Vec<u64>,
+    bc_v: Vec<[f64; 2]>,
 }
 
 impl Scratch {
@@ -206,6 +255,12 @@ impl Scratch {
             f_cur: vec![0.0; 6 * nx],
             halo: vec![0.0; 3 * nx],
             events: Vec::new(),
+            tmp: RowTmp {
+                a: vec![0.0; nx],
+                b: vec![0.0; nx],
+                flag: vec![0; nx],
+                bc_v: Vec::new(),
+            },
         }
     }
 }
@@ -219,6 +274,11 @@ struct Shared<'a> {
     mask: &'a [u8],
     p: StepParams,
     shear_damage: bool,
+    /// First boundary-condition slot of each row (`Model::row_slot_start`).
+    row_slot: &'a [usize],
+    /// Use the AVX2 build of the passes.
+    #[cfg(target_arch = "x86_64")]
+    avx2: bool,
 }
 
 /// The rows [r0, r1) a chunk owns, as mutable slices of the state.
@@ -236,6 +296,47 @@ struct ChunkMut<'a> {
     scratch: &'a mut Scratch,
 }
 
+/// Calls `f(start, end, key)` for each run of equal keys: within a run the material or bond class
+/// is one set of constants in locals, which is what lets the loops below vectorise.
+#[inline(always)]
+fn for_runs(keys: &[u8], mut f: impl FnMut(usize, usize, u8)) {
+    let n = keys.len();
+    let mut i = 0;
+    while i < n {
+        let k = keys[i];
+        let mut e = i + 1;
+        // Eight keys at a time through the long runs of a homogeneous region.
+        let all_k = u64::from_ne_bytes([k; 8]);
+        while e + 8 <= n && u64::from_ne_bytes(keys[e..e + 8].try_into().unwrap()) == all_k {
+            e += 8;
+        }
+        while e < n && keys[e] == k {
+            e += 1;
+        }
+        f(i, e, k);
+        i = e;
+    }
+}
+
+/// A sum in four interleaved lanes, then combined pairwise: a fixed order (so the same on every
+/// target and thread count) that vectorises, unlike a strict left-to-right `+=`.
+#[inline(always)]
+pub fn lane_sum(v: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let chunks = v.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for l in 0..4 {
+            acc[l] += c[l];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for x in rest {
+        s += x;
+    }
+    s
+}
+
 /// Cluster strain (εxx, εyy, εxy) of every site of row j into `out` (layout [comp][i]).
 /// `n` values of `v` from `start`: the loops below index only such windows, so the bounds are
 /// checked once per row instead of once per access.
@@ -244,12 +345,39 @@ fn window(v: &[f64], start: usize, n: usize) -> &[f64] {
     &v[start..start + n]
 }
 
+#[inline(always)]
+fn cluster_strain(
+    wm: &[[f64; 2]; 6],
+    nbx: &[&[f64]; 6],
+    nby: &[&[f64]; 6],
+    u0: f64,
+    v0: f64,
+    i: usize,
+) -> [f64; 3] {
+    let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
+    for k in 0..6 {
+        let dx = nbx[k][i] - u0;
+        let dy = nby[k][i] - v0;
+        gxx += wm[k][0] * dx;
+        gxy += wm[k][1] * dx;
+        gyx += wm[k][0] * dy;
+        gyy += wm[k][1] * dy;
+    }
+    [gxx, gyy, 0.5 * (gxy + gyx)]
+}
+
+#[inline(always)]
 fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
     let lat = &sh.model.lattice;
     let nx = lat.nx;
-    out.fill(0.0);
     if j == 0 || j + 1 >= lat.ny {
+        out.fill(0.0);
         return;
+    }
+    // The padding columns: every other value is written below.
+    for c in 0..3 {
+        out[c * nx] = 0.0;
+        out[c * nx + nx - 1] = 0.0;
     }
     let off = Lattice::offsets(nx, j % 2 == 1);
     let w = &sh.model.table.w;
@@ -266,30 +394,224 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
     let (exx, rest) = out.split_at_mut(nx);
     let (eyy, exy) = rest.split_at_mut(nx);
     let (exx, eyy, exy) = (&mut exx[1..1 + n], &mut eyy[1..1 + n], &mut exy[1..1 + n]);
-    for i in 0..n {
-        if mat[i] == ABSENT {
+    // Most sites have the full cluster: all of them with its constant weights first (a loop with
+    // no branch and no table lookup), then the few others (faces, notch, cracks) again.
+    let full = &w[FULL_CLUSTER as usize];
+    wide!(
+        sh.avx2,
+        strain_full(full, &nbx, &nby, ux0, uy0, exx, eyy, exy)
+    );
+    let all_full = u64::from_ne_bytes([FULL_CLUSTER; 8]);
+    let mut i = 0;
+    while i < n {
+        if i + 8 <= n && u64::from_ne_bytes(mask[i..i + 8].try_into().unwrap()) == all_full {
+            i += 8;
             continue;
         }
-        let wm = &w[mask[i] as usize];
-        let (u0, v0) = (ux0[i], uy0[i]);
-        let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
-        for k in 0..6 {
-            let dx = nbx[k][i] - u0;
-            let dy = nby[k][i] - v0;
-            gxx += wm[k][0] * dx;
-            gxy += wm[k][1] * dx;
-            gyx += wm[k][0] * dy;
-            gyy += wm[k][1] * dy;
+        i += 1;
+        let i = i - 1;
+        if mask[i] == FULL_CLUSTER {
+            continue;
         }
-        exx[i] = gxx;
-        eyy[i] = gyy;
-        exy[i] = 0.5 * (gxy + gyx);
+        let e = if mat[i] == ABSENT {
+            [0.0; 3]
+        } else {
+            cluster_strain(&w[mask[i] as usize], &nbx, &nby, ux0[i], uy0[i], i)
+        };
+        exx[i] = e[0];
+        eyy[i] = e[1];
+        exy[i] = e[2];
     }
+}
+
+/// The forces on the particles of a row window (own E, west E, own NE, own NW, NE and NW of the
+/// row below; x then y) and their displacements.
+struct Gather<'a> {
+    f: [&'a [f64]; 12],
+    u: [&'a [f64]; 2],
+}
+
+/// The inputs of the bonds of one direction over a row window, cut to one length.
+struct BondRun<'a> {
+    n: [f64; 2],
+    len: f64,
+    cs: [&'a [f64]; 3],
+    ns: [&'a [f64]; 3],
+    us: [&'a [f64]; 2],
+    ut: [&'a [f64]; 2],
+    zeta: &'a [f32],
+}
+
+impl BondRun<'_> {
+    #[inline(always)]
+    fn bond_strain(&self, i: usize) -> [f64; 3] {
+        [
+            0.5 * (self.cs[0][i] + self.ns[0][i]),
+            0.5 * (self.cs[1][i] + self.ns[1][i]),
+            0.5 * (self.cs[2][i] + self.ns[2][i]),
+        ]
+    }
+
+    #[inline(always)]
+    fn du(&self, i: usize) -> [f64; 2] {
+        [self.ut[0][i] - self.us[0][i], self.ut[1][i] - self.us[1][i]]
+    }
+
+    fn slice(&self, a: usize, b: usize) -> BondRun<'_> {
+        BondRun {
+            n: self.n,
+            len: self.len,
+            cs: self.cs.map(|s| &s[a..b]),
+            ns: self.ns.map(|s| &s[a..b]),
+            us: self.us.map(|s| &s[a..b]),
+            ut: self.ut.map(|s| &s[a..b]),
+            zeta: &self.zeta[a..b],
+        }
+    }
+}
+
+/// The vectorisable passes, compiled twice: for the target's baseline and for AVX2 (4 lanes of
+/// f64), chosen at run time so that a binary built for any x86-64 uses the wide one. Only the lane
+/// width changes, never the arithmetic (no FMA), so both give the same bits. Outputs are `&mut`
+/// arguments of these functions so that the compiler knows they alias nothing and vectorises.
+mod wide {
+    macro_rules! passes {
+        ($(#[$attr:meta])*) => {
+            use crate::kernel::*;
+
+            $(#[$attr])*
+            #[allow(clippy::too_many_arguments)]
+            pub fn bond_pass_wide(
+                shear: bool,
+                c: &KClass,
+                r: &BondRun,
+                dk: &[f32],
+                fx: &mut [f64],
+                fy: &mut [f64],
+                energy: &mut [f64],
+                flag: &mut [u64],
+            ) -> u64 {
+                if shear {
+                    bond_pass::<true>(c, r, dk, fx, fy, energy, flag)
+                } else {
+                    bond_pass::<false>(c, r, dk, fx, fy, energy, flag)
+                }
+            }
+
+            /// Cluster strain of a row window with the full cluster's weights.
+            $(#[$attr])*
+            #[allow(clippy::too_many_arguments)]
+            pub fn strain_full(
+                w: &[[f64; 2]; 6],
+                nbx: &[&[f64]; 6],
+                nby: &[&[f64]; 6],
+                ux0: &[f64],
+                uy0: &[f64],
+                exx: &mut [f64],
+                eyy: &mut [f64],
+                exy: &mut [f64],
+            ) {
+                let n = exx.len();
+                let (eyy, exy, ux0, uy0) = (&mut eyy[..n], &mut exy[..n], &ux0[..n], &uy0[..n]);
+                let nbx: [&[f64]; 6] = std::array::from_fn(|k| &nbx[k][..n]);
+                let nby: [&[f64]; 6] = std::array::from_fn(|k| &nby[k][..n]);
+                for i in 0..n {
+                    let e = cluster_strain(w, &nbx, &nby, ux0[i], uy0[i], i);
+                    exx[i] = e[0];
+                    eyy[i] = e[1];
+                    exy[i] = e[2];
+                }
+            }
+
+            /// Free particles of one material: force sum, local damping, new velocity and
+            /// position; kinetic energy and damping work per particle.
+            $(#[$attr])*
+            pub fn integrate_free(
+                mass: f64,
+                p: &StepParams,
+                g: &Gather,
+                v: [&mut [f64]; 2],
+                u2: [&mut [f64]; 2],
+                kin: &mut [f64],
+                damp: &mut [f64],
+            ) {
+                let n = kin.len();
+                let [vxs, vys] = v;
+                let [ux2, uy2] = u2;
+                let (vxs, vys, ux2, uy2, damp) =
+                    (&mut vxs[..n], &mut vys[..n], &mut ux2[..n], &mut uy2[..n], &mut damp[..n]);
+                let f: [&[f64]; 12] = std::array::from_fn(|k| &g.f[k][..n]);
+                let (ux, uy) = (&g.u[0][..n], &g.u[1][..n]);
+                let (dt, alpha) = (p.dt, p.alpha);
+                let dt_m = dt / mass;
+                for i in 0..n {
+                    let fx = f[0][i] - f[1][i] + f[2][i] + f[3][i] - f[4][i] - f[5][i];
+                    let fy = f[6][i] - f[7][i] + f[8][i] + f[9][i] - f[10][i] - f[11][i];
+                    let (vxo, vyo) = (vxs[i], vys[i]);
+                    let dampx = alpha * fx.abs() * sgn(vxo);
+                    let vx = vxo + (fx - dampx) * dt_m;
+                    let dampy = alpha * fy.abs() * sgn(vyo);
+                    let vy = vyo + (fy - dampy) * dt_m;
+                    damp[i] = dampx * (0.5 * (vxo + vx)) * dt + dampy * (0.5 * (vyo + vy)) * dt;
+                    vxs[i] = vx;
+                    vys[i] = vy;
+                    ux2[i] = ux[i] + vx * dt;
+                    uy2[i] = uy[i] + vy * dt;
+                    kin[i] = 0.5 * mass * (vx * vx + vy * vy);
+                }
+            }
+        };
+    }
+
+    pub mod plain {
+        passes!(#[inline(never)]);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    pub mod avx2 {
+        passes!(#[target_feature(enable = "avx2")]);
+    }
+}
+
+/// The bonds of one class over a row window, branch-free, as if no damage grew: force with the
+/// stored damage and half the elastic energy. Returns how many bonds may grow (`may_grow`); the
+/// caller redoes those with `bond_response`. The arithmetic is `bond_response`'s, term for term,
+/// so a bond gets the same bits on either path.
+#[inline(always)]
+fn bond_pass<const SHEAR: bool>(
+    c: &KClass,
+    r: &BondRun,
+    dk: &[f32],
+    fx: &mut [f64],
+    fy: &mut [f64],
+    energy: &mut [f64],
+    flag: &mut [u64],
+) -> u64 {
+    let m = fx.len();
+    let (dk, fy, energy, flag) = (&dk[..m], &mut fy[..m], &mut energy[..m], &mut flag[..m]);
+    let r = r.slice(0, m);
+    let (kn, ks) = (c.kn, c.ks);
+    let [n0, n1] = r.n;
+    let mut growing = 0u64;
+    for i in 0..m {
+        let (un, [usx, usy], us2) = deformation(r.n, r.du(i), r.bond_strain(i), r.len);
+        let d_old = dk[i];
+        // A 64-bit flag per bond: a lane of the comparison's own width, so storing it is cheap.
+        let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, d_old, un, us2) as u64;
+        flag[i] = g;
+        growing += g;
+        let keep = 1.0 - d_old as f64;
+        fx[i] = keep * (kn * un * n0 + ks * usx);
+        fy[i] = keep * (kn * un * n1 + ks * usy);
+        energy[i] = 0.5 * keep * (kn * un * un + ks * us2);
+    }
+    growing
 }
 
 /// Forces of the bonds owned by row j (directions `k0..3`) into `out` (layout [dir][comp][i]).
 /// `dmg` holds the row's stored damage per direction and is updated; sums and events are recorded
 /// only when `own` is set (a halo row belongs to another chunk).
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn bond_row(
     sh: &Shared,
@@ -299,19 +621,26 @@ fn bond_row(
     s_next: &[f64],
     dmg: [&mut [f32]; 3],
     out: &mut [f64],
+    tmp: &mut RowTmp,
     own: Option<(&mut RowSums, &mut Vec<BondEvent>)>,
 ) {
     let m = sh.model;
     let lat = &m.lattice;
     let nx = lat.nx;
     let ns = lat.sites();
-    out.fill(0.0);
     if j == 0 || j + 1 >= lat.ny {
+        out.fill(0.0);
         return;
+    }
+    // The padding columns, and the directions below `k0` (a halo row needs only NE and NW): every
+    // other value is written below.
+    out[..2 * k0 * nx].fill(0.0);
+    for c in 2 * k0..6 {
+        out[c * nx] = 0.0;
+        out[c * nx + nx - 1] = 0.0;
     }
     let off = Lattice::offsets(nx, j % 2 == 1);
     let (ux, uy) = (sh.ux, sh.uy);
-    let d = lat.d;
     let exit = m.cluster_exit_damage;
     let mut se = 0.0;
     let mut dd = 0.0;
@@ -321,7 +650,6 @@ fn bond_row(
     let n_real = nx - 2;
     let r0 = j * nx + 1;
     for (k, dk) in dmg_dirs.iter_mut().enumerate().skip(k0) {
-        let n = DIRS[k];
         let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
         let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
         // The neighbour's strain: same row for E, next row for NE/NW; its column is i + shift.
@@ -331,46 +659,67 @@ fn bond_row(
             (s_next, off[k] - nx as isize)
         };
         let nb0 = (1 + shift) as usize;
-        let (nsx, nsy, nsxy) = (
-            &nb_strain[nb0..nb0 + n_real],
-            &nb_strain[nx + nb0..nx + nb0 + n_real],
-            &nb_strain[2 * nx + nb0..2 * nx + nb0 + n_real],
-        );
-        let (csx, csy, csxy) = (
-            &s_cur[1..1 + n_real],
-            &s_cur[nx + 1..nx + 1 + n_real],
-            &s_cur[2 * nx + 1..2 * nx + 1 + n_real],
-        );
         let t0 = (r0 as isize + off[k]) as usize;
-        let (uxs, uys) = (&ux[r0..r0 + n_real], &uy[r0..r0 + n_real]);
-        let (uxt, uyt) = (&ux[t0..t0 + n_real], &uy[t0..t0 + n_real]);
         let b0 = k * ns + r0;
-        let (cls, zeta) = (&m.bond_class[b0..b0 + n_real], &m.zeta[b0..b0 + n_real]);
+        let run = BondRun {
+            n: DIRS[k],
+            len: lat.d,
+            cs: std::array::from_fn(|c| window(s_cur, c * nx + 1, n_real)),
+            ns: std::array::from_fn(|c| window(nb_strain, c * nx + nb0, n_real)),
+            us: [window(ux, r0, n_real), window(uy, r0, n_real)],
+            ut: [window(ux, t0, n_real), window(uy, t0, n_real)],
+            zeta: &m.zeta[b0..b0 + n_real],
+        };
+        let cls = &m.bond_class[b0..b0 + n_real];
         let dk = &mut dk[1..1 + n_real];
+        let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);
         // Missing bonds are stored fully broken, so they need no test here: their force is zero,
         // they add no energy and raise no event.
-        for i in 0..n_real {
-            let eb = [
-                0.5 * (csx[i] + nsx[i]),
-                0.5 * (csy[i] + nsy[i]),
-                0.5 * (csxy[i] + nsxy[i]),
-            ];
+        let mut growing = 0;
+        for_runs(cls, |a, b, class| {
+            let c = &sh.classes[class as usize];
+            let r = run.slice(a, b);
+            let (fx, fy, e, fl) = (
+                &mut fx_out[a..b],
+                &mut fy_out[a..b],
+                &mut energy[a..b],
+                &mut flag[a..b],
+            );
+            growing += wide!(
+                sh.avx2,
+                bond_pass_wide(sh.shear_damage, c, &r, &dk[a..b], fx, fy, e, fl)
+            );
+        });
+        // The bonds at or past their peak (none in most rows): the full law, damage growth,
+        // energy and events.
+        let mut i = 0;
+        while growing > 0 && i < n_real {
+            if i + 4 <= n_real && (flag[i] | flag[i + 1] | flag[i + 2] | flag[i + 3]) == 0 {
+                i += 4;
+                continue;
+            }
+            i += 1;
+            let i = i - 1;
+            if flag[i] == 0 {
+                continue;
+            }
+            growing -= 1;
             let c = &sh.classes[cls[i] as usize];
             let d_old = dk[i];
             let (f, d_new, e) = bond_response(
                 c,
-                zeta[i] as f64,
+                run.zeta[i] as f64,
                 d_old,
-                n,
-                [uxt[i] - uxs[i], uyt[i] - uys[i]],
-                eb,
-                d,
+                run.n,
+                run.du(i),
+                run.bond_strain(i),
+                run.len,
                 sh.shear_damage,
             );
             dk[i] = d_new;
             fx_out[i] = f[0];
             fy_out[i] = f[1];
-            se += 0.5 * (1.0 - d_new as f64) * e;
+            energy[i] = 0.5 * (1.0 - d_new as f64) * e;
             if d_new > d_old {
                 dd += 0.5 * (d_new as f64 - d_old as f64) * e;
                 let broke = d_new >= 1.0;
@@ -384,6 +733,7 @@ fn bond_row(
                 }
             }
         }
+        se += lane_sum(energy);
     }
     if let Some((sums, ev)) = own {
         sums.strain += se;
@@ -393,6 +743,7 @@ fn bond_row(
 }
 
 /// Sum the six bond forces of each particle of row j, apply boundary conditions, damping, move.
+#[inline(always)]
 fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut ChunkMut) {
     let m = sh.model;
     let lat = &m.lattice;
@@ -414,41 +765,74 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
     let (fnwx, fnwy) = (col(f_cur, 4, 1), col(f_cur, 5, 1));
     let (pnex, pney) = (col(f_prev, 2, sw), col(f_prev, 3, sw));
     let (pnwx, pnwy) = (col(f_prev, 4, se), col(f_prev, 5, se));
+    let forces = [
+        fex, fwx, fnex, fnwx, pnex, pnwx, fey, fwy, fney, fnwy, pney, pnwy,
+    ];
+    let gather = |i: usize| {
+        [
+            fex[i] - fwx[i] + fnex[i] + fnwx[i] - pnex[i] - pnwx[i],
+            fey[i] - fwy[i] + fney[i] + fnwy[i] - pney[i] - pnwy[i],
+        ]
+    };
     let mat = &lat.site_material[r0..r0 + n];
     let bc = &m.bc_slot[r0..r0 + n];
     let (ux, uy) = (&sh.ux[r0..r0 + n], &sh.uy[r0..r0 + n]);
     let l0 = r0 - base;
     let (vxs, vys) = (&mut c.vx[l0..l0 + n], &mut c.vy[l0..l0 + n]);
     let (ux2, uy2) = (&mut c.ux2[l0..l0 + n], &mut c.uy2[l0..l0 + n]);
-    for i in 0..n {
-        let mt = mat[i];
+    let tmp = &mut c.scratch.tmp;
+    let (kin, damp) = (&mut tmp.a[..n], &mut tmp.b[..n]);
+    // The boundary-condition particles of this row (slots are numbered in site order), with the
+    // velocities they start the step with: the free pass below overwrites those.
+    let slots = sh.row_slot[j]..sh.row_slot[j + 1];
+    tmp.bc_v.clear();
+    tmp.bc_v.extend(slots.clone().map(|slot| {
+        let i = m.bc_sites[slot].0 as usize - r0;
+        [vxs[i], vys[i]]
+    }));
+    // Every particle of a run of one material as a free particle, branch-free; the few with a
+    // boundary condition are redone below.
+    for_runs(mat, |a, b, mt| {
         if mt == ABSENT {
+            kin[a..b].fill(0.0);
+            damp[a..b].fill(0.0);
+            return;
+        }
+        let g = Gather {
+            f: forces.map(|f| &f[a..b]),
+            u: [&ux[a..b], &uy[a..b]],
+        };
+        let mass = m.mass[mt as usize];
+        let (v, u2) = (
+            [&mut vxs[a..b], &mut vys[a..b]],
+            [&mut ux2[a..b], &mut uy2[a..b]],
+        );
+        let (k, d) = (&mut kin[a..b], &mut damp[a..b]);
+        wide!(sh.avx2, integrate_free(mass, &p, &g, v, u2, k, d));
+    });
+    for (slot, &[vxo, vyo]) in slots.zip(&tmp.bc_v) {
+        let i = m.bc_sites[slot].0 as usize - r0;
+        debug_assert_eq!(bc[i] as usize, slot);
+        if mat[i] == ABSENT {
             continue;
         }
-        let fx = fex[i] - fwx[i] + fnex[i] + fnwx[i] - pnex[i] - pnwx[i];
-        let fy = fey[i] - fwy[i] + fney[i] + fnwy[i] - pney[i] - pnwy[i];
-        let mass = m.mass[mt as usize];
-        let slot = bc[i];
-        let (vxo, vyo) = (vxs[i], vys[i]);
-        let (vx, vy) = if slot == NO_BC {
-            (
-                integrate_dof(Dof::Free, fx, vxo, mass, p.dt, p.rate, p.alpha, sums),
-                integrate_dof(Dof::Free, fy, vyo, mass, p.dt, p.rate, p.alpha, sums),
-            )
-        } else {
-            c.bcf[slot as usize - c.slot0] = [fx, fy];
-            let rule = m.bc_rules[m.bc_sites[slot as usize].1 as usize];
-            (
-                integrate_dof(rule.x, fx, vxo, mass, p.dt, p.rate, p.alpha, sums),
-                integrate_dof(rule.y, fy, vyo, mass, p.dt, p.rate, p.alpha, sums),
-            )
-        };
+        let [fx, fy] = gather(i);
+        let mass = m.mass[mat[i] as usize];
+        c.bcf[slot - c.slot0] = [fx, fy];
+        let rule = m.bc_rules[m.bc_sites[slot].1 as usize];
+        let mut own = RowSums::default();
+        let vx = integrate_dof(rule.x, fx, vxo, mass, p.dt, p.rate, p.alpha, &mut own);
+        let vy = integrate_dof(rule.y, fy, vyo, mass, p.dt, p.rate, p.alpha, &mut own);
+        sums.external_work += own.external_work;
+        damp[i] = own.damping;
         vxs[i] = vx;
         vys[i] = vy;
         ux2[i] = ux[i] + vx * p.dt;
         uy2[i] = uy[i] + vy * p.dt;
-        sums.kinetic += 0.5 * mass * (vx * vx + vy * vy);
+        kin[i] = 0.5 * mass * (vx * vx + vy * vy);
     }
+    sums.kinetic += lane_sum(kin);
+    sums.damping += lane_sum(damp);
 }
 
 fn run_chunk(sh: &Shared, c: &mut ChunkMut) {
@@ -469,6 +853,7 @@ fn run_chunk(sh: &Shared, c: &mut ChunkMut) {
             &sc.s_cur,
             [h0, h1, h2],
             &mut sc.f_prev,
+            &mut sc.tmp,
             None,
         );
     }
@@ -492,6 +877,7 @@ fn run_chunk(sh: &Shared, c: &mut ChunkMut) {
                 &sc.s_next,
                 dm,
                 &mut sc.f_cur,
+                &mut sc.tmp,
                 Some((sums, &mut sc.events)),
             );
         }
@@ -534,8 +920,21 @@ pub struct Stepper {
     uy2: Vec<f64>,
     rows: Vec<RowSums>,
     row_slot: Vec<usize>,
+    /// The CPU has AVX2 (detected once) and the wide build is allowed.
+    simd: bool,
     #[cfg(feature = "parallel")]
     pool: Option<rayon::ThreadPool>,
+}
+
+fn simd_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// Below this many sites a step is too short to share between threads.
@@ -591,9 +990,20 @@ impl Stepper {
             uy2: vec![0.0; lat.sites()],
             rows: vec![RowSums::default(); lat.ny],
             row_slot: model.row_slot_start(),
+            simd: simd_available(),
             #[cfg(feature = "parallel")]
             pool,
         }
+    }
+
+    /// Run the portable build of the passes even where AVX2 exists (tests compare the two).
+    pub fn set_simd(&mut self, on: bool) {
+        self.simd = on && simd_available();
+    }
+
+    /// Whether steps run the AVX2 build.
+    pub fn simd(&self) -> bool {
+        self.simd
     }
 
     pub fn chunks(&self) -> usize {
@@ -636,6 +1046,9 @@ impl Stepper {
             mask: &st.mask,
             p,
             shear_damage: self.shear_damage,
+            row_slot: &self.row_slot,
+            #[cfg(target_arch = "x86_64")]
+            avx2: self.simd,
         };
         let bounds = &self.chunks;
         let (dm0, rest) = st.damage.split_at_mut(ns);

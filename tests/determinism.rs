@@ -1,7 +1,7 @@
 //! Same spec and seed: bit-identical curves and damage whatever the threads or row chunks, and the
 //! fast kernel agrees bit for bit with the straightforward reference step.
 mod common;
-use dlsm::kernel::{StepParams, StepReport, Stepper};
+use dlsm::kernel::{RowSums, StepParams, StepReport, Stepper};
 use dlsm::model::State;
 use dlsm::reference::ReferenceSim;
 use dlsm::scenario::build;
@@ -75,13 +75,40 @@ fn the_same_seed_repeats_and_another_seed_differs() {
     assert_ne!(a.state.damage, c.state.damage);
 }
 
-/// Drive the fast kernel and the reference with the same model for `steps` steps.
+/// Drive the fast kernel (its AVX2 build where the CPU has one, and its portable build) and the
+/// reference with the same model for `steps` steps.
 fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) {
+    for simd in [true, false] {
+        compare_build_with_reference(spec.clone(), steps, chunks, simd);
+    }
+}
+
+/// Energy sums are taken in another order by the kernel (in lanes, so that they vectorise): they
+/// agree with the reference's to rounding, while every force and displacement agrees bit for bit.
+fn assert_sums_close(fast: &RowSums, reference: &RowSums, step: usize) {
+    let pairs = [
+        ("kinetic", fast.kinetic, reference.kinetic),
+        ("strain", fast.strain, reference.strain),
+        ("external work", fast.external_work, reference.external_work),
+        ("damping", fast.damping, reference.damping),
+        ("damage", fast.damage, reference.damage),
+    ];
+    for (name, a, b) in pairs {
+        let scale = a.abs().max(b.abs()).max(1e-300);
+        assert!(
+            (a - b).abs() <= 1e-12 * scale,
+            "{name} energy at step {step}: kernel {a:e}, reference {b:e}"
+        );
+    }
+}
+
+fn compare_build_with_reference(spec: serde_json::Value, steps: usize, chunks: usize, simd: bool) {
     let spec = common::spec(spec).filled();
     let built = build(&spec).unwrap();
     let m = &built.model;
     let mut st = State::new(m);
     let mut fast = Stepper::with_chunks(m, chunks, 1);
+    fast.set_simd(simd);
     let mut reference = ReferenceSim::from_model(m);
     let dt = 0.5 * dlsm::sim::critical_time_step(&built);
     let mut rep = StepReport::default();
@@ -94,7 +121,8 @@ fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) 
             alpha: 0.6,
         };
         fast.step(m, &mut st, p, &mut rep);
-        reference.step(p);
+        let sums = reference.step(p);
+        assert_sums_close(&rep.sums, &sums, n);
     }
     for (k, &s) in reference.site.iter().enumerate() {
         assert_eq!(

@@ -22,6 +22,9 @@ pub struct BenchArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
+    /// Run the portable build of the step even where the CPU has AVX2 (to compare the two).
+    #[arg(long)]
+    portable: bool,
     /// Time the C20 beam (D = 2 mm, ϑ = 1.5, ξ = 0.5) to CMOD = 0.3 mm end to end instead.
     #[arg(long)]
     beam: bool,
@@ -67,6 +70,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         st.vy[s] = 1e-4 * (p[0] * 100.0).sin();
     }
     let mut stepper = Stepper::new(model, a.threads);
+    stepper.set_simd(!a.portable);
     let dt = 0.5 * dlsm::sim::critical_time_step(&built);
     let p = StepParams {
         dt,
@@ -99,7 +103,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     };
     let out = serde_json::json!({
         "bond_steps_per_s": rate, "bonds": bonds, "particles": particles, "sites": sites,
-        "threads": threads, "chunks": stepper.chunks(), "steps": a.steps, "seconds": secs,
+        "threads": threads, "chunks": stepper.chunks(), "simd": if stepper.simd() { "avx2" } else { "portable" }, "steps": a.steps, "seconds": secs,
         "bytes_per_bond": bytes_per_bond, "bytes_per_particle": bytes_per_particle,
         "broken_bonds_during_run": rep.events.len(),
     });
@@ -110,6 +114,10 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         println!("bonds              {bonds}");
         println!("particles          {particles}");
         println!("threads            {threads} ({} chunks)", stepper.chunks());
+        println!(
+            "simd               {}",
+            if stepper.simd() { "avx2" } else { "portable" }
+        );
         println!("bytes_per_bond     {bytes_per_bond:.1}");
         println!("bytes_per_particle {bytes_per_particle:.1}");
         println!("seconds            {secs:.3} for {} steps", a.steps);
