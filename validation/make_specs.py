@@ -86,7 +86,7 @@ def studies(quick):
     if quick:
         d, geom, sizes = 2, SMALL, [4]
     else:
-        d, geom, sizes = 2, SMALL, [2, 4, 6, 8, 10]
+        d, geom, sizes = 2, SMALL, [4, 6, 8, 10]  # 2 mm would need D <= 1 mm (2 particles across)
     cases = {"homogeneous_mortar": beam(d, brittle(6e-4), {"load_drop_fraction": 0.7}, geom=geom),
              "homogeneous_aggregate": beam(d, brittle(10e-4), {"load_drop_fraction": 0.7}, geom=geom)}
     for a in sizes:

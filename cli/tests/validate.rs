@@ -114,7 +114,7 @@ fn calibrate_writes_its_trials_and_result() {
     fs::write(
         &spec,
         r#"{"scenario": {"kind": "three_point_bending", "load_velocity_mm_s": 5},
-            "particle_size_mm": 25, "loading": {"control": "constant"},
+            "particle_size_mm": 20, "loading": {"control": "constant"},
             "stop": {"load_drop_fraction": 0.85}}"#,
     )
     .unwrap();

@@ -181,11 +181,16 @@ fn fmt_tick(v: f64) -> String {
     }
 }
 
+/// `stem.png`, `stem.svg` (appended: a stem may hold dots, e.g. `lambda1.0`).
+fn files(stem: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let s = stem.as_os_str().to_string_lossy();
+    (format!("{s}.png").into(), format!("{s}.svg").into())
+}
+
 /// Writes `stem.png` and `stem.svg`.
 pub fn draw(c: &Chart, stem: &Path) -> Result<()> {
     register_font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
+    let (png, svg) = files(stem);
     render(BitMapBackend::new(&png, (W, H)).into_drawing_area(), c)?;
     render(SVGBackend::new(&svg, (W, H)).into_drawing_area(), c)?;
     Ok(())
@@ -246,8 +251,7 @@ where
 
 pub fn draw_damage(d: &Damage, stem: &Path) -> Result<()> {
     register_font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
+    let (png, svg) = files(stem);
     render_damage(BitMapBackend::new(&png, (W, H)).into_drawing_area(), d)?;
     render_damage(SVGBackend::new(&svg, (W, H)).into_drawing_area(), d)?;
     Ok(())
