@@ -276,8 +276,7 @@ struct Shared<'a> {
     shear_damage: bool,
     /// First boundary-condition slot of each row (`Model::row_slot_start`).
     row_slot: &'a [usize],
-    /// Use the AVX2 build of the passes.
-    #[cfg(target_arch = "x86_64")]
+    /// Use the AVX2 build of the passes (never set off x86-64).
     avx2: bool,
 }
 
@@ -1047,7 +1046,6 @@ impl Stepper {
             p,
             shear_damage: self.shear_damage,
             row_slot: &self.row_slot,
-            #[cfg(target_arch = "x86_64")]
             avx2: self.simd,
         };
         let bounds = &self.chunks;

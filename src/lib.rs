@@ -11,6 +11,7 @@
 //! - [`heterogeneity`], [`scenario`], [`probe`]: Weibull bonds and aggregates, the four tests, probes;
 //! - [`spec`], [`sim`], [`frame`], [`export`]: the JSON spec, a run, frames, CSV/VTK output.
 
+pub mod bench;
 pub mod calibrate;
 pub mod cluster;
 pub mod export;

@@ -2,9 +2,7 @@
 
 use anyhow::Result;
 use clap::Args;
-use dlsm::kernel::{StepParams, StepReport, Stepper};
-use dlsm::model::State;
-use dlsm::scenario::build;
+use dlsm::bench::BenchCase;
 use dlsm::{Limits, Simulation, Spec};
 use std::time::Instant;
 
@@ -40,52 +38,14 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     if a.beam {
         return beam(&a);
     }
-    // A square quasi-brittle block with Weibull bonds: ~3 bonds per particle.
-    let d_mm = 1.0;
-    let h = d_mm * 3f64.sqrt() / 2.0;
-    let side = ((a.bonds as f64 / 3.0) * d_mm * h).sqrt().max(10.0);
-    let spec: Spec = serde_json::from_value(serde_json::json!({
-        "scenario": {"kind": "uniaxial", "width_mm": side, "height_mm": side, "load_velocity_mm_s": 1000.0},
-        "material": {"grade": "C40"},
-        "particle_size_mm": d_mm,
-        "heterogeneity": {"weibull_m": 6.0},
-        "loading": {"control": "constant", "ramp_steps": 1},
-    }))?;
-    spec.validate(&Limits {
-        max_sites: 100_000_000,
-        ..Limits::default()
-    })
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let spec = spec.filled();
-    let built = build(&spec).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let model = &built.model;
-    let mut st = State::new(model);
-    // A strained, moving state: a homogeneous stretch plus a shear wave.
-    let lat = &model.lattice;
-    for s in lat.particles() {
-        let p = lat.position(s);
-        st.ux[s] = -0.2e-4 * p[0] + 1e-9 * (p[1] * 300.0).sin();
-        st.uy[s] = 1e-4 * p[1];
-        st.vx[s] = 1e-4 * (p[1] * 100.0).cos();
-        st.vy[s] = 1e-4 * (p[0] * 100.0).sin();
-    }
-    let mut stepper = Stepper::new(model, a.threads);
-    stepper.set_simd(!a.portable);
-    let dt = 0.5 * dlsm::sim::critical_time_step(&built);
-    let p = StepParams {
-        dt,
-        rate: 1.0,
-        alpha: 0.6,
-    };
-    let mut rep = StepReport::default();
-    for _ in 0..(a.steps / 4).max(1) {
-        stepper.step(model, &mut st, p, &mut rep);
-    }
+    let mut case = BenchCase::new(a.bonds, a.threads).map_err(|e| anyhow::anyhow!(e))?;
+    case.stepper.set_simd(!a.portable);
+    case.run((a.steps / 4).max(1));
     let t0 = Instant::now();
-    for _ in 0..a.steps {
-        stepper.step(model, &mut st, p, &mut rep);
-    }
+    case.run(a.steps);
     let secs = t0.elapsed().as_secs_f64();
+    let (model, st, stepper, rep) = (&case.built.model, &case.state, &case.stepper, &case.report);
+    let lat = &model.lattice;
     let bonds = lat.count_bonds();
     let particles = lat.count_particles();
     let (ss, sb) = st.bytes();

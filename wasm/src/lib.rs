@@ -328,3 +328,28 @@ pub fn check_spec_json(spec_json: &str) -> String {
 pub fn version() -> String {
     env!("CARGO_PKG_VERSION").into()
 }
+
+/// The kernel benchmark of `dlsm bench` (the same block, state and step), for timing the WASM
+/// build against the native one: `scripts/bench-wasm.sh` times `run` with `performance.now()`.
+#[wasm_bindgen]
+pub struct Bench {
+    case: dlsm::bench::BenchCase,
+}
+
+#[wasm_bindgen]
+impl Bench {
+    #[wasm_bindgen(constructor)]
+    pub fn new(bonds: u32) -> Result<Bench, JsValue> {
+        let case = dlsm::bench::BenchCase::new(bonds as usize, 1).map_err(|e| JsValue::from(e))?;
+        Ok(Bench { case })
+    }
+
+    /// Take `steps` full steps.
+    pub fn run(&mut self, steps: u32) {
+        self.case.run(steps as u64);
+    }
+
+    pub fn bonds(&self) -> u32 {
+        self.case.bonds() as u32
+    }
+}
