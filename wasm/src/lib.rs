@@ -340,7 +340,7 @@ pub struct Bench {
 impl Bench {
     #[wasm_bindgen(constructor)]
     pub fn new(bonds: u32) -> Result<Bench, JsValue> {
-        let case = dlsm::bench::BenchCase::new(bonds as usize, 1).map_err(|e| JsValue::from(e))?;
+        let case = dlsm::bench::BenchCase::new(bonds as usize, 1).map_err(JsValue::from)?;
         Ok(Bench { case })
     }
 
