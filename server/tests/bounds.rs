@@ -252,7 +252,16 @@ async fn an_idle_websocket_client_is_closed_a_live_one_is_kept() {
     assert_eq!(code, 1008, "{reason}");
     assert!(reason.contains("no answer"), "{reason}");
     eprintln!("FIGURE idle websocket (limit {idle:?}): closed 1008 \"{reason}\"; the live one got {pings} pings and stays");
-    assert_eq!(s.state.subscribers.count(), 1, "only the live one is left");
+    // Only the live one is left (the dead one's place is freed as its session ends).
+    let t0 = Instant::now();
+    while s.state.subscribers.count() != 1 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "{}",
+            s.state.subscribers.count()
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
     drop(live);
 }
 
