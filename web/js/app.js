@@ -4,7 +4,7 @@ import init, { params as microParams, check_spec as checkSpec } from '../pkg/dls
 import { decodeLattice, decodeFrame, damageCounts } from './frames.js';
 import { SpecimenView } from './view.js';
 import { Chart, CHARTS, RUN_COLOURS, drawLaw, fmt } from './charts.js';
-import { ServerRuns } from './server.js';
+import { ServerRuns, authHeaders } from './server.js';
 
 const $ = (id) => document.getElementById(id);
 const GRADES = ['C20', 'C40', 'C60', 'C80', 'C100'];
@@ -334,7 +334,7 @@ function pause() {
   if (current && current.source === 'browser') worker.postMessage({ type: 'pause' });
   if (current && current.source === 'server' && current.jobId && current.running) {
     // A server job cannot pause: the button cancels it.
-    fetch(`/api/jobs/${current.jobId}`, { method: 'DELETE' }).then(() => setStatus('job cancelled')).catch(() => {});
+    fetch(`/api/jobs/${current.jobId}`, { method: 'DELETE', headers: authHeaders() }).then(() => setStatus('job cancelled')).catch(() => {});
   }
   setPlaying(false);
 }

@@ -8,12 +8,29 @@ import { decodeLattice, decodeFrame, frameKind, KIND_LATTICE } from './frames.js
 import init, { Lab, check_spec as checkSpec } from '../pkg/dlsm_wasm.js';
 
 const JOBS_EVERY_MS = 3000;
+const TOKEN_KEY = 'dlsm.token';
+
+/** Headers with the token the user gave, if any (a server off loopback needs it for writes). */
+export function authHeaders(extra = {}) {
+  let token = '';
+  try { token = sessionStorage.getItem(TOKEN_KEY) || ''; } catch (_) { /* private mode */ }
+  return token ? { ...extra, authorization: `Bearer ${token}` } : extra;
+}
 
 export class ServerRuns {
   constructor(hooks) {
     this.h = hooks;
     this.available = false;
     this.sockets = new Map();
+    // The token field: kept for this tab only (sessionStorage), sent with every API request.
+    const input = typeof document !== 'undefined' ? document.getElementById('server-token') : null;
+    if (input) {
+      try { input.value = sessionStorage.getItem(TOKEN_KEY) || ''; } catch (_) { /* private mode */ }
+      input.addEventListener('change', () => {
+        try { sessionStorage.setItem(TOKEN_KEY, input.value.trim()); } catch (_) { /* private mode */ }
+        this.listJobs();
+      });
+    }
   }
 
   async check() {
@@ -37,7 +54,7 @@ export class ServerRuns {
 
   async listJobs() {
     try {
-      const r = await fetch('/api/jobs?limit=20', { cache: 'no-store' });
+      const r = await fetch('/api/jobs?limit=20', { cache: 'no-store', headers: authHeaders() });
       if (!r.ok) return;
       const body = await r.json();
       const jobs = Array.isArray(body) ? body : (body.jobs || body.items || []);
@@ -49,7 +66,7 @@ export class ServerRuns {
   async submit(run) {
     let r, body;
     try {
-      r = await fetch('/api/jobs', { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(run.spec) });
+      r = await fetch('/api/jobs', { method: 'POST', headers: authHeaders({ 'content-type': 'application/json' }), body: JSON.stringify(run.spec) });
       body = await r.json().catch(() => ({}));
     } catch (e) {
       this.h.onError(run, `the server did not answer: ${e.message || e}`);
@@ -212,7 +229,7 @@ export class ServerRuns {
   async finish(run, m) {
     if (m.status === 'done') {
       try {
-        const r = await fetch(`/api/jobs/${run.jobId}/summary`);
+        const r = await fetch(`/api/jobs/${run.jobId}/summary`, { headers: authHeaders() });
         if (r.ok) run.summary = { ...(run.summary || {}), ...(await r.json()) };
       } catch (_) { /* keep what the stream gave */ }
     }
