@@ -13,16 +13,16 @@ use crate::lattice::{Lattice, ABSENT, DIRS};
 use crate::law::damage;
 use crate::model::{Dof, Model, State};
 
-/// Calls `$f` in its AVX2 build where the CPU has it, else in the portable one.
+/// Calls `$f` in the build for the stepper's SIMD level.
 macro_rules! wide {
     ($simd:expr, $f:ident($($a:expr),* $(,)?)) => {{
         #[cfg(target_arch = "x86_64")]
         {
-            if $simd {
-                // SAFETY: `$simd` is true only where the CPU reported AVX2 at run time.
-                unsafe { wide::avx2::$f($($a),*) }
-            } else {
-                wide::plain::$f($($a),*)
+            // SAFETY: a stepper holds a level only where the CPU reported it at run time.
+            match $simd {
+                Simd::Avx512 => unsafe { wide::avx512::$f($($a),*) },
+                Simd::Avx2 => unsafe { wide::avx2::$f($($a),*) },
+                Simd::Portable => wide::plain::$f($($a),*),
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
@@ -276,8 +276,8 @@ struct Shared<'a> {
     shear_damage: bool,
     /// First boundary-condition slot of each row (`Model::row_slot_start`).
     row_slot: &'a [usize],
-    /// Use the AVX2 build of the passes (never set off x86-64).
-    avx2: bool,
+    /// Which build of the passes runs.
+    simd: Simd,
 }
 
 /// The rows [r0, r1) a chunk owns, as mutable slices of the state.
@@ -397,7 +397,7 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
     // no branch and no table lookup), then the few others (faces, notch, cracks) again.
     let full = &w[FULL_CLUSTER as usize];
     wide!(
-        sh.avx2,
+        sh.simd,
         strain_full(full, &nbx, &nby, ux0, uy0, exx, eyy, exy)
     );
     let all_full = u64::from_ne_bytes([FULL_CLUSTER; 8]);
@@ -570,6 +570,11 @@ mod wide {
     pub mod avx2 {
         passes!(#[target_feature(enable = "avx2")]);
     }
+
+    #[cfg(target_arch = "x86_64")]
+    pub mod avx512 {
+        passes!(#[target_feature(enable = "avx512f")]);
+    }
 }
 
 /// The bonds of one class over a row window, branch-free, as if no damage grew: force with the
@@ -685,7 +690,7 @@ fn bond_row(
                 &mut flag[a..b],
             );
             growing += wide!(
-                sh.avx2,
+                sh.simd,
                 bond_pass_wide(sh.shear_damage, c, &r, &dk[a..b], fx, fy, e, fl)
             );
         });
@@ -807,7 +812,7 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
             [&mut ux2[a..b], &mut uy2[a..b]],
         );
         let (k, d) = (&mut kin[a..b], &mut damp[a..b]);
-        wide!(sh.avx2, integrate_free(mass, &p, &g, v, u2, k, d));
+        wide!(sh.simd, integrate_free(mass, &p, &g, v, u2, k, d));
     });
     for (slot, &[vxo, vyo]) in slots.zip(&tmp.bc_v) {
         let i = m.bc_sites[slot].0 as usize - r0;
@@ -919,20 +924,44 @@ pub struct Stepper {
     uy2: Vec<f64>,
     rows: Vec<RowSums>,
     row_slot: Vec<usize>,
-    /// The CPU has AVX2 (detected once) and the wide build is allowed.
-    simd: bool,
+    /// The build of the passes that runs: the widest the CPU has unless told otherwise.
+    simd: Simd,
     #[cfg(feature = "parallel")]
     pool: Option<rayon::ThreadPool>,
 }
 
-fn simd_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2")
+/// The builds of the vectorised passes. Each gives the same bits; only the speed differs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Simd {
+    /// The target's baseline (SSE2 on x86-64, simd128 on the WASM build).
+    Portable,
+    /// 4 lanes of f64.
+    Avx2,
+    /// 8 lanes of f64.
+    Avx512,
+}
+
+impl Simd {
+    /// The widest build this CPU runs.
+    pub fn best() -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx512f") {
+                return Simd::Avx512;
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                return Simd::Avx2;
+            }
+        }
+        Simd::Portable
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Simd::Portable => "portable",
+            Simd::Avx2 => "avx2",
+            Simd::Avx512 => "avx512",
+        }
     }
 }
 
@@ -989,19 +1018,20 @@ impl Stepper {
             uy2: vec![0.0; lat.sites()],
             rows: vec![RowSums::default(); lat.ny],
             row_slot: model.row_slot_start(),
-            simd: simd_available(),
+            simd: Simd::best(),
             #[cfg(feature = "parallel")]
             pool,
         }
     }
 
-    /// Run the portable build of the passes even where AVX2 exists (tests compare the two).
-    pub fn set_simd(&mut self, on: bool) {
-        self.simd = on && simd_available();
+    /// Run a narrower build of the passes than the widest the CPU has (tests compare them, the
+    /// bench times them); a wider one than the CPU has is not taken.
+    pub fn set_simd(&mut self, level: Simd) {
+        self.simd = level.min(Simd::best());
     }
 
-    /// Whether steps run the AVX2 build.
-    pub fn simd(&self) -> bool {
+    /// The build of the passes that steps run.
+    pub fn simd(&self) -> Simd {
         self.simd
     }
 
@@ -1046,7 +1076,7 @@ impl Stepper {
             p,
             shear_damage: self.shear_damage,
             row_slot: &self.row_slot,
-            avx2: self.simd,
+            simd: self.simd,
         };
         let bounds = &self.chunks;
         let (dm0, rest) = st.damage.split_at_mut(ns);

@@ -1,7 +1,7 @@
 //! Same spec and seed: bit-identical curves and damage whatever the threads or row chunks, and the
 //! fast kernel agrees bit for bit with the straightforward reference step.
 mod common;
-use dlsm::kernel::{RowSums, StepParams, StepReport, Stepper};
+use dlsm::kernel::{RowSums, Simd, StepParams, StepReport, Stepper};
 use dlsm::model::State;
 use dlsm::reference::ReferenceSim;
 use dlsm::scenario::build;
@@ -75,10 +75,10 @@ fn the_same_seed_repeats_and_another_seed_differs() {
     assert_ne!(a.state.damage, c.state.damage);
 }
 
-/// Drive the fast kernel (its AVX2 build where the CPU has one, and its portable build) and the
+/// Drive the fast kernel (each of its builds that this CPU runs: AVX-512, AVX2, portable) and the
 /// reference with the same model for `steps` steps.
 fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) {
-    for simd in [true, false] {
+    for simd in [Simd::Avx512, Simd::Avx2, Simd::Portable] {
         compare_build_with_reference(spec.clone(), steps, chunks, simd);
     }
 }
@@ -102,7 +102,7 @@ fn assert_sums_close(fast: &RowSums, reference: &RowSums, step: usize) {
     }
 }
 
-fn compare_build_with_reference(spec: serde_json::Value, steps: usize, chunks: usize, simd: bool) {
+fn compare_build_with_reference(spec: serde_json::Value, steps: usize, chunks: usize, simd: Simd) {
     let spec = common::spec(spec).filled();
     let built = build(&spec).unwrap();
     let m = &built.model;

@@ -3,6 +3,7 @@
 use anyhow::Result;
 use clap::Args;
 use dlsm::bench::BenchCase;
+use dlsm::kernel::Simd;
 use dlsm::{Limits, Simulation, Spec};
 use std::time::Instant;
 
@@ -20,9 +21,10 @@ pub struct BenchArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
-    /// Run the portable build of the step even where the CPU has AVX2 (to compare the two).
-    #[arg(long)]
-    portable: bool,
+    /// Build of the vectorised passes to time: portable, avx2 or avx512 (default: the widest
+    /// this CPU has; a wider one than it has falls back).
+    #[arg(long, value_parser = ["portable", "avx2", "avx512"])]
+    simd: Option<String>,
     /// Time the C20 beam (D = 2 mm, ϑ = 1.5, ξ = 0.5) to CMOD = 0.3 mm end to end instead.
     #[arg(long)]
     beam: bool,
@@ -39,7 +41,11 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         return beam(&a);
     }
     let mut case = BenchCase::new(a.bonds, a.threads).map_err(|e| anyhow::anyhow!(e))?;
-    case.stepper.set_simd(!a.portable);
+    case.stepper.set_simd(match a.simd.as_deref() {
+        Some("portable") => Simd::Portable,
+        Some("avx2") => Simd::Avx2,
+        _ => Simd::Avx512,
+    });
     case.run((a.steps / 4).max(1));
     let t0 = Instant::now();
     case.run(a.steps);
@@ -63,7 +69,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     };
     let out = serde_json::json!({
         "bond_steps_per_s": rate, "bonds": bonds, "particles": particles, "sites": sites,
-        "threads": threads, "chunks": stepper.chunks(), "simd": if stepper.simd() { "avx2" } else { "portable" }, "steps": a.steps, "seconds": secs,
+        "threads": threads, "chunks": stepper.chunks(), "simd": stepper.simd().name(), "steps": a.steps, "seconds": secs,
         "bytes_per_bond": bytes_per_bond, "bytes_per_particle": bytes_per_particle,
         "broken_bonds_during_run": rep.events.len(),
     });
@@ -74,10 +80,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         println!("bonds              {bonds}");
         println!("particles          {particles}");
         println!("threads            {threads} ({} chunks)", stepper.chunks());
-        println!(
-            "simd               {}",
-            if stepper.simd() { "avx2" } else { "portable" }
-        );
+        println!("simd               {}", stepper.simd().name());
         println!("bytes_per_bond     {bytes_per_bond:.1}");
         println!("bytes_per_particle {bytes_per_particle:.1}");
         println!("seconds            {secs:.3} for {} steps", a.steps);
