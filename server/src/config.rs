@@ -48,6 +48,9 @@ pub struct JobLimits {
     /// A request whose answer is not ready within this time (a slow body, a stuck store) is
     /// answered 503 with `Retry-After`. Websockets, once upgraded, are not bound by it.
     pub request_timeout: Duration,
+    /// A connection whose request line and headers are not all in within this time is closed
+    /// (slow-header clients).
+    pub header_timeout: Duration,
     /// Largest websocket message (or frame) a client may send; the stream needs none, so a
     /// larger one closes the socket (code 1009).
     pub ws_max_message_bytes: usize,
@@ -70,6 +73,7 @@ impl Default for JobLimits {
             max_body_bytes: 256 * 1024,
             max_sweep_jobs: 200,
             request_timeout: Duration::from_secs(30),
+            header_timeout: Duration::from_secs(10),
             ws_max_message_bytes: 16 * 1024,
             ws_idle_timeout: Duration::from_secs(60),
             ws_send_timeout: Duration::from_secs(30),

@@ -15,6 +15,7 @@ pub mod api;
 pub mod config;
 pub mod error;
 pub mod files;
+pub mod listen;
 pub mod runner;
 pub mod store;
 pub mod stream;
@@ -183,17 +184,23 @@ pub async fn serve(mut config: Config, addr: SocketAddr) -> Result<(), Box<dyn s
             (true, true) => "token required for reads and writes",
         }
     );
-    let on_signal = {
+    tokio::spawn({
         let state = state.clone();
         async move {
             let name = stop_signal().await;
             eprintln!("dlsm serve: {name}: shutting down (new jobs refused, running jobs given back to the queue)");
             begin_shutdown(&state);
         }
-    };
-    axum::serve(listener, app(state.clone()))
-        .with_graceful_shutdown(on_signal)
-        .await?;
+    });
+    let limits = state.config.limits;
+    listen::serve(
+        listener,
+        app(state.clone()),
+        limits.header_timeout,
+        state.shutdown.clone(),
+        limits.request_timeout,
+    )
+    .await;
     finish_shutdown(&state).await;
     Ok(())
 }

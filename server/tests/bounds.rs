@@ -146,6 +146,33 @@ async fn a_request_sent_too_slowly_times_out() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn headers_sent_too_slowly_lose_the_connection() {
+    let s = start(0, |c| c.limits.header_timeout = Duration::from_secs(1)).await;
+    // The request line and a header, then nothing: the headers never end.
+    let mut slow = tokio::net::TcpStream::connect(s.addr).await.unwrap();
+    slow.write_all(b"GET /api/health HTTP/1.1\r\nHost: x\r\n")
+        .await
+        .unwrap();
+    let t0 = Instant::now();
+    let mut raw = Vec::new();
+    let r = tokio::time::timeout(Duration::from_secs(20), slow.read_to_end(&mut raw))
+        .await
+        .expect("the server closes the connection before the test's own timeout");
+    let waited = t0.elapsed().as_secs_f64();
+    // Closed (EOF or reset), possibly after a 408 head.
+    let text = String::from_utf8_lossy(&raw);
+    assert!(
+        raw.is_empty() || text.starts_with("HTTP/1.1 408"),
+        "{r:?} {text}"
+    );
+    assert!((0.9..10.0).contains(&waited), "{waited}");
+    eprintln!("FIGURE headers that never end: connection closed after {waited:.2} s (limit 1 s)");
+    // A keep-alive connection that is idle between requests is closed the same way, and the
+    // server goes on serving others.
+    assert_eq!(get(s.addr, "/api/health").await.status, 200);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_queue_limit_answers_503_with_retry_after() {
     let s = start(0, |c| c.limits.max_queued_jobs = 3).await;
     for _ in 0..3 {

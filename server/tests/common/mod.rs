@@ -33,7 +33,15 @@ pub async fn start(running: usize, tune: impl FnOnce(&mut Config)) -> TestServer
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let app = dlsm_server::app(state.clone());
-    tokio::spawn(async move { axum::serve(listener, app).await.unwrap() });
+    // The same accept loop as `dlsm serve` (header timeout included).
+    let (stop, header_timeout) = (state.shutdown.clone(), state.config.limits.header_timeout);
+    tokio::spawn(dlsm_server::listen::serve(
+        listener,
+        app,
+        header_timeout,
+        stop,
+        Duration::from_secs(5),
+    ));
     TestServer { addr, state, dir }
 }
 
