@@ -255,18 +255,20 @@ fn rounds_ids(addr: SocketAddr) -> Vec<String> {
         .collect()
 }
 
-/// As many `GET /api/jobs/{id}` as 8 threads get answered in 3 s, one connection each.
+/// As many `GET /api/jobs/{id}` as 8 threads get answered in 3 s, one connection each (at most
+/// 8 000: each leaves a port in TIME_WAIT on the client's side).
 fn burst(addr: SocketAddr, ids: &[String]) -> (f64, f64, f64) {
     let ids = Arc::new(ids.to_vec());
     let t0 = Instant::now();
     let span = Duration::from_secs(3);
+    let sent = Arc::new(AtomicU64::new(0));
     let threads: Vec<_> = (0..8)
         .map(|t| {
-            let ids = ids.clone();
+            let (ids, sent) = (ids.clone(), sent.clone());
             std::thread::spawn(move || {
                 let mut ms = Vec::new();
                 let mut i = t;
-                while t0.elapsed() < span {
+                while t0.elapsed() < span && sent.fetch_add(1, Ordering::Relaxed) < 8_000 {
                     let id = &ids[i % ids.len()];
                     i += 1;
                     let q = Instant::now();
@@ -350,7 +352,7 @@ fn twenty_clients_fifty_subscribers_and_pollers_get_no_errors_and_memory_comes_b
     }
     let (burst_rps, burst_p50, burst_p99) = burst(addr, &rounds_ids(addr));
     println!(
-        "FIGURE unthrottled GET /api/jobs/{{id}} from 8 threads for 3 s, server idle: {burst_rps:.0} requests/s, \
+        "FIGURE unthrottled GET /api/jobs/{{id}} from 8 threads (3 s or 8000 requests), server idle: {burst_rps:.0} requests/s, \
          p50 {burst_p50:.2} ms, p99 {burst_p99:.2} ms"
     );
     println!(
