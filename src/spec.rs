@@ -557,7 +557,7 @@ impl Spec {
     /// Parse a spec from JSON text, with a clear error for malformed JSON or wrong fields.
     pub fn from_json(text: &str) -> Result<Spec, SpecError> {
         let de = &mut serde_json::Deserializer::from_str(text);
-        let spec: Spec = serde_path_to_error::deserialize(de).map_err(|e| {
+        let spec: Spec = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
             // The path names where serde stopped (`scenario.depth_mm` for a wrong type); an unknown
             // or missing field is named in the message itself.
             let path = e.path().to_string();
@@ -570,6 +570,10 @@ impl Spec {
                 (p, n) => format!("{p}.{n}"),
             };
             SpecError::single(field, inner.to_string())
+        })?;
+        // Text after the spec (a second object, a stray brace) is refused, as the server does.
+        de.end().map_err(|e| {
+            SpecError::single("spec", format!("{e}: only one JSON object is allowed"))
         })?;
         Ok(spec)
     }
@@ -977,13 +981,16 @@ impl Spec {
     }
 }
 
+// The lower bounds are far below any real concrete, rock or mortar (E 1 MPa, ρ 1 kg/m³, σ_t 1 kPa,
+// G_F 1e-3 N/m) but keep the derived time step and micro-parameters finite: a value like 1e-320
+// would otherwise pass here and fail at run time with a misleading message.
 fn check_material(c: &mut Checker, prefix: &str, m: &MacroMaterial, plane: Plane) {
     c.range(
         &format!("{prefix}.E_GPa"),
         m.youngs_modulus_pa / 1e9,
-        0.0,
+        1e-3,
         1e4,
-        false,
+        true,
         "GPa",
     );
     let nu_max = plane.max_poisson_ratio();
@@ -1003,25 +1010,25 @@ fn check_material(c: &mut Checker, prefix: &str, m: &MacroMaterial, plane: Plane
     c.range(
         &format!("{prefix}.density_kg_m3"),
         m.density_kg_m3,
-        0.0,
+        1.0,
         1e5,
-        false,
+        true,
         "kg/m³",
     );
     c.range(
         &format!("{prefix}.tensile_strength_MPa"),
         m.tensile_strength_pa / 1e6,
-        0.0,
+        1e-3,
         1e4,
-        false,
+        true,
         "MPa",
     );
     c.range(
         &format!("{prefix}.fracture_energy_N_m"),
         m.fracture_energy_n_m,
-        0.0,
+        1e-3,
         1e6,
-        false,
+        true,
         "N/m",
     );
 }

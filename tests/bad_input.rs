@@ -158,3 +158,26 @@ fn a_wrong_type_names_the_field_by_its_path() {
         "scenario",
     );
 }
+
+#[test]
+fn text_after_the_spec_is_refused() {
+    assert_field(&format!(r#"{{{BEAM}}} {{"seed": 3}}"#), "spec");
+    assert_field(&format!(r#"{{{BEAM}}}}}"#), "spec");
+    // Whitespace after it is fine.
+    assert!(errors(&format!("{{{BEAM}}}\n\n")).is_empty());
+}
+
+#[test]
+fn vanishing_material_constants_are_refused_before_the_run() {
+    for (field, value) in [
+        ("E_GPa", "1e-320"),
+        ("density_kg_m3", "1e-300"),
+        ("tensile_strength_MPa", "1e-200"),
+        ("fracture_energy_N_m", "5e-324"),
+    ] {
+        assert_field(
+            &format!(r#"{{{BEAM}, "material": {{"grade": "C40", "{field}": {value}}}}}"#),
+            &format!("material.{field}"),
+        );
+    }
+}
