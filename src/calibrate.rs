@@ -248,6 +248,10 @@ pub fn search(
             message = format!("stopped after {} trials", trials.len());
             break;
         }
+        if jac.is_none() && trials.len() + 2 > o.max_trials {
+            message = format!("stopped after {} trials", trials.len());
+            break;
+        }
         if jac.is_none() {
             // Forward differences, away from a bound.
             let mut j = [[0.0; 2]; 2];
@@ -284,6 +288,9 @@ pub fn search(
         let mut accepted = None;
         let mut scale = 1.0;
         for attempt in 0..4 {
+            if trials.len() >= o.max_trials {
+                break;
+            }
             let q = clamp([p[0] + scale * dx[0], p[1] + scale * dx[1]]);
             if (q[0] - p[0]).abs() < 1e-9 && (q[1] - p[1]).abs() < 1e-9 {
                 break;
@@ -294,9 +301,6 @@ pub fn search(
                     accepted = Some((q, rq));
                     break;
                 }
-            }
-            if trials.len() >= o.max_trials {
-                break;
             }
             scale *= 0.5;
         }
@@ -319,7 +323,11 @@ pub fn search(
                 r = rq;
             }
             None => {
-                if fresh || trials.len() >= o.max_trials {
+                if trials.len() >= o.max_trials {
+                    message = format!("stopped after {} trials", trials.len());
+                    break;
+                }
+                if fresh {
                     message =
                         "no step reduces the error (at a bound, or the runs are too noisy)".into();
                     break;

@@ -57,7 +57,10 @@ fn validate_quick_passes_and_writes_the_report_plots_and_curves() {
             "peak rising with m",
             "quasi-brittle law: peak load rises with m",
         ),
-        ("lining crack sequence", "lining_test_C60: crack sequence"),
+        (
+            "lining first crack at the crown",
+            "lining_test_C60: first crack at the crown",
+        ),
     ] {
         let row = report
             .lines()
@@ -67,6 +70,10 @@ fn validate_quick_passes_and_writes_the_report_plots_and_curves() {
     }
     assert!(report.contains("R² = "), "the linear fit's R² is reported");
     assert!(report.contains("top → "), "the crack sequence is reported");
+    assert!(
+        report.contains("| lining_test_C60: crack sequence | top → sides (left, right) → bottom |"),
+        "the crack sequence check is in the report"
+    );
 
     let (mut png, mut svg, mut csv) = (Vec::new(), Vec::new(), Vec::new());
     files(&out, "png", &mut png);
@@ -106,7 +113,8 @@ fn validate_quick_passes_and_writes_the_report_plots_and_curves() {
 
 #[test]
 fn calibrate_writes_its_trials_and_result() {
-    // Two trials only (not converged: exit code 2), to check the files and the messages.
+    // Three trials only (the start and a finite-difference Jacobian: not converged, exit code 2),
+    // to check the files and the messages.
     let out = std::env::temp_dir().join(format!("dlsm-calibrate-{}", std::process::id()));
     let _ = fs::remove_dir_all(&out);
     fs::create_dir_all(&out).unwrap();
@@ -127,21 +135,22 @@ fn calibrate_writes_its_trials_and_result() {
             "--target-cmod-at-peak-mm",
             "0.05",
             "--max-trials",
-            "2",
+            "3",
             "--out",
         ])
         .arg(&out)
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(!run.status.success(), "2 trials cannot converge:\n{stderr}");
+    assert!(!run.status.success(), "3 trials cannot converge:\n{stderr}");
     assert!(stderr.contains("trial  0 start"), "{stderr}");
     let trials = fs::read_to_string(out.join("trials.csv")).unwrap();
-    assert_eq!(trials.lines().count(), 3, "{trials}");
+    assert_eq!(trials.lines().count(), 4, "{trials}");
     let result: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(out.join("result.json")).unwrap()).unwrap();
     assert_eq!(result["converged"], false);
-    assert_eq!(result["trials"].as_array().unwrap().len(), 2);
+    assert_eq!(result["trials"].as_array().unwrap().len(), 3);
+    assert!(stderr.contains("stopped after 3 trials"), "{stderr}");
     assert!(result["theta"].as_f64().unwrap() > 0.0);
     let _ = fs::remove_dir_all(&out);
 }

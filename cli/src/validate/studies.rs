@@ -1341,16 +1341,30 @@ fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             && seq[1..3].contains(&"right".to_string())
             && seq[3] == "bottom";
         so.checks.push(Check::new(
-            format!("{}: crack sequence", r.name),
-            "top → sides (left, right) → bottom",
-            if seq.is_empty() {
-                "no crack".into()
-            } else {
-                seq.join(" → ")
-            },
-            "exact order",
-            ok,
+            format!("{}: first crack at the crown, under the pad", r.name),
+            "top",
+            seq.first().cloned().unwrap_or("no crack".into()),
+            "exact",
+            seq.first().is_some_and(|s| s == "top"),
         ));
+        // Asserted by the full run only: the ring is symmetric left–right (and nearly top–bottom),
+        // so which sector cracks after the crown is decided by rounding (see the text).
+        so.checks.push(
+            Check::new(
+                format!("{}: crack sequence", r.name),
+                "top → sides (left, right) → bottom",
+                if seq.is_empty() {
+                    "no crack".into()
+                } else if ok {
+                    seq.join(" → ")
+                } else {
+                    format!("{}: not reproduced", seq.join(" → "))
+                },
+                "exact order",
+                ok,
+            )
+            .full_only(),
+        );
         // Pad stress vs load-point displacement, crack events marked.
         let disp = column(r, col::LOAD_POINT);
         let stress = column(r, col::STRESS);
@@ -1487,9 +1501,15 @@ fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
          invert held. A sector cracks when it holds max(2, 0.3 × thickness/D) broken bonds. The \
          lining in granite: the ring in a 15 m elastic granite block, faces driven inward \
          (horizontal λ × vertical), in-situ stress = face reaction / face area, up to 60 MPa; \
-         complete failure = four through-thickness cracks (hinges). Known: the order top → sides → \
-         bottom is reproduced at constant 5 mm/s and D = 50 mm; adaptive loading and coarser D gave \
-         other orders. The lining in rock fails at lower stresses than the paper's ~30 / 56 MPa; \
+         complete failure = four through-thickness cracks (hinges). The crack order after the \
+         crown is not a robust result of this model: the ring and its loads are symmetric left–right \
+         and nearly top–bottom (an elastic ring under two opposite loads has its largest moments \
+         under both loads, then at the sides), so the next sector is decided by rounding-level \
+         differences. The kernel before commit 413606e gave top → right → left → bottom (the \
+         paper's order) for this spec; the kernel since (bit-identical to the reference step) \
+         gives top → bottom → right. Adaptive loading and coarser D gave other orders too. \
+         --quick therefore asserts the first crack at the crown only and shows the full order \
+         check; the full run asserts the order. The lining in rock fails at lower stresses than the paper's ~30 / 56 MPa; \
          nothing was tuned to it (docs/model.md)."
             .into(),
     );
