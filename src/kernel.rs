@@ -1000,8 +1000,9 @@ impl Stepper {
             .collect();
         #[cfg(feature = "parallel")]
         let pool = if threads > 1 && bounds.len() > 1 {
+            // The stepping thread runs the first chunk itself, so the pool needs one thread fewer.
             rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
+                .num_threads(threads - 1)
                 .build()
                 .ok()
         } else {
@@ -1114,8 +1115,17 @@ impl Stepper {
         #[cfg(feature = "parallel")]
         {
             if let Some(pool) = &self.pool {
-                use rayon::prelude::*;
-                pool.install(|| work.par_iter_mut().for_each(|c| run_chunk(&sh, c)));
+                // The calling thread takes the first chunk instead of handing every chunk to the
+                // pool and sleeping until it is done: one wake-up per step fewer, which is what a
+                // small lattice's step is short enough to feel.
+                let sh = &sh;
+                let (first, rest) = work.split_first_mut().expect("a step has a chunk");
+                pool.in_place_scope(|scope| {
+                    for c in rest {
+                        scope.spawn(move |_| run_chunk(sh, c));
+                    }
+                    run_chunk(sh, first);
+                });
             } else {
                 work.iter_mut().for_each(|c| run_chunk(&sh, c));
             }
