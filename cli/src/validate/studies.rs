@@ -866,6 +866,23 @@ fn aggregates(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
         ));
     }
     so.text.push(table);
+    if let Some(pm) = pm {
+        let same: Vec<String> = pts
+            .iter()
+            .filter(|(_, p)| (p - pm).abs() <= 1e-9 * pm)
+            .map(|(d, _)| format!("{d} mm"))
+            .collect();
+        if !same.is_empty() {
+            so.text.push(format!(
+                "Doubtful: the beams with {} aggregates have exactly the homogeneous mortar beam's \
+                 peak (to the last digit), so no bond that is not mortar-like ever failed there: the \
+                 crack ran through mortar only, around or past the aggregates (interface bonds take \
+                 the mortar's envelope, and aggregates have the mortar's stiffness). Not \
+                 investigated further; a finer lattice or a weaker interface would tell.",
+                same.join(", ")
+            ));
+        }
+    }
     if let (Some(pm), Some(pa)) = (pm, pa) {
         for (dd, p) in &pts {
             so.checks.push(Check::new(
