@@ -1522,9 +1522,9 @@ fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
          crown is not a robust result of this model: the ring and its loads are symmetric left–right \
          and nearly top–bottom (an elastic ring under two opposite loads has its largest moments \
          under both loads, then at the sides), so the next sector is decided by rounding-level \
-         differences. The kernel before commit 413606e gave top → right → left → bottom (the \
-         paper's order) for this spec; the kernel since (bit-identical to the reference step) \
-         gives top → bottom → right. Adaptive loading and coarser D gave other orders too. \
+         differences. This spec gives top → bottom → right, identically (same steps, same peak \
+         208.457 kN) with the scalar kernel before commit 413606e and the vectorised one since; \
+         runs with other law settings gave the paper's order. Adaptive loading and coarser D gave other orders too. \
          --quick therefore asserts the first crack at the crown only and shows the full order \
          check; the full run asserts the order. The lining in rock fails at lower stresses than the paper's ~30 / 56 MPa; \
          nothing was tuned to it (docs/model.md)."
