@@ -927,7 +927,7 @@ pub struct Stepper {
     /// The build of the passes that runs: the widest the CPU has unless told otherwise.
     simd: Simd,
     #[cfg(feature = "parallel")]
-    pool: Option<rayon::ThreadPool>,
+    workers: Option<crate::workers::Workers>,
 }
 
 /// The builds of the vectorised passes. Each gives the same bits; only the speed differs.
@@ -999,12 +999,10 @@ impl Stepper {
             .filter(|(a, b)| b > a)
             .collect();
         #[cfg(feature = "parallel")]
-        let pool = if threads > 1 && bounds.len() > 1 {
-            // The stepping thread runs the first chunk itself, so the pool needs one thread fewer.
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads - 1)
-                .build()
-                .ok()
+        let workers = if threads > 1 && bounds.len() > 1 {
+            // The stepping thread runs chunks itself, so it needs one thread fewer. Without
+            // threads (none could be started) the steps run on the calling thread alone.
+            crate::workers::Workers::new(threads.min(bounds.len()) - 1).ok()
         } else {
             None
         };
@@ -1021,7 +1019,7 @@ impl Stepper {
             row_slot: model.row_slot_start(),
             simd: Simd::best(),
             #[cfg(feature = "parallel")]
-            pool,
+            workers,
         }
     }
 
@@ -1114,17 +1112,17 @@ impl Stepper {
         }
         #[cfg(feature = "parallel")]
         {
-            if let Some(pool) = &self.pool {
-                // The calling thread takes the first chunk instead of handing every chunk to the
-                // pool and sleeping until it is done: one wake-up per step fewer, which is what a
-                // small lattice's step is short enough to feel.
-                let sh = &sh;
-                let (first, rest) = work.split_first_mut().expect("a step has a chunk");
-                pool.in_place_scope(|scope| {
-                    for c in rest {
-                        scope.spawn(move |_| run_chunk(sh, c));
+            if let Some(w) = &self.workers {
+                // Thread t runs chunks t, t + T, …; the chunks touch disjoint rows, and each lock
+                // is taken by one thread only (it only makes the hand-over safe to write).
+                let cells: Vec<std::sync::Mutex<&mut ChunkMut>> =
+                    work.iter_mut().map(std::sync::Mutex::new).collect();
+                let t_all = w.len() + 1;
+                w.run(|t| {
+                    for cell in cells.iter().skip(t).step_by(t_all) {
+                        let mut c = cell.lock().unwrap_or_else(|e| e.into_inner());
+                        run_chunk(&sh, &mut c);
                     }
-                    run_chunk(sh, first);
                 });
             } else {
                 work.iter_mut().for_each(|c| run_chunk(&sh, c));

@@ -29,6 +29,8 @@ pub mod reference;
 pub mod scenario;
 pub mod sim;
 pub mod spec;
+#[cfg(feature = "parallel")]
+pub mod workers;
 
 pub use sim::{Simulation, Summary};
 pub use spec::{Limits, Spec, SpecError};
