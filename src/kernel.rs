@@ -966,7 +966,7 @@ impl Simd {
 }
 
 /// Below this many sites a step is too short to share between threads.
-pub const MIN_SITES_PER_CHUNK: usize = 12_000;
+pub const MIN_SITES_PER_CHUNK: usize = 5_000;
 
 impl Stepper {
     /// `threads` = 0 uses all cores. The chunking never changes the result.
