@@ -31,9 +31,11 @@ pub struct Workers {
     threads: Vec<JoinHandle<()>>,
 }
 
-/// Spin this long for the next task before yielding, and yield this long before napping.
+/// Spin this long for the next task before yielding, yield this long before napping, and nap
+/// briefly this long before sleeping a millisecond at a time.
 const SPIN: Duration = Duration::from_micros(50);
 const YIELD: Duration = Duration::from_millis(2);
+const NAP: Duration = Duration::from_millis(20);
 
 fn wait_until(mut ready: impl FnMut() -> bool) {
     let t0 = Instant::now();
@@ -49,8 +51,11 @@ fn wait_until(mut ready: impl FnMut() -> bool) {
             std::hint::spin_loop();
         } else if waited < YIELD {
             std::thread::yield_now();
-        } else {
+        } else if waited < NAP {
             std::thread::sleep(Duration::from_micros(50));
+        } else {
+            // Idle for a while (between batches, or a stepper kept after its run): wake rarely.
+            std::thread::sleep(Duration::from_millis(1));
         }
     }
 }
