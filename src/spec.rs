@@ -545,9 +545,12 @@ impl Checker {
             let open = if inclusive_lo { "[" } else { "(" };
             self.err(
                 field,
-                format!("must be a number in {open}{lo}, {hi}] {unit}; got {v}")
-                    .trim_end()
-                    .to_string(),
+                format!(
+                    "must be a number in {open}{lo}, {hi}] {unit}; got {}",
+                    shown(v)
+                )
+                .trim_end()
+                .to_string(),
             );
         }
     }
@@ -852,7 +855,7 @@ impl Spec {
                         "law.xi",
                         format!(
                             "must be in ({XI_MIN}, 100]: the bilinear law needs u_f > (1 − β) u_1, i.e. ξ > 0.375; got {}",
-                            q.xi
+                            shown(q.xi)
                         ),
                     );
                 }
@@ -999,11 +1002,12 @@ fn check_material(c: &mut Checker, prefix: &str, m: &MacroMaterial, plane: Plane
         c.err(
             &format!("{prefix}.nu"),
             format!(
-                "must be in [0, {nu_max:.4}] in plane {}: beyond it the shear spring stiffness k_s is negative; got {nu}",
+                "must be in [0, {nu_max:.4}] in plane {}: beyond it the shear spring stiffness k_s is negative; got {}",
                 match plane {
                     Plane::Stress => "stress",
                     Plane::Strain => "strain",
-                }
+                },
+                shown(nu)
             ),
         );
     }
@@ -1031,6 +1035,15 @@ fn check_material(c: &mut Checker, prefix: &str, m: &MacroMaterial, plane: Plane
         true,
         "N/m",
     );
+}
+
+/// A refused number as a person reads it: `1e-320`, not 320 zeros.
+fn shown(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 /// Best-effort field name for a serde_json error ("unknown field `x`", "missing field `y`").

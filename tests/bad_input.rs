@@ -181,3 +181,16 @@ fn vanishing_material_constants_are_refused_before_the_run() {
         );
     }
 }
+
+#[test]
+fn tiny_refused_numbers_are_shown_in_exponent_form() {
+    let e = errors(&format!(
+        r#"{{{BEAM}, "material": {{"grade": "C40", "E_GPa": 1e-320}}}}"#
+    ));
+    let (_, msg) = e
+        .iter()
+        .find(|(f, _)| f == "material.E_GPa")
+        .expect("an error on material.E_GPa");
+    assert!(msg.contains("got 1e-320"), "{msg}");
+    assert!(msg.len() < 200, "{msg}");
+}
