@@ -336,7 +336,6 @@ pub fn lane_sum(v: &[f64]) -> f64 {
     s
 }
 
-/// Cluster strain (εxx, εyy, εxy) of every site of row j into `out` (layout [comp][i]).
 /// `n` values of `v` from `start`: the loops below index only such windows, so the bounds are
 /// checked once per row instead of once per access.
 #[inline(always)]
@@ -365,6 +364,7 @@ fn cluster_strain(
     [gxx, gyy, 0.5 * (gxy + gyx)]
 }
 
+/// Cluster strain (εxx, εyy, εxy) of every site of row j into `out` (layout [comp][i]).
 #[inline(always)]
 fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
     let lat = &sh.model.lattice;
@@ -428,6 +428,25 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
 struct Gather<'a> {
     f: [&'a [f64]; 12],
     u: [&'a [f64]; 2],
+}
+
+impl Gather<'_> {
+    /// The sum of the six bond forces on particle i (the order fixes its rounding).
+    #[inline(always)]
+    fn force(&self, i: usize) -> [f64; 2] {
+        let f = &self.f;
+        [
+            f[0][i] - f[1][i] + f[2][i] + f[3][i] - f[4][i] - f[5][i],
+            f[6][i] - f[7][i] + f[8][i] + f[9][i] - f[10][i] - f[11][i],
+        ]
+    }
+
+    fn slice(&self, a: usize, b: usize) -> Gather<'_> {
+        Gather {
+            f: self.f.map(|f| &f[a..b]),
+            u: self.u.map(|u| &u[a..b]),
+        }
+    }
 }
 
 /// The inputs of the bonds of one direction over a row window, cut to one length.
@@ -539,13 +558,16 @@ mod wide {
                 let [ux2, uy2] = u2;
                 let (vxs, vys, ux2, uy2, damp) =
                     (&mut vxs[..n], &mut vys[..n], &mut ux2[..n], &mut uy2[..n], &mut damp[..n]);
-                let f: [&[f64]; 12] = std::array::from_fn(|k| &g.f[k][..n]);
-                let (ux, uy) = (&g.u[0][..n], &g.u[1][..n]);
+                // Cut to one length here, so that the loop runs without bounds checks.
+                let g = Gather {
+                    f: std::array::from_fn(|k| &g.f[k][..n]),
+                    u: [&g.u[0][..n], &g.u[1][..n]],
+                };
+                let (ux, uy) = (g.u[0], g.u[1]);
                 let (dt, alpha) = (p.dt, p.alpha);
                 let dt_m = dt / mass;
                 for i in 0..n {
-                    let fx = f[0][i] - f[1][i] + f[2][i] + f[3][i] - f[4][i] - f[5][i];
-                    let fy = f[6][i] - f[7][i] + f[8][i] + f[9][i] - f[10][i] - f[11][i];
+                    let [fx, fy] = g.force(i);
                     let (vxo, vyo) = (vxs[i], vys[i]);
                     let dampx = alpha * fx.abs() * sgn(vxo);
                     let vx = vxo + (fx - dampx) * dt_m;
@@ -769,18 +791,15 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
     let (fnwx, fnwy) = (col(f_cur, 4, 1), col(f_cur, 5, 1));
     let (pnex, pney) = (col(f_prev, 2, sw), col(f_prev, 3, sw));
     let (pnwx, pnwy) = (col(f_prev, 4, se), col(f_prev, 5, se));
-    let forces = [
-        fex, fwx, fnex, fnwx, pnex, pnwx, fey, fwy, fney, fnwy, pney, pnwy,
-    ];
-    let gather = |i: usize| {
-        [
-            fex[i] - fwx[i] + fnex[i] + fnwx[i] - pnex[i] - pnwx[i],
-            fey[i] - fwy[i] + fney[i] + fnwy[i] - pney[i] - pnwy[i],
-        ]
-    };
     let mat = &lat.site_material[r0..r0 + n];
     let bc = &m.bc_slot[r0..r0 + n];
     let (ux, uy) = (&sh.ux[r0..r0 + n], &sh.uy[r0..r0 + n]);
+    let row = Gather {
+        f: [
+            fex, fwx, fnex, fnwx, pnex, pnwx, fey, fwy, fney, fnwy, pney, pnwy,
+        ],
+        u: [ux, uy],
+    };
     let l0 = r0 - base;
     let (vxs, vys) = (&mut c.vx[l0..l0 + n], &mut c.vy[l0..l0 + n]);
     let (ux2, uy2) = (&mut c.ux2[l0..l0 + n], &mut c.uy2[l0..l0 + n]);
@@ -802,10 +821,7 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
             damp[a..b].fill(0.0);
             return;
         }
-        let g = Gather {
-            f: forces.map(|f| &f[a..b]),
-            u: [&ux[a..b], &uy[a..b]],
-        };
+        let g = row.slice(a, b);
         let mass = m.mass[mt as usize];
         let (v, u2) = (
             [&mut vxs[a..b], &mut vys[a..b]],
@@ -820,7 +836,7 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
         if mat[i] == ABSENT {
             continue;
         }
-        let [fx, fy] = gather(i);
+        let [fx, fy] = row.force(i);
         let mass = m.mass[mat[i] as usize];
         c.bcf[slot - c.slot0] = [fx, fy];
         let rule = m.bc_rules[m.bc_sites[slot].1 as usize];
