@@ -108,6 +108,18 @@ fn xy(r: &RunResult, x: &str, y: &str) -> Vec<(f64, f64)> {
 }
 
 /// Writes every run's curve as `<slug>/<case>.csv`; returns the paths relative to the report.
+/// The opening of every study that has runs: its title, the runs' curves as CSV, and a line for
+/// each run that failed.
+fn run_study(ctx: &Ctx, runs: &Runs, title: &str) -> Result<StudyOut> {
+    let mut so = StudyOut {
+        title: title.into(),
+        ..Default::default()
+    };
+    so.csvs = write_csvs(ctx, runs)?;
+    failed_runs(runs, &mut so);
+    Ok(so)
+}
+
 fn write_csvs(ctx: &Ctx, runs: &Runs) -> Result<Vec<String>> {
     let mut out = Vec::new();
     for r in runs.values() {
@@ -209,12 +221,7 @@ fn failed_runs(runs: &Runs, so: &mut StudyOut) {
 // 1. Elasticity
 
 fn elasticity(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
-    let mut so = StudyOut {
-        title: "Elasticity: E and ν recovered, P-wave speed".into(),
-        ..Default::default()
-    };
-    so.csvs = write_csvs(ctx, runs)?;
-    failed_runs(runs, &mut so);
+    let mut so = run_study(ctx, runs, "Elasticity: E and ν recovered, P-wave speed")?;
     let mut curves = Vec::new();
     let mut nu_stress = Vec::new();
     let mut nu_strain = Vec::new();
@@ -663,12 +670,11 @@ fn tables(ctx: &Ctx, _: &Runs) -> Result<StudyOut> {
 // 4. Brittle law (Fig. 7)
 
 fn brittle(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
-    let mut so = StudyOut {
-        title: "Brittle law (Fig. 7): C20 beam, u'_n = 4–10 × 1e-4 mm".into(),
-        ..Default::default()
-    };
-    so.csvs = write_csvs(ctx, runs)?;
-    failed_runs(runs, &mut so);
+    let mut so = run_study(
+        ctx,
+        runs,
+        "Brittle law (Fig. 7): C20 beam, u'_n = 4–10 × 1e-4 mm",
+    )?;
     let mut rs: Vec<&RunResult> = runs.values().collect();
     rs.sort_by(|a, b| brittle_u(a).total_cmp(&brittle_u(b)));
     let label = |r: &RunResult| format!("u'n = {:.0}e-4 mm", brittle_u(r) * 1e4);
@@ -782,12 +788,11 @@ fn aggregate_d(r: &RunResult) -> Option<f64> {
 }
 
 fn aggregates(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
-    let mut so = StudyOut {
-        title: "Geometric non-uniformity (Fig. 9): aggregates in mortar".into(),
-        ..Default::default()
-    };
-    so.csvs = write_csvs(ctx, runs)?;
-    failed_runs(runs, &mut so);
+    let mut so = run_study(
+        ctx,
+        runs,
+        "Geometric non-uniformity (Fig. 9): aggregates in mortar",
+    )?;
     draw(
         ctx,
         &mut so,
@@ -902,12 +907,7 @@ fn aggregates(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
 // 6. Weibull (Fig. 11)
 
 fn weibull(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
-    let mut so = StudyOut {
-        title: "Weibull heterogeneity (Fig. 11)".into(),
-        ..Default::default()
-    };
-    so.csvs = write_csvs(ctx, runs)?;
-    failed_runs(runs, &mut so);
+    let mut so = run_study(ctx, runs, "Weibull heterogeneity (Fig. 11)")?;
     let label = |r: &RunResult| match r.spec.heterogeneity.weibull_m {
         Some(m) => format!("m = {m}"),
         None => "homogeneous".into(),
@@ -1055,12 +1055,11 @@ fn weibull(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
 // 7. Grades (Figs. 12–13)
 
 fn grades(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
-    let mut so = StudyOut {
-        title: "Quasi-brittle law (Figs. 12–13): C20 calibrated, C40–C100 predicted".into(),
-        ..Default::default()
-    };
-    so.csvs = write_csvs(ctx, runs)?;
-    failed_runs(runs, &mut so);
+    let mut so = run_study(
+        ctx,
+        runs,
+        "Quasi-brittle law (Figs. 12–13): C20 calibrated, C40–C100 predicted",
+    )?;
     let order = ["C20", "C40", "C60", "C80", "C100"];
     let mut rs: Vec<&RunResult> = runs.values().collect();
     let grade = |r: &RunResult| {
@@ -1166,12 +1165,11 @@ fn grades(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
 // 8. Particle size
 
 fn particle_size(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
-    let mut so = StudyOut {
-        title: "Particle-size objectivity of the quasi-brittle beam".into(),
-        ..Default::default()
-    };
-    so.csvs = write_csvs(ctx, runs)?;
-    failed_runs(runs, &mut so);
+    let mut so = run_study(
+        ctx,
+        runs,
+        "Particle-size objectivity of the quasi-brittle beam",
+    )?;
     let mut rs: Vec<&RunResult> = runs.values().collect();
     rs.sort_by(|a, b| b.spec.particle_size_mm.total_cmp(&a.spec.particle_size_mm));
     draw(
@@ -1303,12 +1301,11 @@ fn sequence(r: &RunResult) -> Vec<(String, f64)> {
 }
 
 fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
-    let mut so = StudyOut {
-        title: "Linings (Figs. 15–17): load test and lining in granite".into(),
-        ..Default::default()
-    };
-    so.csvs = write_csvs(ctx, runs)?;
-    failed_runs(runs, &mut so);
+    let mut so = run_study(
+        ctx,
+        runs,
+        "Linings (Figs. 15–17): load test and lining in granite",
+    )?;
     let tests: Vec<&RunResult> = runs
         .values()
         .filter(|r| r.name.starts_with("lining_test"))
