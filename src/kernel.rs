@@ -990,7 +990,7 @@ impl Stepper {
         let lat = &model.lattice;
         #[cfg(feature = "parallel")]
         let threads = if threads == 0 {
-            rayon::current_num_threads()
+            std::thread::available_parallelism().map_or(1, |n| n.get())
         } else {
             threads
         };

@@ -2,7 +2,7 @@
 //!
 //! The core of DLSM Lab: a 2D DLSM (Li, Zhao & Lian) with the paper's misprints corrected as in
 //! `MODEL.md`. It has no I/O runtime and builds for `wasm32-unknown-unknown` as well as natively
-//! (the `parallel` feature adds row-chunked threads via rayon).
+//! (the `parallel` feature adds row-chunked step threads, `workers`).
 //!
 //! The modules follow what things are:
 //! - [`material`], [`params`], [`law`]: macroscopic materials, micro-parameters, bond laws;
