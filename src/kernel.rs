@@ -12,6 +12,7 @@
 use crate::lattice::{Lattice, ABSENT, DIRS};
 use crate::law::damage;
 use crate::model::{Dof, Model, State};
+use crate::spec::{BondKinematics, ShearForce};
 
 /// Calls `$f` in the build for the stepper's SIMD level.
 macro_rules! wide {
@@ -32,6 +33,10 @@ macro_rules! wide {
         }
     }};
 }
+
+// After `wide!`, which it uses.
+mod variational;
+use variational::{run_chunk_forces, run_chunk_shear};
 
 /// The cluster mask of a particle with all six neighbours.
 const FULL_CLUSTER: u8 = 63;
@@ -79,6 +84,8 @@ pub struct KClass {
     pub suu: f64,
     pub sd1: f64,
     pub sd2: f64,
+    /// 1/(2l) with second-order bond kinematics, 0 with linear ones: u_n = Δu·n + rot (Δu·t)².
+    pub rot: f64,
 }
 
 pub fn kernel_classes(model: &Model) -> Vec<KClass> {
@@ -94,6 +101,10 @@ pub fn kernel_classes(model: &Model) -> Vec<KClass> {
             suu: c.shear.u_ultimate_m,
             sd1: c.shear.delta1,
             sd2: c.shear.delta2,
+            rot: match model.bond_kinematics {
+                BondKinematics::SecondOrder => 0.5 / model.lattice.d,
+                BondKinematics::Linear => 0.0,
+            },
         })
         .collect()
 }
@@ -109,17 +120,129 @@ pub fn f32_up(x: f64) -> f32 {
     }
 }
 
-/// A bond's normal deformation u_n, shear deformation u_s and |u_s|².
+/// A bond's normal deformation u_n and the direction of its normal force ∂u_n/∂Δu. With `rot` =
+/// 1/(2l), u_n = Δu·n + (Δu·t)²/(2l) (t = n turned by 90°) is the stretch |l n + Δu| − l to second
+/// order: a rigid rotation θ reads l(cos θ − 1) + l sin²θ / 2 = O(l θ⁴) instead of the linear
+/// −l θ²/2, and the force k_n u_n (n + (Δu·t / l) t) derives from ½ k_n u_n². With `rot` = 0 every
+/// added term is an exact zero: the linear bits.
 #[inline(always)]
-fn deformation(n: [f64; 2], du: [f64; 2], eb: [f64; 3], len: f64) -> (f64, [f64; 2], f64) {
-    let un = du[0] * n[0] + du[1] * n[1];
-    // Shear deformation u_s = l (ε n − (nᵀ ε n) n) from the bond strain (Eq. 21 with the length).
+fn normal_part(n: [f64; 2], du: [f64; 2], rot: f64) -> (f64, [f64; 2]) {
+    let dut = du[1] * n[0] - du[0] * n[1];
+    let un = (du[0] * n[0] + du[1] * n[1]) + rot * (dut * dut);
+    let q = (2.0 * rot) * dut;
+    (un, [n[0] - q * n[1], n[1] + q * n[0]])
+}
+
+/// Shear deformation u_s = l (ε n − (nᵀ ε n) n) from the bond strain (Eq. 21 with the length) and
+/// |u_s|².
+#[inline(always)]
+fn shear_part(n: [f64; 2], eb: [f64; 3], len: f64) -> ([f64; 2], f64) {
     let tx = eb[0] * n[0] + eb[2] * n[1];
     let ty = eb[2] * n[0] + eb[1] * n[1];
     let tn = tx * n[0] + ty * n[1];
     let usx = len * (tx - tn * n[0]);
     let usy = len * (ty - tn * n[1]);
-    (un, [usx, usy], usx * usx + usy * usy)
+    ([usx, usy], usx * usx + usy * usy)
+}
+
+/// u_n, u_s, |u_s|² and the normal force direction of a bond.
+#[inline(always)]
+fn deformation(
+    n: [f64; 2],
+    du: [f64; 2],
+    eb: [f64; 3],
+    len: f64,
+    rot: f64,
+) -> (f64, [f64; 2], f64, [f64; 2]) {
+    let (un, dir) = normal_part(n, du, rot);
+    let (us, us2) = shear_part(n, eb, len);
+    (un, us, us2, dir)
+}
+
+/// The bond's damage after this step's deformation (never below the stored one).
+#[inline(always)]
+fn grown_damage(c: &KClass, zeta: f64, d_old: f32, un: f64, us2: f64, shear_damage: bool) -> f32 {
+    let mut dnew = damage(un, zeta * c.uu, c.d1, c.d2);
+    if shear_damage {
+        let ds = damage(us2.sqrt(), zeta * c.suu, c.sd1, c.sd2);
+        if ds > dnew {
+            dnew = ds;
+        }
+    }
+    if dnew > d_old as f64 {
+        f32_up(dnew)
+    } else {
+        d_old
+    }
+}
+
+/// The shear-spring tensor S = (1 − D) k_s l sym(u_s ⊗ n) (layout xx, yy, xy): the shear energy
+/// ½ (1 − D) k_s |u_s|² changes by S : δε_b with the bond strain ε_b. It is the same seen from
+/// either end (reversing n reverses u_s).
+#[inline(always)]
+fn shear_tensor(keep: f64, ks_len: f64, us: [f64; 2], n: [f64; 2]) -> [f64; 3] {
+    let a = keep * ks_len;
+    [
+        a * (us[0] * n[0]),
+        a * (us[1] * n[1]),
+        a * (0.5 * (us[0] * n[1] + us[1] * n[0])),
+    ]
+}
+
+/// With variational shear: a bond's new damage, its shear tensor S and its elastic energy measure
+/// k_n u_n² + k_s |u_s|².
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn bond_shear_response(
+    c: &KClass,
+    zeta: f64,
+    d_old: f32,
+    n: [f64; 2],
+    du: [f64; 2],
+    eb: [f64; 3],
+    len: f64,
+    shear_damage: bool,
+) -> (f32, [f64; 3], f64) {
+    let (un, us, us2, _) = deformation(n, du, eb, len, c.rot);
+    let d32 = grown_damage(c, zeta, d_old, un, us2, shear_damage);
+    let keep = 1.0 - d32 as f64;
+    (
+        d32,
+        shear_tensor(keep, c.ks * len, us, n),
+        c.kn * un * un + c.ks * us2,
+    )
+}
+
+/// T w: the force a cluster's tensor T (xx, yy, xy) exerts through a member's weight w.
+#[inline(always)]
+fn t_dot_w(t: [f64; 3], w: [f64; 2]) -> [f64; 2] {
+    [t[0] * w[0] + t[2] * w[1], t[2] * w[0] + t[1] * w[1]]
+}
+
+/// With variational shear: the force on a bond's owner i (the other end j gets the opposite) with
+/// stored damage. Normal part (1 − D) k_n u_n along the bond, shear part T_i w_i→j − T_j w_j→i:
+/// the shear energy is Σ_i T_i : ε_i with T_i = ½ Σ S over i's bonds, and ε_i = sym Σ_k w_k ⊗
+/// (u_k − u_i), so −∂Φ_s/∂u summed per neighbour pair gives exactly this antisymmetric pair force.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn variational_force(
+    kn: f64,
+    rot: f64,
+    keep: f64,
+    n: [f64; 2],
+    du: [f64; 2],
+    ti: [f64; 3],
+    wi: [f64; 2],
+    tj: [f64; 3],
+    wj: [f64; 2],
+) -> [f64; 2] {
+    let (un, dir) = normal_part(n, du, rot);
+    let qi = t_dot_w(ti, wi);
+    let qj = t_dot_w(tj, wj);
+    [
+        keep * (kn * un * dir[0]) + (qi[0] - qj[0]),
+        keep * (kn * un * dir[1]) + (qi[1] - qj[1]),
+    ]
 }
 
 /// Whether a bond is at or past its peak (normal, or shear where shear damages) and not yet
@@ -147,23 +270,12 @@ pub fn bond_response(
     len: f64,
     shear_damage: bool,
 ) -> ([f64; 2], f32, f64) {
-    let (un, [usx, usy], us2) = deformation(n, du, eb, len);
-    let mut dnew = damage(un, zeta * c.uu, c.d1, c.d2);
-    if shear_damage {
-        let ds = damage(us2.sqrt(), zeta * c.suu, c.sd1, c.sd2);
-        if ds > dnew {
-            dnew = ds;
-        }
-    }
-    let d32 = if dnew > d_old as f64 {
-        f32_up(dnew)
-    } else {
-        d_old
-    };
+    let (un, [usx, usy], us2, dir) = deformation(n, du, eb, len, c.rot);
+    let d32 = grown_damage(c, zeta, d_old, un, us2, shear_damage);
     let keep = 1.0 - d32 as f64;
     let f = [
-        keep * (c.kn * un * n[0] + c.ks * usx),
-        keep * (c.kn * un * n[1] + c.ks * usy),
+        keep * (c.kn * un * dir[0] + c.ks * usx),
+        keep * (c.kn * un * dir[1] + c.ks * usy),
     ];
     (f, d32, c.kn * un * un + c.ks * us2)
 }
@@ -233,6 +345,10 @@ struct Scratch {
     s_next: Vec<f64>,
     f_prev: Vec<f64>,
     f_cur: Vec<f64>,
+    /// With variational shear: the shear tensors S of a row's bonds and of the row below
+    /// (layout [dir][comp][i]).
+    t_cur: Vec<f64>,
+    t_prev: Vec<f64>,
     halo: Vec<f32>,
     events: Vec<BondEvent>,
     tmp: RowTmp,
@@ -247,8 +363,11 @@ struct RowTmp {
 }
 
 impl Scratch {
-    fn new(nx: usize) -> Scratch {
+    fn new(nx: usize, variational: bool) -> Scratch {
+        let nt = if variational { 9 * nx } else { 0 };
         Scratch {
+            t_cur: vec![0.0; nt],
+            t_prev: vec![0.0; nt],
             s_cur: vec![0.0; 3 * nx],
             s_next: vec![0.0; 3 * nx],
             f_prev: vec![0.0; 6 * nx],
@@ -274,6 +393,9 @@ struct Shared<'a> {
     mask: &'a [u8],
     p: StepParams,
     shear_damage: bool,
+    /// Sweep 2 of the variational step: the damage and T after sweep 1 (empty otherwise).
+    damage: &'a [f32],
+    tens: [&'a [f64]; 3],
     /// First boundary-condition slot of each row (`Model::row_slot_start`).
     row_slot: &'a [usize],
     /// Which build of the passes runs.
@@ -289,6 +411,8 @@ struct ChunkMut<'a> {
     vx: &'a mut [f64],
     vy: &'a mut [f64],
     dmg: [&'a mut [f32]; 3],
+    /// Sweep 1 of the variational step: T of the chunk's rows (empty otherwise).
+    tens: [&'a mut [f64]; 3],
     bcf: &'a mut [[f64; 2]],
     slot0: usize,
     rows: &'a mut [RowSums],
@@ -516,6 +640,42 @@ mod wide {
                 }
             }
 
+            $(#[$attr])*
+            #[allow(clippy::too_many_arguments)]
+            pub fn shear_pass_wide(
+                shear: bool,
+                c: &KClass,
+                r: &BondRun,
+                dk: &[f32],
+                s: [&mut [f64]; 3],
+                energy: &mut [f64],
+                flag: &mut [u64],
+            ) -> u64 {
+                if shear {
+                    super::super::variational::shear_pass::<true>(c, r, dk, s, energy, flag)
+                } else {
+                    super::super::variational::shear_pass::<false>(c, r, dk, s, energy, flag)
+                }
+            }
+
+            $(#[$attr])*
+            #[allow(clippy::too_many_arguments)]
+            pub fn force_pass_wide(
+                c: &KClass,
+                n: [f64; 2],
+                wi: [f64; 2],
+                wj: [f64; 2],
+                us: [&[f64]; 2],
+                ut: [&[f64]; 2],
+                dk: &[f32],
+                ti: [&[f64]; 3],
+                tj: [&[f64]; 3],
+                fx: &mut [f64],
+                fy: &mut [f64],
+            ) {
+                super::super::variational::force_pass(c, n, wi, wj, us, ut, dk, ti, tj, fx, fy)
+            }
+
             /// Cluster strain of a row window with the full cluster's weights.
             $(#[$attr])*
             #[allow(clippy::too_many_arguments)]
@@ -616,11 +776,11 @@ fn bond_pass<const SHEAR: bool>(
     let m = fx.len();
     let (dk, fy, energy, flag) = (&dk[..m], &mut fy[..m], &mut energy[..m], &mut flag[..m]);
     let r = r.slice(0, m);
-    let (kn, ks) = (c.kn, c.ks);
-    let [n0, n1] = r.n;
+    let (kn, ks, rot) = (c.kn, c.ks, c.rot);
     let mut growing = 0u64;
     for i in 0..m {
-        let (un, [usx, usy], us2) = deformation(r.n, r.du(i), r.bond_strain(i), r.len);
+        let (un, [usx, usy], us2, [n0, n1]) =
+            deformation(r.n, r.du(i), r.bond_strain(i), r.len, rot);
         let d_old = dk[i];
         // A 64-bit flag per bond: a lane of the comparison's own width, so storing it is cheap.
         let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, d_old, un, us2) as u64;
@@ -930,6 +1090,94 @@ fn split_rows<'a, T>(mut v: &'a mut [T], bounds: &[(usize, usize)], nx: usize) -
     out
 }
 
+/// The arrays a step hands out to its chunks by rows; an empty one is not used by the sweep.
+struct Parts<'a> {
+    ux2: &'a mut [f64],
+    uy2: &'a mut [f64],
+    vx: &'a mut [f64],
+    vy: &'a mut [f64],
+    dmg: [&'a mut [f32]; 3],
+    tens: [&'a mut [f64]; 3],
+    rows: &'a mut [RowSums],
+    bcf: &'a mut [[f64; 2]],
+    scratch: &'a mut [Scratch],
+}
+
+/// Row slices of an array for the chunks, or empty ones where the array is empty.
+fn rows_or_empty<'a, T>(v: &'a mut [T], bounds: &[(usize, usize)], nx: usize) -> Vec<&'a mut [T]> {
+    if v.is_empty() {
+        bounds.iter().map(|_| <&mut [T]>::default()).collect()
+    } else {
+        split_rows(v, bounds, nx)
+    }
+}
+
+fn chunk_work<'a>(
+    bounds: &[(usize, usize)],
+    nx: usize,
+    slot_bounds: &[(usize, usize)],
+    p: Parts<'a>,
+) -> Vec<ChunkMut<'a>> {
+    let mut ux2 = rows_or_empty(p.ux2, bounds, nx).into_iter();
+    let mut uy2 = rows_or_empty(p.uy2, bounds, nx).into_iter();
+    let mut vx = rows_or_empty(p.vx, bounds, nx).into_iter();
+    let mut vy = rows_or_empty(p.vy, bounds, nx).into_iter();
+    let [d0, d1, d2] = p.dmg;
+    let mut d0 = rows_or_empty(d0, bounds, nx).into_iter();
+    let mut d1 = rows_or_empty(d1, bounds, nx).into_iter();
+    let mut d2 = rows_or_empty(d2, bounds, nx).into_iter();
+    let [t0, t1, t2] = p.tens;
+    let mut t0 = rows_or_empty(t0, bounds, nx).into_iter();
+    let mut t1 = rows_or_empty(t1, bounds, nx).into_iter();
+    let mut t2 = rows_or_empty(t2, bounds, nx).into_iter();
+    let mut rows = split_rows(p.rows, bounds, 1).into_iter();
+    let mut bcf = rows_or_empty(p.bcf, slot_bounds, 1).into_iter();
+    let mut scratch = p.scratch.iter_mut();
+    bounds
+        .iter()
+        .enumerate()
+        .map(|(c, &(r0, r1))| ChunkMut {
+            r0,
+            r1,
+            ux2: ux2.next().unwrap(),
+            uy2: uy2.next().unwrap(),
+            vx: vx.next().unwrap(),
+            vy: vy.next().unwrap(),
+            dmg: [d0.next().unwrap(), d1.next().unwrap(), d2.next().unwrap()],
+            tens: [t0.next().unwrap(), t1.next().unwrap(), t2.next().unwrap()],
+            bcf: bcf.next().unwrap(),
+            slot0: slot_bounds[c].0,
+            rows: rows.next().unwrap(),
+            scratch: scratch.next().unwrap(),
+        })
+        .collect()
+}
+
+#[cfg(feature = "parallel")]
+type WorkersRef<'a> = Option<&'a crate::workers::Workers>;
+#[cfg(not(feature = "parallel"))]
+type WorkersRef<'a> = Option<&'a ()>;
+
+/// Runs `f` on every chunk: thread t takes chunks t, t + T, …; the chunks touch disjoint rows,
+/// and each lock is taken by one thread only (it only makes the hand-over safe to write).
+fn run_chunks(workers: WorkersRef, work: &mut [ChunkMut], f: impl Fn(&mut ChunkMut) + Sync) {
+    #[cfg(feature = "parallel")]
+    if let Some(w) = workers {
+        let cells: Vec<std::sync::Mutex<&mut ChunkMut>> =
+            work.iter_mut().map(std::sync::Mutex::new).collect();
+        let t_all = w.len() + 1;
+        w.run(|t| {
+            for cell in cells.iter().skip(t).step_by(t_all) {
+                let mut c = cell.lock().unwrap_or_else(|e| e.into_inner());
+                f(&mut c);
+            }
+        });
+        return;
+    }
+    let _ = workers;
+    work.iter_mut().for_each(f);
+}
+
 /// Runs steps on a model; owns the second displacement buffer and the per-chunk scratch.
 pub struct Stepper {
     classes: Vec<KClass>,
@@ -942,6 +1190,9 @@ pub struct Stepper {
     row_slot: Vec<usize>,
     /// The build of the passes that runs: the widest the CPU has unless told otherwise.
     simd: Simd,
+    /// Variational shear springs: T (xx, yy, xy) per site, written by sweep 1 of a step.
+    variational: bool,
+    tens: [Vec<f64>; 3],
     #[cfg(feature = "parallel")]
     workers: Option<crate::workers::Workers>,
 }
@@ -1024,10 +1275,17 @@ impl Stepper {
         };
         #[cfg(not(feature = "parallel"))]
         let _ = threads;
+        let variational = model.shear_force == ShearForce::Variational;
+        let nt = if variational { lat.sites() } else { 0 };
         Stepper {
             classes: kernel_classes(model),
             shear_damage: model.classes.iter().any(|c| !c.shear.is_elastic()),
-            scratch: bounds.iter().map(|_| Scratch::new(lat.nx)).collect(),
+            scratch: bounds
+                .iter()
+                .map(|_| Scratch::new(lat.nx, variational))
+                .collect(),
+            variational,
+            tens: std::array::from_fn(|_| vec![0.0; nt]),
             chunks: bounds,
             ux2: vec![0.0; lat.sites()],
             uy2: vec![0.0; lat.sites()],
@@ -1060,8 +1318,12 @@ impl Stepper {
             + self
                 .scratch
                 .iter()
-                .map(|s| (s.s_cur.len() * 2 + s.f_cur.len() * 2) * 8 + s.halo.len() * 4)
+                .map(|s| {
+                    (s.s_cur.len() * 2 + s.f_cur.len() * 2 + s.t_cur.len() * 2) * 8
+                        + s.halo.len() * 4
+                })
                 .sum::<usize>()
+            + self.tens.iter().map(|t| t.len() * 8).sum::<usize>()
     }
 
     /// Advance the state by one time step.
@@ -1090,63 +1352,86 @@ impl Stepper {
             mask: &st.mask,
             p,
             shear_damage: self.shear_damage,
+            damage: &[],
+            tens: [&[], &[], &[]],
             row_slot: &self.row_slot,
             simd: self.simd,
         };
         let bounds = &self.chunks;
-        let (dm0, rest) = st.damage.split_at_mut(ns);
-        let (dm1, dm2) = rest.split_at_mut(ns);
-        let mut ux2 = split_rows(&mut self.ux2, bounds, nx).into_iter();
-        let mut uy2 = split_rows(&mut self.uy2, bounds, nx).into_iter();
-        let mut vx = split_rows(&mut st.vx, bounds, nx).into_iter();
-        let mut vy = split_rows(&mut st.vy, bounds, nx).into_iter();
-        let mut d0 = split_rows(dm0, bounds, nx).into_iter();
-        let mut d1 = split_rows(dm1, bounds, nx).into_iter();
-        let mut d2 = split_rows(dm2, bounds, nx).into_iter();
-        let mut rows = split_rows(&mut self.rows, bounds, 1).into_iter();
         let slot_bounds: Vec<(usize, usize)> = bounds
             .iter()
             .map(|&(a, b)| (self.row_slot[a], self.row_slot[b]))
             .collect();
-        let mut bcf = split_rows(&mut report.bc_force, &slot_bounds, 1).into_iter();
-        let mut scratch = self.scratch.iter_mut();
-        let mut work: Vec<ChunkMut> = Vec::with_capacity(bounds.len());
-        for (c, &(r0, r1)) in bounds.iter().enumerate() {
-            work.push(ChunkMut {
-                r0,
-                r1,
-                ux2: ux2.next().unwrap(),
-                uy2: uy2.next().unwrap(),
-                vx: vx.next().unwrap(),
-                vy: vy.next().unwrap(),
-                dmg: [d0.next().unwrap(), d1.next().unwrap(), d2.next().unwrap()],
-                bcf: bcf.next().unwrap(),
-                slot0: slot_bounds[c].0,
-                rows: rows.next().unwrap(),
-                scratch: scratch.next().unwrap(),
-            });
-        }
         #[cfg(feature = "parallel")]
-        {
-            if let Some(w) = &self.workers {
-                // Thread t runs chunks t, t + T, …; the chunks touch disjoint rows, and each lock
-                // is taken by one thread only (it only makes the hand-over safe to write).
-                let cells: Vec<std::sync::Mutex<&mut ChunkMut>> =
-                    work.iter_mut().map(std::sync::Mutex::new).collect();
-                let t_all = w.len() + 1;
-                w.run(|t| {
-                    for cell in cells.iter().skip(t).step_by(t_all) {
-                        let mut c = cell.lock().unwrap_or_else(|e| e.into_inner());
-                        run_chunk(&sh, &mut c);
-                    }
-                });
-            } else {
-                work.iter_mut().for_each(|c| run_chunk(&sh, c));
-            }
-        }
+        let workers = self.workers.as_ref();
         #[cfg(not(feature = "parallel"))]
-        work.iter_mut().for_each(|c| run_chunk(&sh, c));
-        drop(work);
+        let workers = None;
+        let (dm0, rest) = st.damage.split_at_mut(ns);
+        let (dm1, dm2) = rest.split_at_mut(ns);
+        let dmg = [dm0, dm1, dm2];
+        if self.variational {
+            // Sweep 1: damage and T; the velocities and positions are not touched.
+            let [t0, t1, t2] = &mut self.tens;
+            let mut work = chunk_work(
+                bounds,
+                nx,
+                &slot_bounds,
+                Parts {
+                    ux2: &mut [],
+                    uy2: &mut [],
+                    vx: &mut [],
+                    vy: &mut [],
+                    dmg,
+                    tens: [t0, t1, t2],
+                    rows: &mut self.rows,
+                    bcf: &mut [],
+                    scratch: &mut self.scratch,
+                },
+            );
+            run_chunks(workers, &mut work, |c| run_chunk_shear(&sh, c));
+            drop(work);
+            // Sweep 2: forces, integration.
+            let sh2 = Shared {
+                damage: &st.damage,
+                tens: [&self.tens[0], &self.tens[1], &self.tens[2]],
+                ..sh
+            };
+            let mut work = chunk_work(
+                bounds,
+                nx,
+                &slot_bounds,
+                Parts {
+                    ux2: &mut self.ux2,
+                    uy2: &mut self.uy2,
+                    vx: &mut st.vx,
+                    vy: &mut st.vy,
+                    dmg: [&mut [], &mut [], &mut []],
+                    tens: [&mut [], &mut [], &mut []],
+                    rows: &mut self.rows,
+                    bcf: &mut report.bc_force,
+                    scratch: &mut self.scratch,
+                },
+            );
+            run_chunks(workers, &mut work, |c| run_chunk_forces(&sh2, c));
+        } else {
+            let mut work = chunk_work(
+                bounds,
+                nx,
+                &slot_bounds,
+                Parts {
+                    ux2: &mut self.ux2,
+                    uy2: &mut self.uy2,
+                    vx: &mut st.vx,
+                    vy: &mut st.vy,
+                    dmg,
+                    tens: [&mut [], &mut [], &mut []],
+                    rows: &mut self.rows,
+                    bcf: &mut report.bc_force,
+                    scratch: &mut self.scratch,
+                },
+            );
+            run_chunks(workers, &mut work, |c| run_chunk(&sh, c));
+        }
         std::mem::swap(&mut st.ux, &mut self.ux2);
         std::mem::swap(&mut st.uy, &mut self.uy2);
         let mut total = RowSums::default();

@@ -52,6 +52,8 @@ pub struct Model {
     pub table: ClusterTable,
     /// A bond leaves the strain clusters once its damage reaches this.
     pub cluster_exit_damage: f64,
+    pub bond_kinematics: crate::spec::BondKinematics,
+    pub shear_force: crate::spec::ShearForce,
 }
 
 impl Model {

@@ -5,7 +5,10 @@
 //! the same order as the kernel, so the two agree bit for bit.
 
 use crate::cluster::ClusterTable;
-use crate::kernel::{bond_response, integrate_dof, kernel_classes, KClass, RowSums, StepParams};
+use crate::kernel::{
+    bond_response, bond_shear_response, integrate_dof, kernel_classes, variational_force, KClass,
+    RowSums, StepParams,
+};
 use crate::lattice::DIRS;
 use crate::model::{BcRule, Dof, Model, NO_BC};
 use std::collections::HashMap;
@@ -30,6 +33,8 @@ pub struct ReferenceSim {
     pub d: f64,
     pub exit: f64,
     pub shear_damage: bool,
+    /// Shear springs by −∂Φ_s/∂u (`ShearForce::Variational`) instead of the paper's pair force.
+    pub variational: bool,
     /// Sites of the fast model, for comparing.
     pub site: Vec<usize>,
 }
@@ -113,6 +118,7 @@ impl ReferenceSim {
             d: lat.d,
             exit: m.cluster_exit_damage,
             shear_damage: m.classes.iter().any(|c| !c.shear.is_elastic()),
+            variational: m.shear_force == crate::spec::ShearForce::Variational,
             site,
         }
     }
@@ -123,6 +129,7 @@ impl ReferenceSim {
         let mut sums = RowSums::default();
         // 1. Cluster strains.
         let mut eps = vec![[0.0f64; 3]; n];
+        let mut masks = vec![0usize; n];
         for i in 0..n {
             let mut mask = 0usize;
             for k in 0..6 {
@@ -132,6 +139,7 @@ impl ReferenceSim {
                     }
                 }
             }
+            masks[i] = mask;
             let w = &self.table.w[mask];
             let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
             for k in 0..6 {
@@ -147,29 +155,29 @@ impl ReferenceSim {
         }
         // 2. Bond forces (on the first particle; the second gets the opposite).
         let mut fb = vec![[0.0f64; 2]; self.bonds.len()];
-        for (b, &(i, j, k)) in self.bonds.iter().enumerate() {
-            let eb = [
-                0.5 * (eps[i][0] + eps[j][0]),
-                0.5 * (eps[i][1] + eps[j][1]),
-                0.5 * (eps[i][2] + eps[j][2]),
-            ];
-            let du = [self.u[j][0] - self.u[i][0], self.u[j][1] - self.u[i][1]];
-            let d_old = self.damage[b];
-            let (f, d_new, e) = bond_response(
-                &self.class[self.bond_class[b]],
-                self.zeta[b],
-                d_old,
-                DIRS[k],
-                du,
-                eb,
-                self.d,
-                self.shear_damage,
-            );
-            self.damage[b] = d_new;
-            fb[b] = f;
-            sums.strain += 0.5 * (1.0 - d_new as f64) * e;
-            if d_new > d_old {
-                sums.damage += 0.5 * (d_new as f64 - d_old as f64) * e;
+        if self.variational {
+            self.variational_forces(&eps, &masks, &mut fb, &mut sums);
+        } else {
+            for (b, &(i, j, k)) in self.bonds.iter().enumerate() {
+                let eb = bond_strain(&eps, i, j);
+                let du = [self.u[j][0] - self.u[i][0], self.u[j][1] - self.u[i][1]];
+                let d_old = self.damage[b];
+                let (f, d_new, e) = bond_response(
+                    &self.class[self.bond_class[b]],
+                    self.zeta[b],
+                    d_old,
+                    DIRS[k],
+                    du,
+                    eb,
+                    self.d,
+                    self.shear_damage,
+                );
+                self.damage[b] = d_new;
+                fb[b] = f;
+                sums.strain += 0.5 * (1.0 - d_new as f64) * e;
+                if d_new > d_old {
+                    sums.damage += 0.5 * (d_new as f64 - d_old as f64) * e;
+                }
             }
         }
         // 3. Gather in the kernel's order (E, −W's E, NE, NW, −SW's NE, −SE's NW) and integrate.
@@ -209,5 +217,77 @@ impl ReferenceSim {
             sums.kinetic += 0.5 * self.mass[i] * (vx * vx + vy * vy);
         }
         sums
+    }
+}
+
+fn bond_strain(eps: &[[f64; 3]], i: usize, j: usize) -> [f64; 3] {
+    [
+        0.5 * (eps[i][0] + eps[j][0]),
+        0.5 * (eps[i][1] + eps[j][1]),
+        0.5 * (eps[i][2] + eps[j][2]),
+    ]
+}
+
+impl ReferenceSim {
+    /// Damage, shear tensors S per bond, cluster tensors T = ½ ΣS per particle, then the pair
+    /// forces: the order of every sum is the kernel's.
+    fn variational_forces(
+        &mut self,
+        eps: &[[f64; 3]],
+        masks: &[usize],
+        fb: &mut [[f64; 2]],
+        sums: &mut RowSums,
+    ) {
+        let mut sb = vec![[0.0f64; 3]; self.bonds.len()];
+        for (b, &(i, j, k)) in self.bonds.iter().enumerate() {
+            let eb = bond_strain(eps, i, j);
+            let du = [self.u[j][0] - self.u[i][0], self.u[j][1] - self.u[i][1]];
+            let d_old = self.damage[b];
+            let (d_new, sten, e) = bond_shear_response(
+                &self.class[self.bond_class[b]],
+                self.zeta[b],
+                d_old,
+                DIRS[k],
+                du,
+                eb,
+                self.d,
+                self.shear_damage,
+            );
+            self.damage[b] = d_new;
+            sb[b] = sten;
+            sums.strain += 0.5 * (1.0 - d_new as f64) * e;
+            if d_new > d_old {
+                sums.damage += 0.5 * (d_new as f64 - d_old as f64) * e;
+            }
+        }
+        // The kernel's order: E, W's E, NE, NW, SW's NE, SE's NW; a missing bond adds zero.
+        let t: Vec<[f64; 3]> = (0..self.pos.len())
+            .map(|i| {
+                let s0 = |k: usize| self.bond_of[i][k].map(|b| sb[b]).unwrap_or([0.0; 3]);
+                let mut acc = s0(0);
+                for k in [3, 1, 2, 4, 5] {
+                    let s = self.bond_of[i][k].map(|b| sb[b]).unwrap_or([0.0; 3]);
+                    for c in 0..3 {
+                        acc[c] += s[c];
+                    }
+                }
+                acc.map(|a| 0.5 * a)
+            })
+            .collect();
+        for (b, &(i, j, k)) in self.bonds.iter().enumerate() {
+            let c = &self.class[self.bond_class[b]];
+            let du = [self.u[j][0] - self.u[i][0], self.u[j][1] - self.u[i][1]];
+            fb[b] = variational_force(
+                c.kn,
+                c.rot,
+                1.0 - self.damage[b] as f64,
+                DIRS[k],
+                du,
+                t[i],
+                self.table.w[masks[i]][k],
+                t[j],
+                self.table.w[masks[j]][k + 3],
+            );
+        }
     }
 }

@@ -272,6 +272,8 @@ fn assemble(
         bc_sites: Vec::new(),
         table: ClusterTable::new(d),
         cluster_exit_damage: spec.solver.cluster_exit_damage,
+        bond_kinematics: spec.solver.bond_kinematics,
+        shear_force: spec.solver.shear_force,
         lattice: lat,
     };
     Ok((model, mats))

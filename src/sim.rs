@@ -520,8 +520,12 @@ impl Simulation {
         let e = &self.energies;
         if e.external > 0.0 {
             let err = self.energy_error();
-            // Early on the work is tiny and dominated by the wave front; judge the balance later.
-            if e.external > 0.05 * self.peak_work_scale() {
+            // During the start-up ramp the work is a few nJ and its bookkeeping is dominated by
+            // the half-step offsets of the first wave front (2% at step 100, 0.05% at step 2000
+            // on the D = 5 mm beam): judge the balance after it.
+            if e.external > 0.05 * self.peak_work_scale()
+                && self.state.step > self.spec.loading.ramp_steps
+            {
                 self.balance_max = self.balance_max.max(err);
             }
         }

@@ -435,6 +435,37 @@ pub struct SolverSpec {
     /// A bond leaves the strain clusters of its particles once its damage reaches this value
     /// (1 = only when fully broken, MODEL.md; lower values keep the softening tail stable).
     pub cluster_exit_damage: f64,
+    /// How a bond's normal deformation is read from its ends' displacements.
+    pub bond_kinematics: BondKinematics,
+    /// How the multi-body shear springs act on the particles.
+    pub shear_force: ShearForce,
+}
+
+/// The force of the shear springs, whose deformation u_s = l (ε n − (nᵀ ε n) n) comes from the
+/// least-squares strains ε of both ends' clusters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ShearForce {
+    /// −∂Φ_s/∂u of the shear energy Φ_s = Σ ½ (1 − D) k_s |u_s|², spread over the clusters that
+    /// define it: conservative, so the energy balance closes (docs/model.md).
+    #[default]
+    Variational,
+    /// The paper's: (1 − D) k_s u_s on the bond's two ends only. It derives from no potential and
+    /// creates or absorbs energy (MODEL.md, "Known numerical pitfalls").
+    Published,
+}
+
+/// The normal deformation of a bond of length l whose far end moved by Δu relative to its owner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BondKinematics {
+    /// u_n = Δu·n + (Δu·t)²/(2l): the stretch to second order, so that a rigid rotation reads no
+    /// deformation (to O(θ⁴)); the normal force follows the turned bond. Small strains are
+    /// unchanged to first order (docs/model.md).
+    #[default]
+    SecondOrder,
+    /// u_n = Δu·n, the paper's Eq. 13: a rotation θ reads a compression l θ²/2.
+    Linear,
 }
 
 impl Default for SolverSpec {
@@ -444,6 +475,8 @@ impl Default for SolverSpec {
             time_step_s: None,
             time_step_safety: 0.5,
             cluster_exit_damage: 0.5,
+            bond_kinematics: BondKinematics::SecondOrder,
+            shear_force: ShearForce::Variational,
         }
     }
 }

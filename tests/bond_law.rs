@@ -22,6 +22,7 @@ fn class() -> (KClass, f64, f64, f64) {
         suu: f64::INFINITY,
         sd1: 1.0,
         sd2: 1.0,
+        rot: 0.0,
     };
     (k, p.u_ultimate_m, p.delta1, p.delta2)
 }
@@ -96,4 +97,36 @@ fn unloading_follows_the_damaged_secant_and_damage_never_heals() {
     // Compression creates no damage.
     let (_, dc) = force(&c, -10.0 * uu, 0.0);
     assert_eq!(dc, 0.0);
+}
+
+/// A bond of length l turned rigidly by θ: the linear kinematics of Eq. 13 read a compression
+/// l (cos θ − 1) ≈ −l θ²/2; the second-order ones (`rot` = 1/(2l)) read O(l θ⁴), and stretching
+/// the turned bond gives a force along its new direction.
+#[test]
+fn second_order_kinematics_read_no_deformation_in_a_rigid_rotation() {
+    let (mut c, uu, d1, _) = class();
+    let l = 0.01;
+    let theta: f64 = 0.02;
+    let du = [l * (theta.cos() - 1.0), l * theta.sin()];
+    let linear = bond_response(&c, 1.0, 0.0, [1.0, 0.0], du, [0.0; 3], l, false).0;
+    assert!((linear[0] / c.kn - l * (theta.cos() - 1.0)).abs() < 1e-15);
+    c.rot = 0.5 / l;
+    let (f, d, e) = bond_response(&c, 1.0, 0.0, [1.0, 0.0], du, [0.0; 3], l, false);
+    let un = (f[0] * f[0] + f[1] * f[1]).sqrt() / c.kn;
+    assert!(un < 1e-3 * l * theta * theta / 2.0, "reads {un} m");
+    assert!(un < 1e-3 * uu);
+    assert_eq!(d, 0.0);
+    assert!(e / c.kn < 1e-6 * (l * theta * theta / 2.0).powi(2));
+    // Stretch the turned bond by s (half its peak): the force is k_n s along (cos θ, sin θ), up to
+    // terms of order θ².
+    let s = 0.5 * d1 * uu;
+    let du = [du[0] + s * theta.cos(), du[1] + s * theta.sin()];
+    let (f, _, _) = bond_response(&c, 1.0, 0.0, [1.0, 0.0], du, [0.0; 3], l, false);
+    let mag = (f[0] * f[0] + f[1] * f[1]).sqrt();
+    assert!(
+        (mag / (c.kn * s) - 1.0).abs() < 1e-3,
+        "force {mag} against {}",
+        c.kn * s
+    );
+    assert!((f[1].atan2(f[0]) - theta).abs() < 1e-3 * theta);
 }

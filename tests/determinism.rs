@@ -186,3 +186,16 @@ fn fast_kernel_matches_the_reference_step_on_a_lining_in_rock() {
         2,
     );
 }
+
+/// The paper's published shear force and linear kinematics stay selectable, and their fast path
+/// (one fused sweep) matches the reference too.
+#[test]
+fn fast_kernel_matches_the_reference_step_with_the_published_shear_force_and_linear_kinematics() {
+    compare_with_reference(
+        json!({"scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 60, "notch_depth_mm": 20},
+               "particle_size_mm": 4, "heterogeneity": {"weibull_m": 3.0},
+               "solver": {"shear_force": "published", "bond_kinematics": "linear"}}),
+        3000,
+        3,
+    );
+}

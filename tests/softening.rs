@@ -1,16 +1,17 @@
 //! Softening to the end (issue 8): the notched beam is driven until its load is below 5% of the peak
-//! without blowing up, and the energy balance stays bounded.
+//! without blowing up, and the energy balance closes through the peak and the tail.
 mod common;
 use dlsm::sim::col;
 use serde_json::json;
 
-fn to_the_end(theta: f64, xi: f64, drop: f64) -> dlsm::Simulation {
+fn to_the_end(d_mm: f64, theta: f64, xi: f64, solver: serde_json::Value) -> dlsm::Simulation {
     common::run(json!({
         "scenario": {"kind": "three_point_bending", "load_velocity_mm_s": 5},
-        "particle_size_mm": 10,
+        "particle_size_mm": d_mm,
         "law": {"kind": "quasi_brittle", "theta": theta, "xi": xi},
         "loading": {"control": "constant"},
-        "stop": {"load_drop_fraction": drop, "cmod_mm": 3.0}
+        "solver": solver,
+        "stop": {"load_drop_fraction": 0.05, "cmod_mm": 3.0}
     }))
 }
 
@@ -49,11 +50,12 @@ fn check(sim: &dlsm::Simulation, drop: f64) {
             p[1]
         );
     }
-    // Cluster exit keeps the books bounded (without it this beam reached an 87% error).
+    // External work = strain + kinetic + damage + damping, within 2% at every curve point after
+    // the start-up ramp (variational shear springs; the published ones miss by 20%, see below).
     assert!(
-        s.energy_balance_error < 0.25,
-        "energy balance error {}",
-        s.energy_balance_error
+        s.energy_balance_error_max < 0.02,
+        "energy balance error up to {}",
+        s.energy_balance_error_max
     );
     let g = s.dissipated_energy_per_ligament_area_N_m.unwrap();
     assert!(
@@ -63,15 +65,40 @@ fn check(sim: &dlsm::Simulation, drop: f64) {
 }
 
 #[test]
-fn calibrated_beam_softens_to_five_percent_of_its_peak_without_blowing_up() {
-    check(&to_the_end(1.5, 0.5, 0.05), 0.05);
+fn calibrated_beam_softens_to_five_percent_of_its_peak_at_10_mm() {
+    check(&to_the_end(10.0, 1.5, 0.5, json!({})), 0.05);
 }
 
-/// ϑ = ξ = 1 has the longest tail (u′ ≈ 0.24 mm); by the time its last bonds let go the halves have
-/// turned by ~0.02 rad, and the linear bond kinematics of Eq. 13 read a rigid rotation θ as a
-/// compression θ²/2 — a spurious force of ~6% of the peak that keeps the load from reaching 5%
-/// (docs/model.md). Until the kinematics change, this pins the tail below 10%.
 #[test]
-fn uncalibrated_beam_softens_below_ten_percent_of_its_peak_without_blowing_up() {
-    check(&to_the_end(1.0, 1.0, 0.1), 0.1);
+fn calibrated_beam_softens_to_five_percent_of_its_peak_at_5_mm() {
+    check(&to_the_end(5.0, 1.5, 0.5, json!({})), 0.05);
+}
+
+/// ϑ = ξ = 1 has the longest tail (u′ ≈ 0.24 mm).
+#[test]
+fn uncalibrated_beam_softens_to_five_percent_of_its_peak_at_10_mm() {
+    check(&to_the_end(10.0, 1.0, 1.0, json!({})), 0.05);
+}
+
+#[test]
+fn uncalibrated_beam_softens_to_five_percent_of_its_peak_at_5_mm() {
+    check(&to_the_end(5.0, 1.0, 1.0, json!({})), 0.05);
+}
+
+/// Why the shear springs are variational by default: with the paper's pair force the same beam
+/// loses a fifth of the work put in to no account by CMOD = 3 mm, and the load climbs back from
+/// 0.18 to 0.24 kN in the tail instead of falling below 5% of the peak (docs/model.md).
+#[test]
+fn published_shear_springs_do_not_close_the_energy_balance_in_the_tail() {
+    let sim = to_the_end(
+        10.0,
+        1.0,
+        1.0,
+        json!({"shear_force": "published", "bond_kinematics": "linear"}),
+    );
+    let s = sim.summary();
+    assert_eq!(s.stop_reason, "CMOD reached 3 mm", "{s:?}");
+    assert!(s.energy_balance_error > 0.1, "{}", s.energy_balance_error);
+    let load = sim.curve().column(col::LOAD).unwrap();
+    assert!(*load.last().unwrap() > 0.05 * s.peak_load_kN);
 }

@@ -1,0 +1,413 @@
+//! The step with variational shear springs (`ShearForce::Variational`), in two sweeps.
+//!
+//! The shear energy Φ_s = Σ_b ½ (1 − D) k_s |u_s|² depends on the displacements through the
+//! cluster strains, so its force −∂Φ_s/∂u reaches every member of both ends' clusters. Written per
+//! neighbour pair it is still one antisymmetric force per bond (`variational_force`), but it needs
+//! the tensor T = ½ Σ S of the particles at both ends, and T of a row needs the bonds of the row
+//! below. Sweep 1 (strain, bond law, damage, energy, T) writes T for every particle; after a
+//! barrier, sweep 2 (bond forces from T, gather, integrate) reads it. A chunk's first row needs the
+//! row below it in each sweep: recomputed as a halo, from a copy of its damage taken before the step.
+
+use super::*;
+
+/// Sweep 1 for the rows of one chunk: S of every bond, damage, strain and damage energy, T.
+pub(super) fn run_chunk_shear(sh: &Shared, c: &mut ChunkMut) {
+    let nx = sh.model.lattice.nx;
+    let r0 = c.r0;
+    {
+        let sc = &mut *c.scratch;
+        strain_row(sh, r0 - 1, &mut sc.s_next);
+        strain_row(sh, r0, &mut sc.s_cur);
+        let (h0, rest) = sc.halo.split_at_mut(nx);
+        let (h1, h2) = rest.split_at_mut(nx);
+        shear_row(
+            sh,
+            r0 - 1,
+            1,
+            &sc.s_next,
+            &sc.s_cur,
+            [h0, h1, h2],
+            &mut sc.t_prev,
+            &mut sc.tmp,
+            None,
+        );
+    }
+    for j in r0..c.r1 {
+        let l0 = (j - r0) * nx;
+        let sc = &mut *c.scratch;
+        strain_row(sh, j + 1, &mut sc.s_next);
+        let [d0, d1, d2] = &mut c.dmg;
+        let dm = [
+            &mut d0[l0..l0 + nx],
+            &mut d1[l0..l0 + nx],
+            &mut d2[l0..l0 + nx],
+        ];
+        shear_row(
+            sh,
+            j,
+            0,
+            &sc.s_cur,
+            &sc.s_next,
+            dm,
+            &mut sc.t_cur,
+            &mut sc.tmp,
+            Some((&mut c.rows[j - r0], &mut sc.events)),
+        );
+        let [t0, t1, t2] = &mut c.tens;
+        tensor_row(
+            sh,
+            j,
+            &sc.t_cur,
+            &sc.t_prev,
+            [
+                &mut t0[l0..l0 + nx],
+                &mut t1[l0..l0 + nx],
+                &mut t2[l0..l0 + nx],
+            ],
+        );
+        std::mem::swap(&mut sc.t_cur, &mut sc.t_prev);
+        std::mem::swap(&mut sc.s_cur, &mut sc.s_next);
+    }
+}
+
+/// Sweep 2 for the rows of one chunk: bond forces from T, then the row pass of the published step.
+pub(super) fn run_chunk_forces(sh: &Shared, c: &mut ChunkMut) {
+    let r0 = c.r0;
+    {
+        let sc = &mut *c.scratch;
+        force_row(sh, r0 - 1, 1, &mut sc.f_prev);
+    }
+    for j in r0..c.r1 {
+        {
+            let sc = &mut *c.scratch;
+            force_row(sh, j, 0, &mut sc.f_cur);
+        }
+        let (f_cur, f_prev) = {
+            let sc = &mut *c.scratch;
+            (
+                std::mem::take(&mut sc.f_cur),
+                std::mem::take(&mut sc.f_prev),
+            )
+        };
+        integrate_row(sh, j, &f_cur, &f_prev, c);
+        let sc = &mut *c.scratch;
+        sc.f_prev = f_cur;
+        sc.f_cur = f_prev;
+    }
+}
+
+/// The bonds of one class over a row window, branch-free, as if no damage grew: shear tensor S
+/// with the stored damage and half the elastic energy; flags the bonds that may grow. Term for
+/// term `bond_shear_response`'s arithmetic.
+#[inline(always)]
+pub(crate) fn shear_pass<const SHEAR: bool>(
+    c: &KClass,
+    r: &BondRun,
+    dk: &[f32],
+    s: [&mut [f64]; 3],
+    energy: &mut [f64],
+    flag: &mut [u64],
+) -> u64 {
+    let m = energy.len();
+    let [sxx, syy, sxy] = s;
+    let (dk, flag) = (&dk[..m], &mut flag[..m]);
+    let (sxx, syy, sxy) = (&mut sxx[..m], &mut syy[..m], &mut sxy[..m]);
+    let r = r.slice(0, m);
+    let (kn, ks, rot) = (c.kn, c.ks, c.rot);
+    let ks_len = ks * r.len;
+    let mut growing = 0u64;
+    for i in 0..m {
+        let (un, us, us2, _) = deformation(r.n, r.du(i), r.bond_strain(i), r.len, rot);
+        let d_old = dk[i];
+        let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, d_old, un, us2) as u64;
+        flag[i] = g;
+        growing += g;
+        let keep = 1.0 - d_old as f64;
+        let t = shear_tensor(keep, ks_len, us, r.n);
+        sxx[i] = t[0];
+        syy[i] = t[1];
+        sxy[i] = t[2];
+        energy[i] = 0.5 * keep * (kn * un * un + ks * us2);
+    }
+    growing
+}
+
+/// S of the bonds owned by row j (directions `k0..3`) into `out` (layout [dir][comp][i], 9 nx),
+/// with damage growth, energy and events as `bond_row` has them.
+#[allow(clippy::too_many_arguments)]
+fn shear_row(
+    sh: &Shared,
+    j: usize,
+    k0: usize,
+    s_cur: &[f64],
+    s_next: &[f64],
+    dmg: [&mut [f32]; 3],
+    out: &mut [f64],
+    tmp: &mut RowTmp,
+    own: Option<(&mut RowSums, &mut Vec<BondEvent>)>,
+) {
+    let m = sh.model;
+    let lat = &m.lattice;
+    let nx = lat.nx;
+    let ns = lat.sites();
+    if j == 0 || j + 1 >= lat.ny {
+        out.fill(0.0);
+        return;
+    }
+    out[..3 * k0 * nx].fill(0.0);
+    for c in 3 * k0..9 {
+        out[c * nx] = 0.0;
+        out[c * nx + nx - 1] = 0.0;
+    }
+    let off = Lattice::offsets(nx, j % 2 == 1);
+    let exit = m.cluster_exit_damage;
+    let mut se = 0.0;
+    let mut dd = 0.0;
+    let mut events = Vec::new();
+    let [d0, d1, d2] = dmg;
+    let mut dmg_dirs = [d0, d1, d2];
+    let n_real = nx - 2;
+    let r0 = j * nx + 1;
+    for (k, dk) in dmg_dirs.iter_mut().enumerate().skip(k0) {
+        let (sxx, rest) = out[3 * k * nx..3 * (k + 1) * nx].split_at_mut(nx);
+        let (syy, sxy) = rest.split_at_mut(nx);
+        let (sxx, syy, sxy) = (
+            &mut sxx[1..1 + n_real],
+            &mut syy[1..1 + n_real],
+            &mut sxy[1..1 + n_real],
+        );
+        let (nb_strain, shift) = if k == 0 {
+            (s_cur, 1isize)
+        } else {
+            (s_next, off[k] - nx as isize)
+        };
+        let nb0 = (1 + shift) as usize;
+        let t0 = (r0 as isize + off[k]) as usize;
+        let b0 = k * ns + r0;
+        let run = BondRun {
+            n: DIRS[k],
+            len: lat.d,
+            cs: std::array::from_fn(|c| window(s_cur, c * nx + 1, n_real)),
+            ns: std::array::from_fn(|c| window(nb_strain, c * nx + nb0, n_real)),
+            us: [window(sh.ux, r0, n_real), window(sh.uy, r0, n_real)],
+            ut: [window(sh.ux, t0, n_real), window(sh.uy, t0, n_real)],
+            zeta: &m.zeta[b0..b0 + n_real],
+        };
+        let cls = &m.bond_class[b0..b0 + n_real];
+        let dk = &mut dk[1..1 + n_real];
+        let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);
+        let mut growing = 0;
+        for_runs(cls, |a, b, class| {
+            let c = &sh.classes[class as usize];
+            let r = run.slice(a, b);
+            let s = [&mut sxx[a..b], &mut syy[a..b], &mut sxy[a..b]];
+            let (e, fl) = (&mut energy[a..b], &mut flag[a..b]);
+            growing += wide!(
+                sh.simd,
+                shear_pass_wide(sh.shear_damage, c, &r, &dk[a..b], s, e, fl)
+            );
+        });
+        let mut i = 0;
+        while growing > 0 && i < n_real {
+            if i + 4 <= n_real && (flag[i] | flag[i + 1] | flag[i + 2] | flag[i + 3]) == 0 {
+                i += 4;
+                continue;
+            }
+            i += 1;
+            let i = i - 1;
+            if flag[i] == 0 {
+                continue;
+            }
+            growing -= 1;
+            let c = &sh.classes[cls[i] as usize];
+            let d_old = dk[i];
+            let (d_new, t, e) = bond_shear_response(
+                c,
+                run.zeta[i] as f64,
+                d_old,
+                run.n,
+                run.du(i),
+                run.bond_strain(i),
+                run.len,
+                sh.shear_damage,
+            );
+            dk[i] = d_new;
+            sxx[i] = t[0];
+            syy[i] = t[1];
+            sxy[i] = t[2];
+            energy[i] = 0.5 * (1.0 - d_new as f64) * e;
+            if d_new > d_old {
+                dd += 0.5 * (d_new as f64 - d_old as f64) * e;
+                let broke = d_new >= 1.0;
+                let left = d_new as f64 >= exit && (d_old as f64) < exit;
+                if broke || left {
+                    events.push(BondEvent {
+                        bond: (b0 + i) as u32,
+                        broke,
+                        left_cluster: left,
+                    });
+                }
+            }
+        }
+        se += lane_sum(energy);
+    }
+    if let Some((sums, ev)) = own {
+        sums.strain += se;
+        sums.damage += dd;
+        ev.extend_from_slice(&events);
+    }
+}
+
+/// T = ½ ΣS over the six bonds of each particle of row j, in the gather order of `integrate_row`
+/// (E, W's E, NE, NW, SW's NE, SE's NW). `s_cur` holds S of row j's bonds, `s_prev` of row j − 1.
+fn tensor_row(sh: &Shared, j: usize, s_cur: &[f64], s_prev: &[f64], t: [&mut [f64]; 3]) {
+    let lat = &sh.model.lattice;
+    let nx = lat.nx;
+    if j == 0 || j + 1 >= lat.ny {
+        return;
+    }
+    let (sw, se) = if j % 2 == 1 { (1usize, 2usize) } else { (0, 1) };
+    let n = nx - 2;
+    for (c, tc) in t.into_iter().enumerate() {
+        let e = window(s_cur, c * nx + 1, n);
+        let w = window(s_cur, c * nx, n);
+        let ne = window(s_cur, (3 + c) * nx + 1, n);
+        let nw = window(s_cur, (6 + c) * nx + 1, n);
+        let pne = window(s_prev, (3 + c) * nx + sw, n);
+        let pnw = window(s_prev, (6 + c) * nx + se, n);
+        let tc = &mut tc[1..1 + n];
+        for i in 0..n {
+            tc[i] = 0.5 * (((((e[i] + w[i]) + ne[i]) + nw[i]) + pne[i]) + pnw[i]);
+        }
+    }
+}
+
+/// The forces of one class's bonds over a row window with both ends' full clusters (constant
+/// weights `wi`, `wj`); the bonds with another cluster at either end are redone by the caller.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn force_pass(
+    c: &KClass,
+    n: [f64; 2],
+    wi: [f64; 2],
+    wj: [f64; 2],
+    us: [&[f64]; 2],
+    ut: [&[f64]; 2],
+    dk: &[f32],
+    ti: [&[f64]; 3],
+    tj: [&[f64]; 3],
+    fx: &mut [f64],
+    fy: &mut [f64],
+) {
+    let m = fx.len();
+    let (fy, dk) = (&mut fy[..m], &dk[..m]);
+    let (us, ut) = (us.map(|s| &s[..m]), ut.map(|s| &s[..m]));
+    let (ti, tj) = (ti.map(|s| &s[..m]), tj.map(|s| &s[..m]));
+    let (kn, rot) = (c.kn, c.rot);
+    for i in 0..m {
+        let du = [ut[0][i] - us[0][i], ut[1][i] - us[1][i]];
+        let f = variational_force(
+            kn,
+            rot,
+            1.0 - dk[i] as f64,
+            n,
+            du,
+            [ti[0][i], ti[1][i], ti[2][i]],
+            wi,
+            [tj[0][i], tj[1][i], tj[2][i]],
+            wj,
+        );
+        fx[i] = f[0];
+        fy[i] = f[1];
+    }
+}
+
+/// Forces of the bonds owned by row j (directions `k0..3`) into `out` (layout [dir][comp][i]),
+/// from the damage and T of sweep 1.
+fn force_row(sh: &Shared, j: usize, k0: usize, out: &mut [f64]) {
+    let m = sh.model;
+    let lat = &m.lattice;
+    let nx = lat.nx;
+    let ns = lat.sites();
+    if j == 0 || j + 1 >= lat.ny {
+        out.fill(0.0);
+        return;
+    }
+    out[..2 * k0 * nx].fill(0.0);
+    for c in 2 * k0..6 {
+        out[c * nx] = 0.0;
+        out[c * nx + nx - 1] = 0.0;
+    }
+    let off = Lattice::offsets(nx, j % 2 == 1);
+    let w = &m.table.w;
+    let full = &w[FULL_CLUSTER as usize];
+    let n_real = nx - 2;
+    let r0 = j * nx + 1;
+    let all_full = u64::from_ne_bytes([FULL_CLUSTER; 8]);
+    let t = sh.tens;
+    for k in k0..3 {
+        let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
+        let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
+        let t0 = (r0 as isize + off[k]) as usize;
+        let b0 = k * ns + r0;
+        let us = [window(sh.ux, r0, n_real), window(sh.uy, r0, n_real)];
+        let ut = [window(sh.ux, t0, n_real), window(sh.uy, t0, n_real)];
+        let ti: [&[f64]; 3] = std::array::from_fn(|c| window(t[c], r0, n_real));
+        let tj: [&[f64]; 3] = std::array::from_fn(|c| window(t[c], t0, n_real));
+        let dk = &sh.damage[b0..b0 + n_real];
+        let cls = &m.bond_class[b0..b0 + n_real];
+        let n = DIRS[k];
+        for_runs(cls, |a, b, class| {
+            let c = &sh.classes[class as usize];
+            let (fx, fy) = (&mut fx_out[a..b], &mut fy_out[a..b]);
+            wide!(
+                sh.simd,
+                force_pass_wide(
+                    c,
+                    n,
+                    full[k],
+                    full[k + 3],
+                    us.map(|s| &s[a..b]),
+                    ut.map(|s| &s[a..b]),
+                    &dk[a..b],
+                    ti.map(|s| &s[a..b]),
+                    tj.map(|s| &s[a..b]),
+                    fx,
+                    fy
+                )
+            );
+        });
+        // The bonds with another cluster at either end: faces, notch, cracks, missing bonds.
+        let mi = &sh.mask[r0..r0 + n_real];
+        let mj = &sh.mask[t0..t0 + n_real];
+        let mut i = 0;
+        while i < n_real {
+            if i + 8 <= n_real
+                && u64::from_ne_bytes(mi[i..i + 8].try_into().unwrap()) == all_full
+                && u64::from_ne_bytes(mj[i..i + 8].try_into().unwrap()) == all_full
+            {
+                i += 8;
+                continue;
+            }
+            i += 1;
+            let i = i - 1;
+            if mi[i] == FULL_CLUSTER && mj[i] == FULL_CLUSTER {
+                continue;
+            }
+            let c = &sh.classes[cls[i] as usize];
+            let f = variational_force(
+                c.kn,
+                c.rot,
+                1.0 - dk[i] as f64,
+                n,
+                [ut[0][i] - us[0][i], ut[1][i] - us[1][i]],
+                [ti[0][i], ti[1][i], ti[2][i]],
+                w[mi[i] as usize][k],
+                [tj[0][i], tj[1][i], tj[2][i]],
+                w[mj[i] as usize][k + 3],
+            );
+            fx_out[i] = f[0];
+            fy_out[i] = f[1];
+        }
+    }
+}
