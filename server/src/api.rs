@@ -2,7 +2,7 @@
 
 use crate::error::{ApiError, ApiResult, ErrorBody};
 use crate::files::{FrameReader, JobFiles};
-use crate::store::{now_ms, JobRow, JobStatus, NewJob};
+use crate::store::{now_ms, JobKind, JobRow, JobStatus, NewJob};
 use crate::AppState;
 use axum::body::{Body, Bytes};
 use axum::extract::rejection::BytesRejection;
@@ -19,6 +19,8 @@ use utoipa::{IntoParams, ToSchema};
 #[derive(Serialize, ToSchema)]
 pub struct JobView {
     pub id: String,
+    /// `run`, or `calibration` (many runs; its result is at `/api/calibrations/{id}`).
+    pub kind: JobKind,
     pub status: JobStatus,
     /// 0–1.
     pub progress: f64,
@@ -42,6 +44,7 @@ impl From<&JobRow> for JobView {
             .map(|s| (j.finished_ms.unwrap_or_else(now_ms) - s).max(0) as f64 / 1e3);
         JobView {
             id: j.id.clone(),
+            kind: j.kind,
             status: j.status,
             progress: if j.status == JobStatus::Done {
                 1.0
@@ -158,7 +161,7 @@ pub async fn check_queue_room(state: &AppState, more: u64) -> ApiResult<()> {
     Ok(())
 }
 
-async fn job_row(state: &AppState, id: &str) -> ApiResult<JobRow> {
+pub async fn job_row(state: &AppState, id: &str) -> ApiResult<JobRow> {
     // Ids are UUIDs; anything else cannot name a job.
     if uuid::Uuid::parse_str(id).is_err() {
         return Err(ApiError::NotFound(format!("job {id}")));
@@ -168,6 +171,19 @@ async fn job_row(state: &AppState, id: &str) -> ApiResult<JobRow> {
         .job(id)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("job {id}")))
+}
+
+/// A calibration has no frames, curves or stream of its own (its trials are runs it does not
+/// keep): 409 pointing at its result.
+pub fn one_run(job: &JobRow, what: &str) -> ApiResult<()> {
+    match job.kind {
+        JobKind::Run => Ok(()),
+        JobKind::Calibration => Err(ApiError::Conflict(format!(
+            "job {} is a calibration: it has no {what}; its trials and result are at \
+             /api/calibrations/{}",
+            job.id, job.id
+        ))),
+    }
 }
 
 fn finished_result(job: &JobRow, what: &str) -> ApiResult<()> {
@@ -203,12 +219,7 @@ pub async fn create_job(
     // The spec text itself is stored, so the run parses exactly what `dlsm run` would.
     state
         .store
-        .insert_jobs(&[NewJob {
-            id: id.clone(),
-            spec_json: text,
-            sweep_id: None,
-            sweep_values: None,
-        }])
+        .insert_jobs(&[NewJob::run(id.clone(), text)])
         .await?;
     state.runner.wake.notify_one();
     Ok((
@@ -299,6 +310,7 @@ pub async fn job_curves(
     Path(id): Path<String>,
 ) -> ApiResult<Response> {
     let job = job_row(&state, &id).await?;
+    one_run(&job, "curves")?;
     finished_result(&job, "curves")?;
     let text = state
         .store
@@ -318,6 +330,7 @@ pub async fn job_frame(
     Path((id, n)): Path<(String, String)>,
 ) -> ApiResult<Response> {
     let job = job_row(&state, &id).await?;
+    one_run(&job, "frames")?;
     let n: u64 = n
         .parse()
         .map_err(|_| ApiError::NotFound(format!("frame {n} of job {id}")))?;
@@ -342,6 +355,7 @@ pub async fn job_frame(
         (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn job_vtk(State(state): State<AppState>, Path(id): Path<String>) -> ApiResult<Response> {
     let job = job_row(&state, &id).await?;
+    one_run(&job, "VTK series")?;
     finished_result(&job, "VTK series")?;
     let files = JobFiles::new(&state.config.jobs_dir(), &id);
     let path = files.vtk_zip();

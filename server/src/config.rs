@@ -45,6 +45,8 @@ pub struct JobLimits {
     pub max_body_bytes: usize,
     /// Most jobs one sweep may create.
     pub max_sweep_jobs: usize,
+    /// Most trials (full runs) one calibration may ask for (`max_trials`).
+    pub max_calibration_trials: usize,
     /// A request whose answer is not ready within this time (a slow body, a stuck store) is
     /// answered 503 with `Retry-After`. Websockets, once upgraded, are not bound by it.
     pub request_timeout: Duration,
@@ -72,6 +74,7 @@ impl Default for JobLimits {
             max_subscribers_per_job: 32,
             max_body_bytes: 256 * 1024,
             max_sweep_jobs: 200,
+            max_calibration_trials: 200,
             request_timeout: Duration::from_secs(30),
             header_timeout: Duration::from_secs(10),
             ws_max_message_bytes: 16 * 1024,

@@ -7,11 +7,13 @@
 //! - [`store`]: jobs and sweeps in the database, leases for runners;
 //! - [`runner`]: claims and runs jobs, publishes progress;
 //! - [`files`]: a job's frames and message log on disk;
-//! - [`api`], [`sweep`], [`stream`]: the HTTP handlers; [`error`]: their one error type;
+//! - [`api`], [`sweep`], [`calibration`], [`stream`]: the HTTP handlers; [`error`]: their one
+//!   error type ([`calibration`] also runs calibration jobs for the runner);
 //! - [`access`]: the token for writes (off loopback) and the security headers.
 
 pub mod access;
 pub mod api;
+pub mod calibration;
 pub mod config;
 pub mod error;
 pub mod files;
@@ -58,7 +60,8 @@ pub struct AppState {
             follow them live over a websocket (docs/stream.md), fetch results."
     ),
     tags(
-        (name = "jobs"), (name = "results"), (name = "sweeps"), (name = "reference")
+        (name = "jobs"), (name = "results"), (name = "sweeps"), (name = "calibrations"),
+        (name = "reference")
     )
 )]
 struct ApiDoc;
@@ -84,6 +87,14 @@ pub fn api_router() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(stream::job_stream))
         .routes(routes!(sweep::create_sweep))
         .routes(routes!(sweep::get_sweep))
+        .routes(routes!(
+            calibration::create_calibration,
+            calibration::list_calibrations
+        ))
+        .routes(routes!(
+            calibration::get_calibration,
+            calibration::cancel_calibration
+        ))
         .routes(routes!(api::presets))
         .routes(routes!(api::params))
         .routes(routes!(api::health))

@@ -5,7 +5,7 @@
 
 use crate::config::Config;
 use crate::files::{FrameWriter, JobFiles, LogWriter};
-use crate::store::{Heartbeat, JobRow, JobStatus, Store};
+use crate::store::{Heartbeat, JobKind, JobRow, JobStatus, Store};
 use dlsm::{Simulation, Spec};
 use serde_json::json;
 use std::collections::HashMap;
@@ -14,11 +14,22 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{watch, Notify, Semaphore};
 
-const HEARTBEAT_EVERY: Duration = Duration::from_millis(300);
+pub(crate) const HEARTBEAT_EVERY: Duration = Duration::from_millis(300);
 /// Steps between looks at cancellation, frames and the clock.
-const BATCH_STEPS: u64 = 1000;
+pub(crate) const BATCH_STEPS: u64 = 1000;
 /// How often an idle dispatcher looks for jobs queued by other processes.
 const POLL_EVERY: Duration = Duration::from_millis(400);
+
+/// How a job's run ended: `(status, last heartbeat, summary, curves, error)`; status `Running`
+/// means the lease was lost and the job is someone else's now, `Queued` that it was given back
+/// to the queue by a graceful stop.
+pub(crate) type Outcome = (
+    JobStatus,
+    Heartbeat,
+    Option<String>,
+    Option<String>,
+    Option<String>,
+);
 
 /// What a running job has published so far.
 #[derive(Clone, Copy, Debug)]
@@ -160,8 +171,9 @@ impl Runner {
             },
         );
         // A panic in a run fails that job; it must not leave it running to be retried forever.
-        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            self.simulate(&job, rt, &tx, &cancel)
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match job.kind {
+            JobKind::Run => self.simulate(&job, rt, &tx, &cancel),
+            JobKind::Calibration => crate::calibration::run(self, &job, rt, &tx, &cancel),
         }))
         .unwrap_or_else(|p| {
             let what = p
@@ -201,26 +213,14 @@ impl Runner {
         self.live.0.lock().unwrap().remove(&id);
     }
 
-    /// Returns `(status, last heartbeat, summary, curves, error)`; status `Running` means the
-    /// lease was lost and the job is someone else's now, `Queued` that it was given back to
-    /// the queue by a graceful stop.
-    #[allow(clippy::type_complexity)]
+    /// One run of the job's spec, with its frames and message log.
     fn simulate(
         &self,
         job: &JobRow,
         rt: &tokio::runtime::Handle,
         tx: &watch::Sender<Published>,
         cancel: &AtomicBool,
-    ) -> Result<
-        (
-            JobStatus,
-            Heartbeat,
-            Option<String>,
-            Option<String>,
-            Option<String>,
-        ),
-        String,
-    > {
+    ) -> Result<Outcome, String> {
         let cfg = &self.config;
         let lease = job.lease_owner.as_deref().unwrap_or_default();
         let started = Instant::now();

@@ -61,13 +61,40 @@ impl JobStatus {
     }
 }
 
+/// What a job does: one run of its spec, or a calibration (many runs of it, see
+/// [`crate::calibration`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum JobKind {
+    Run,
+    Calibration,
+}
+
+impl JobKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobKind::Run => "run",
+            JobKind::Calibration => "calibration",
+        }
+    }
+    pub fn parse(s: &str) -> JobKind {
+        match s {
+            "calibration" => JobKind::Calibration,
+            _ => JobKind::Run,
+        }
+    }
+}
+
 /// A job as stored, without its large result columns.
 #[derive(Clone, Debug)]
 pub struct JobRow {
     pub id: String,
+    pub kind: JobKind,
     pub created_ms: i64,
     pub status: JobStatus,
     pub spec: String,
+    /// A calibration's targets and search options (JSON); `None` for a run.
+    pub request: Option<String>,
     pub sweep_id: Option<String>,
     pub sweep_values: Option<String>,
     pub progress: f64,
@@ -97,9 +124,25 @@ pub struct Heartbeat {
 
 pub struct NewJob {
     pub id: String,
+    pub kind: JobKind,
     pub spec_json: String,
+    pub request: Option<String>,
     pub sweep_id: Option<String>,
     pub sweep_values: Option<String>,
+}
+
+impl NewJob {
+    /// One run of a spec.
+    pub fn run(id: String, spec_json: String) -> NewJob {
+        NewJob {
+            id,
+            kind: JobKind::Run,
+            spec_json,
+            request: None,
+            sweep_id: None,
+            sweep_values: None,
+        }
+    }
 }
 
 pub fn now_ms() -> i64 {
@@ -109,7 +152,7 @@ pub fn now_ms() -> i64 {
         .as_millis() as i64
 }
 
-const JOB_COLUMNS: &str = "id, created_ms, status, spec, sweep_id, sweep_values, progress, step, \
+const JOB_COLUMNS: &str = "id, kind, request, created_ms, status, spec, sweep_id, sweep_values, progress, step, \
     started_ms, finished_ms, eta_s, error, frames, log_bytes, attempts, completions, lease_owner, ran_by";
 
 const SCHEMA: &[&str] = &[
@@ -148,9 +191,22 @@ const SCHEMA: &[&str] = &[
     )",
 ];
 
+/// Columns added after the first schema: `(column, declaration)`, added to `jobs` where missing
+/// (SQLite has no `ADD COLUMN IF NOT EXISTS`, so each is looked for first there).
+const ADDED_JOB_COLUMNS: &[(&str, &str)] = &[
+    // `run` or `calibration`; rows from before it are runs.
+    ("kind", "TEXT NOT NULL DEFAULT 'run'"),
+    // A calibration's targets and options (JSON).
+    ("request", "TEXT"),
+    // A calibration's trials so far (JSON array), written after each trial.
+    ("trials", "TEXT"),
+];
+
 fn job_from_row(r: &AnyRow) -> Result<JobRow, sqlx::Error> {
     Ok(JobRow {
         id: r.try_get("id")?,
+        kind: JobKind::parse(&r.try_get::<String, _>("kind")?),
+        request: r.try_get("request")?,
         created_ms: r.try_get("created_ms")?,
         status: JobStatus::parse(&r.try_get::<String, _>("status")?),
         spec: r.try_get("spec")?,
@@ -223,10 +279,26 @@ impl Store {
             for s in SCHEMA {
                 tx.execute(*s).await?;
             }
+            for (col, decl) in ADDED_JOB_COLUMNS {
+                let q = format!("ALTER TABLE jobs ADD COLUMN IF NOT EXISTS {col} {decl}");
+                tx.execute(q.as_str()).await?;
+            }
             tx.commit().await?;
         } else {
             for s in SCHEMA {
                 self.pool.execute(*s).await?;
+            }
+            for (col, decl) in ADDED_JOB_COLUMNS {
+                let r = sqlx::query(
+                    "SELECT COUNT(*) AS n FROM pragma_table_info('jobs') WHERE name = $1",
+                )
+                .bind(*col)
+                .fetch_one(&self.pool)
+                .await?;
+                if r.try_get::<i64, _>("n")? == 0 {
+                    let q = format!("ALTER TABLE jobs ADD COLUMN {col} {decl}");
+                    self.pool.execute(q.as_str()).await?;
+                }
             }
         }
         Ok(())
@@ -237,8 +309,8 @@ impl Store {
         let now = now_ms();
         for (i, j) in jobs.iter().enumerate() {
             sqlx::query(
-                "INSERT INTO jobs (id, created_ms, status, spec, sweep_id, sweep_values) \
-                 VALUES ($1, $2, 'queued', $3, $4, $5)",
+                "INSERT INTO jobs (id, created_ms, status, spec, sweep_id, sweep_values, kind, \
+                   request) VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7)",
             )
             .bind(&j.id)
             // Keeps the order of a sweep's jobs when they share a millisecond.
@@ -246,6 +318,8 @@ impl Store {
             .bind(&j.spec_json)
             .bind(j.sweep_id.clone())
             .bind(j.sweep_values.clone())
+            .bind(j.kind.as_str())
+            .bind(j.request.clone())
             .execute(&mut *tx)
             .await?;
         }
@@ -268,6 +342,34 @@ impl Store {
             .fetch_all(&self.pool)
             .await?;
         rows.iter().map(job_from_row).collect()
+    }
+
+    /// Jobs of one kind, newest first.
+    pub async fn list_kind(
+        &self,
+        kind: JobKind,
+        limit: i64,
+        offset: i64,
+    ) -> Result<Vec<JobRow>, sqlx::Error> {
+        let q = format!(
+            "SELECT {JOB_COLUMNS} FROM jobs WHERE kind = $1 \
+             ORDER BY created_ms DESC, id DESC LIMIT $2 OFFSET $3"
+        );
+        let rows = sqlx::query(&q)
+            .bind(kind.as_str())
+            .bind(limit)
+            .bind(offset)
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter().map(job_from_row).collect()
+    }
+
+    pub async fn count_kind(&self, kind: JobKind) -> Result<i64, sqlx::Error> {
+        let r = sqlx::query("SELECT COUNT(*) AS n FROM jobs WHERE kind = $1")
+            .bind(kind.as_str())
+            .fetch_one(&self.pool)
+            .await?;
+        r.try_get("n")
     }
 
     pub async fn count_jobs(&self) -> Result<i64, sqlx::Error> {
@@ -298,6 +400,43 @@ impl Store {
         self.text_column(id, "curves_csv").await
     }
 
+    /// A calibration's trials so far (a JSON array), or its last attempt's.
+    pub async fn trials(&self, id: &str) -> Result<Option<String>, sqlx::Error> {
+        self.text_column(id, "trials").await
+    }
+
+    /// A calibration's trials so far (JSON), written after each trial; like a heartbeat it
+    /// renews the lease, and only the lease holder can. `Ok(None)`: the lease is lost;
+    /// `Ok(Some(true))`: a cancel was requested.
+    pub async fn record_trials(
+        &self,
+        id: &str,
+        owner: &str,
+        lease: Duration,
+        hb: &Heartbeat,
+        trials_json: &str,
+    ) -> Result<Option<bool>, sqlx::Error> {
+        let row = sqlx::query(
+            "UPDATE jobs SET trials = $1, step = $2, progress = $3, eta_s = $4, \
+               lease_until_ms = $5 \
+             WHERE id = $6 AND lease_owner = $7 AND status = 'running' \
+             RETURNING cancel_requested",
+        )
+        .bind(trials_json)
+        .bind(hb.step as i64)
+        .bind(hb.progress)
+        .bind(hb.eta_s)
+        .bind(now_ms() + lease.as_millis() as i64)
+        .bind(id)
+        .bind(owner)
+        .fetch_optional(&self.pool)
+        .await?;
+        match row {
+            Some(r) => Ok(Some(r.try_get::<i64, _>("cancel_requested")? != 0)),
+            None => Ok(None),
+        }
+    }
+
     async fn text_column(&self, id: &str, col: &str) -> Result<Option<String>, sqlx::Error> {
         let q = format!("SELECT {col} AS v FROM jobs WHERE id = $1");
         let row = sqlx::query(&q).bind(id).fetch_optional(&self.pool).await?;
@@ -325,7 +464,7 @@ impl Store {
         let q = format!(
             "UPDATE jobs SET status = 'running', lease_owner = $1, ran_by = $4, lease_until_ms = $2, \
                started_ms = $3, attempts = attempts + 1, progress = 0, step = 0, frames = 0, \
-               log_bytes = 0, eta_s = NULL \
+               log_bytes = 0, eta_s = NULL, trials = NULL \
              WHERE id = (SELECT id FROM jobs \
                WHERE status = 'queued' OR (status = 'running' AND lease_until_ms < $3) \
                ORDER BY created_ms, id LIMIT 1 {lock}) \
@@ -442,7 +581,7 @@ impl Store {
     pub async fn release(&self, id: &str, owner: &str) -> Result<bool, sqlx::Error> {
         let r = sqlx::query(
             "UPDATE jobs SET status = 'queued', lease_owner = NULL, lease_until_ms = NULL, \
-               progress = 0, step = 0, eta_s = NULL \
+               progress = 0, step = 0, eta_s = NULL, trials = NULL \
              WHERE id = $1 AND lease_owner = $2 AND status = 'running'",
         )
         .bind(id)

@@ -87,6 +87,7 @@ pub async fn job_stream(
         .job(&id)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("job {id}")))?;
+    crate::api::one_run(&job, "stream")?;
     let max = state.config.limits.max_subscribers_per_job;
     let guard = state
         .subscribers

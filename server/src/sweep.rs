@@ -2,7 +2,7 @@
 
 use crate::api::{check_queue_room, checked_spec, json_body, JobView};
 use crate::error::{ApiError, ApiResult, ErrorBody};
-use crate::store::{JobStatus, NewJob};
+use crate::store::{JobKind, JobStatus, NewJob};
 use crate::AppState;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
@@ -191,7 +191,9 @@ pub async fn create_sweep(
         })?;
         jobs.push(NewJob {
             id: uuid::Uuid::new_v4().to_string(),
+            kind: JobKind::Run,
             spec_json: text,
+            request: None,
             sweep_id: Some(sweep_id.clone()),
             sweep_values: Some(Value::Object(values).to_string()),
         });

@@ -236,6 +236,11 @@ async fn sweeps_make_one_job_per_combination() {
     assert_eq!(spec["material"]["grade"], "C100");
 }
 
+/// A calibration of one short trial.
+const CALIBRATION_BODY: &str = r#"{"spec": {"scenario": {"kind": "three_point_bending"},
+    "particle_size_mm": 10, "stop": {"cmod_mm": 0.02}}, "target_peak_load_kN": 2,
+    "target_cmod_at_peak_mm": 0.03, "max_trials": 1}"#;
+
 /// Every documented path and method is routed (not 404-for-no-route, not 405), and every API
 /// route is documented.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -252,6 +257,9 @@ async fn openapi_document_matches_the_routes() {
     .await
     .json();
     let sweep_id = sweep["id"].as_str().unwrap();
+    let calibration = post_json(a, "/api/calibrations", CALIBRATION_BODY).await;
+    assert_eq!(calibration.status, 201, "{}", calibration.text());
+    let calibration_id = calibration.json()["id"].as_str().unwrap().to_string();
 
     let doc = get(a, "/api/openapi.json").await;
     assert_eq!(doc.status, 200);
@@ -281,6 +289,10 @@ async fn openapi_document_matches_the_routes() {
         "GET /api/openapi.json",
         "POST /api/sweeps",
         "GET /api/sweeps/{id}",
+        "POST /api/calibrations",
+        "GET /api/calibrations",
+        "GET /api/calibrations/{id}",
+        "DELETE /api/calibrations/{id}",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -294,6 +306,8 @@ async fn openapi_document_matches_the_routes() {
             "{id}",
             if path.starts_with("/api/sweeps") {
                 sweep_id
+            } else if path.starts_with("/api/calibrations") {
+                &calibration_id
             } else {
                 &id
             },
@@ -304,6 +318,7 @@ async fn openapi_document_matches_the_routes() {
             "POST /api/sweeps" => {
                 br#"{"spec": {"scenario": {"kind": "uniaxial"}}, "vary": {"seed": [1, 2]}}"#
             }
+            "POST /api/calibrations" => CALIBRATION_BODY.as_bytes(),
             _ => b"",
         };
         let r = http(a, method, &path, Some(body)).await;

@@ -1,0 +1,688 @@
+//! Calibrations: find ϑ and ξ of a beam spec's quasi-brittle law so that its run hits a target
+//! peak load and CMOD at the peak (`dlsm calibrate`, the search of [`dlsm::calibrate`]).
+//!
+//! A calibration is a job like any other (a row of `jobs` of kind `calibration`): queued,
+//! claimed under a lease, cancelled and given back on a graceful stop as a run is; its runner
+//! does the trials one after another on the job's thread, each a full run of the spec, and
+//! writes the trials so far to the row after each one. Its result (`summary`) is the search's
+//! [`Calibration`] as JSON.
+
+use crate::api::{check_queue_room, checked_spec, job_row, json_body, PageQuery};
+use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::runner::{Outcome, Published, Runner, BATCH_STEPS, HEARTBEAT_EVERY};
+use crate::store::{now_ms, Heartbeat, JobKind, JobRow, JobStatus, NewJob};
+use crate::AppState;
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{Path, Query, State};
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use dlsm::calibrate::{peak_of, search, with_factors, Calibration, Options, Targets, Trial};
+use dlsm::sim::col;
+use dlsm::spec::FieldError;
+use dlsm::{Simulation, Spec};
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+use std::cell::{Cell, RefCell};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+use tokio::sync::watch;
+use utoipa::ToSchema;
+
+/// What a calibration job stores besides its spec: targets and the search's options.
+#[derive(Serialize, Deserialize)]
+pub struct Request {
+    pub targets: Targets,
+    pub options: Options,
+}
+
+/// The fields of `POST /api/calibrations`.
+const FIELDS: &[&str] = &[
+    "spec",
+    "target_peak_load_kN",
+    "target_cmod_at_peak_mm",
+    "start",
+    "bounds",
+    "tolerance",
+    "max_trials",
+];
+
+fn invalid(field: impl Into<String>, message: impl Into<String>) -> ApiError {
+    ApiError::InvalidSpec(vec![FieldError {
+        field: field.into(),
+        message: message.into(),
+    }])
+}
+
+/// Spec errors name their field under `spec.` (the body's field).
+fn under_spec(e: ApiError) -> ApiError {
+    match e {
+        ApiError::InvalidSpec(mut errs) => {
+            for f in &mut errs {
+                f.field = format!("spec.{}", f.field);
+            }
+            ApiError::InvalidSpec(errs)
+        }
+        other => other,
+    }
+}
+
+/// A number field: `None` when absent; refused unless a finite number.
+fn number(v: Option<&Value>, field: &str) -> ApiResult<Option<f64>> {
+    match v {
+        None => Ok(None),
+        Some(Value::Number(n)) => match n.as_f64() {
+            Some(x) if x.is_finite() => Ok(Some(x)),
+            _ => Err(invalid(field, "must be a finite number")),
+        },
+        Some(other) => Err(invalid(field, format!("must be a number; got {other}"))),
+    }
+}
+
+fn positive(v: Option<&Value>, field: &str) -> ApiResult<Option<f64>> {
+    match number(v, field)? {
+        Some(x) if x <= 0.0 => Err(invalid(field, format!("must be positive; got {x}"))),
+        x => Ok(x),
+    }
+}
+
+/// An object with only the given keys (each optional).
+fn object<'a>(
+    v: Option<&'a Value>,
+    field: &str,
+    keys: &[&str],
+) -> ApiResult<Option<&'a Map<String, Value>>> {
+    match v {
+        None => Ok(None),
+        Some(Value::Object(m)) => {
+            if let Some(k) = m.keys().find(|k| !keys.contains(&k.as_str())) {
+                return Err(invalid(
+                    format!("{field}.{k}"),
+                    format!("unknown field; expected {}", keys.join(", ")),
+                ));
+            }
+            Ok(Some(m))
+        }
+        Some(_) => Err(invalid(
+            field,
+            format!("must be an object with {}", keys.join(", ")),
+        )),
+    }
+}
+
+/// `[low, high]` with 0 < low < high.
+fn bounds(v: Option<&Value>, field: &str) -> ApiResult<Option<(f64, f64)>> {
+    let Some(v) = v else { return Ok(None) };
+    let shape = || invalid(field, "must be [low, high] with 0 < low < high");
+    let Value::Array(a) = v else {
+        return Err(shape());
+    };
+    if a.len() != 2 {
+        return Err(shape());
+    }
+    let lo = positive(Some(&a[0]), field)?.ok_or_else(shape)?;
+    let hi = positive(Some(&a[1]), field)?.ok_or_else(shape)?;
+    if lo >= hi {
+        return Err(shape());
+    }
+    Ok(Some((lo, hi)))
+}
+
+/// Parse and check a calibration request: the spec's text (as stored and run), the spec, and
+/// what the runner needs. Every refusal is 422 naming its field.
+pub fn parse_request(value: Value, state: &AppState) -> ApiResult<(String, Spec, Request)> {
+    let Value::Object(top) = value else {
+        return Err(invalid(
+            "body",
+            "must be an object with `spec`, `target_peak_load_kN` and `target_cmod_at_peak_mm`",
+        ));
+    };
+    if let Some(k) = top.keys().find(|k| !FIELDS.contains(&k.as_str())) {
+        return Err(invalid(
+            k.clone(),
+            format!("unknown field; expected {}", FIELDS.join(", ")),
+        ));
+    }
+    let spec_value = top
+        .get("spec")
+        .filter(|v| v.is_object())
+        .ok_or_else(|| invalid("spec", "required: a spec object as for POST /api/jobs"))?;
+    let targets = Targets {
+        peak_load_kN: positive(top.get("target_peak_load_kN"), "target_peak_load_kN")?
+            .ok_or_else(|| invalid("target_peak_load_kN", "required: the target peak load, kN"))?,
+        cmod_at_peak_mm: positive(top.get("target_cmod_at_peak_mm"), "target_cmod_at_peak_mm")?
+            .ok_or_else(|| {
+                invalid(
+                    "target_cmod_at_peak_mm",
+                    "required: the target CMOD at the peak, mm",
+                )
+            })?,
+    };
+    let d = Options::default();
+    let bnd = object(top.get("bounds"), "bounds", &["theta", "xi"])?;
+    let theta_bounds =
+        bounds(bnd.and_then(|m| m.get("theta")), "bounds.theta")?.unwrap_or(d.theta_bounds);
+    let xi_bounds = bounds(bnd.and_then(|m| m.get("xi")), "bounds.xi")?.unwrap_or(d.xi_bounds);
+    let st = object(top.get("start"), "start", &["theta", "xi"])?;
+    let start = (
+        positive(st.and_then(|m| m.get("theta")), "start.theta")?.unwrap_or(d.start.0),
+        positive(st.and_then(|m| m.get("xi")), "start.xi")?.unwrap_or(d.start.1),
+    );
+    for (field, v, (lo, hi)) in [
+        ("start.theta", start.0, theta_bounds),
+        ("start.xi", start.1, xi_bounds),
+    ] {
+        if v < lo || v > hi {
+            return Err(invalid(
+                field,
+                format!("{v} is outside the bounds [{lo}, {hi}]"),
+            ));
+        }
+    }
+    let tolerance = positive(top.get("tolerance"), "tolerance")?.unwrap_or(d.tolerance);
+    if tolerance >= 1.0 {
+        return Err(invalid(
+            "tolerance",
+            format!("must be below 1 (a relative error); got {tolerance}"),
+        ));
+    }
+    let max = state.config.limits.max_calibration_trials;
+    let max_trials = match top.get("max_trials") {
+        None => d.max_trials,
+        Some(v) => match v.as_u64() {
+            Some(n) if n >= 1 && n <= max as u64 => n as usize,
+            _ => {
+                return Err(invalid(
+                    "max_trials",
+                    format!("must be a whole number from 1 to {max} (the server's limit); got {v}"),
+                ))
+            }
+        },
+    };
+    let text = spec_value.to_string();
+    let spec = checked_spec(&text, state).map_err(under_spec)?;
+    let limits = state.config.limits.core();
+    dlsm::calibrate::check_spec(&spec, &limits).map_err(|e| under_spec(ApiError::from(e)))?;
+    // Every trial's spec is valid: the corners of the bounds are (each factor is checked alone).
+    for (t, x) in [(theta_bounds.0, xi_bounds.0), (theta_bounds.1, xi_bounds.1)] {
+        let s = with_factors(&spec, t, x).map_err(|e| under_spec(ApiError::from(e)))?;
+        if let Err(e) = s.validate(&limits) {
+            let errs = e
+                .errors
+                .into_iter()
+                .map(|f| match f.field.as_str() {
+                    "law.theta" => FieldError {
+                        field: "bounds.theta".into(),
+                        message: f.message,
+                    },
+                    "law.xi" => FieldError {
+                        field: "bounds.xi".into(),
+                        message: f.message,
+                    },
+                    _ => FieldError {
+                        field: format!("spec.{}", f.field),
+                        message: f.message,
+                    },
+                })
+                .collect();
+            return Err(ApiError::InvalidSpec(errs));
+        }
+    }
+    let options = Options {
+        start,
+        theta_bounds,
+        xi_bounds,
+        tolerance,
+        max_trials,
+        ..d
+    };
+    Ok((text, spec, Request { targets, options }))
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct CalibrationCreated {
+    pub id: String,
+    pub status: JobStatus,
+}
+
+#[derive(Serialize, ToSchema)]
+#[allow(non_snake_case)]
+pub struct TargetsView {
+    pub peak_load_kN: f64,
+    pub cmod_at_peak_mm: f64,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct Factors {
+    pub theta: f64,
+    pub xi: f64,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct BoundsView {
+    pub theta: [f64; 2],
+    pub xi: [f64; 2],
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct OptionsView {
+    pub start: Factors,
+    pub bounds: BoundsView,
+    pub tolerance: f64,
+    pub max_trials: usize,
+}
+
+/// A calibration as the API shows it. Numbers that are not finite (the error of a failed trial)
+/// are `null`.
+#[derive(Serialize, ToSchema)]
+pub struct CalibrationView {
+    pub id: String,
+    pub status: JobStatus,
+    /// 0–1: trials done (and the running one's share) of `max_trials`; 1 once done (the search
+    /// usually ends before `max_trials`).
+    pub progress: f64,
+    /// Trials run so far.
+    pub trials_done: usize,
+    pub max_trials: usize,
+    pub created_ms: i64,
+    pub elapsed_s: Option<f64>,
+    pub error: Option<String>,
+    /// Times the calibration was started (more than 1 after a restart or a dead worker; each
+    /// start runs the search again from its start).
+    pub attempts: i64,
+    pub targets: TargetsView,
+    pub options: OptionsView,
+    /// The trial with the smallest error so far (failed trials left out), `null` before one.
+    #[schema(value_type = Object)]
+    pub best: Value,
+    /// Once done: `theta`, `xi`, `peak_load_kN`, `cmod_at_peak_mm` (of the best trial), `error`,
+    /// `converged`, `message`; `null` before.
+    #[schema(value_type = Object)]
+    pub result: Value,
+    /// Every trial so far, in order: `index`, `purpose` (`start`, `jacobian`, `step`,
+    /// `backtrack`), `theta`, `xi`, `peak_load_kN`, `cmod_at_peak_mm`, `error` (max of the two
+    /// relative log-errors), `failed`. Not in the list of calibrations.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Object>>)]
+    pub trials: Option<Vec<Value>>,
+}
+
+#[derive(Serialize, ToSchema)]
+pub struct CalibrationPage {
+    pub calibrations: Vec<CalibrationView>,
+    pub total: i64,
+    pub limit: i64,
+    pub offset: i64,
+}
+
+/// The view of a calibration's row; `with_trials` reads its trials (and result) from the store.
+async fn view(state: &AppState, j: &JobRow, with_trials: bool) -> ApiResult<CalibrationView> {
+    let request: Request = serde_json::from_str(j.request.as_deref().unwrap_or(""))
+        .map_err(|e| ApiError::Internal(format!("calibration {}: stored request: {e}", j.id)))?;
+    let parse = |t: Option<String>| -> Value {
+        t.and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or(Value::Null)
+    };
+    let mut result = match j.status.is_finished() {
+        true => parse(state.store.summary(&j.id).await?),
+        false => Value::Null,
+    };
+    // A finished search's trials are in its result; before (or when it was stopped), the
+    // trials so far are.
+    let trials = match result.as_object_mut().and_then(|m| m.remove("trials")) {
+        Some(t) => t,
+        None => parse(state.store.trials(&j.id).await?),
+    };
+    if let Some(m) = result.as_object_mut() {
+        m.remove("targets");
+    }
+    let trials: Vec<Value> = match trials {
+        Value::Array(a) => a,
+        _ => Vec::new(),
+    };
+    let best = trials
+        .iter()
+        .filter(|t| t["failed"].is_null())
+        .filter_map(|t| t["error"].as_f64().map(|e| (e, t)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, t)| t.clone())
+        .unwrap_or(Value::Null);
+    let o = &request.options;
+    Ok(CalibrationView {
+        id: j.id.clone(),
+        status: j.status,
+        progress: if j.status == JobStatus::Done {
+            1.0
+        } else {
+            j.progress
+        },
+        trials_done: trials.len(),
+        max_trials: o.max_trials,
+        created_ms: j.created_ms,
+        elapsed_s: j
+            .started_ms
+            .map(|s| (j.finished_ms.unwrap_or_else(now_ms) - s).max(0) as f64 / 1e3),
+        error: j.error.clone(),
+        attempts: j.attempts,
+        targets: TargetsView {
+            peak_load_kN: request.targets.peak_load_kN,
+            cmod_at_peak_mm: request.targets.cmod_at_peak_mm,
+        },
+        options: OptionsView {
+            start: Factors {
+                theta: o.start.0,
+                xi: o.start.1,
+            },
+            bounds: BoundsView {
+                theta: [o.theta_bounds.0, o.theta_bounds.1],
+                xi: [o.xi_bounds.0, o.xi_bounds.1],
+            },
+            tolerance: o.tolerance,
+            max_trials: o.max_trials,
+        },
+        best,
+        result,
+        trials: with_trials.then_some(trials),
+    })
+}
+
+async fn calibration_row(state: &AppState, id: &str) -> ApiResult<JobRow> {
+    let not_found = || ApiError::NotFound(format!("calibration {id}"));
+    let job = job_row(state, id).await.map_err(|e| match e {
+        ApiError::NotFound(_) => not_found(),
+        other => other,
+    })?;
+    match job.kind {
+        JobKind::Calibration => Ok(job),
+        JobKind::Run => Err(not_found()),
+    }
+}
+
+/// Start a calibration: `{"spec": {…}, "target_peak_load_kN": P, "target_cmod_at_peak_mm": C}`,
+/// optionally `start` (`{"theta", "xi"}`), `bounds` (`{"theta": [lo, hi], "xi": [lo, hi]}`),
+/// `tolerance` and `max_trials`. The spec must be a `three_point_bending` beam with the
+/// quasi-brittle law; each trial is a full run of it with other ϑ, ξ.
+#[utoipa::path(post, path = "/api/calibrations", tag = "calibrations",
+    request_body(content = Object, description = "`spec`, the two targets, optional search options",
+        content_type = "application/json"),
+    responses(
+        (status = 201, description = "Accepted and stored", body = CalibrationCreated,
+            headers(("Location" = String))),
+        (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 413, description = "Body too large", body = ErrorBody),
+        (status = 415, description = "Not `Content-Type: application/json`", body = ErrorBody),
+        (status = 422, description = "Invalid request, with the fields", body = ErrorBody),
+        (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
+pub async fn create_calibration(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+) -> ApiResult<Response> {
+    let (_, value) = json_body(&headers, body, state.config.limits.max_body_bytes)?;
+    let (spec_json, _, request) = parse_request(value, &state)?;
+    check_queue_room(&state, 1).await?;
+    let id = uuid::Uuid::new_v4().to_string();
+    let request = serde_json::to_string(&request).map_err(|e| ApiError::Internal(e.to_string()))?;
+    state
+        .store
+        .insert_jobs(&[NewJob {
+            id: id.clone(),
+            kind: JobKind::Calibration,
+            spec_json,
+            request: Some(request),
+            sweep_id: None,
+            sweep_values: None,
+        }])
+        .await?;
+    state.runner.wake.notify_one();
+    Ok((
+        StatusCode::CREATED,
+        [(header::LOCATION, format!("/api/calibrations/{id}"))],
+        Json(CalibrationCreated {
+            id,
+            status: JobStatus::Queued,
+        }),
+    )
+        .into_response())
+}
+
+/// Calibrations, newest first (without their trials).
+#[utoipa::path(get, path = "/api/calibrations", tag = "calibrations", params(PageQuery),
+    responses((status = 200, body = CalibrationPage)))]
+pub async fn list_calibrations(
+    State(state): State<AppState>,
+    Query(q): Query<PageQuery>,
+) -> ApiResult<Json<CalibrationPage>> {
+    let limit = q.limit.unwrap_or(50).clamp(1, 500);
+    let offset = q.offset.unwrap_or(0).max(0);
+    let rows = state
+        .store
+        .list_kind(JobKind::Calibration, limit, offset)
+        .await?;
+    let mut calibrations = Vec::with_capacity(rows.len());
+    for r in &rows {
+        calibrations.push(view(&state, r, false).await?);
+    }
+    Ok(Json(CalibrationPage {
+        calibrations,
+        total: state.store.count_kind(JobKind::Calibration).await?,
+        limit,
+        offset,
+    }))
+}
+
+/// A calibration: status, progress (trials done, the best so far), every trial, the result.
+#[utoipa::path(get, path = "/api/calibrations/{id}", tag = "calibrations",
+    params(("id" = String, Path)),
+    responses((status = 200, body = CalibrationView), (status = 404, body = ErrorBody)))]
+pub async fn get_calibration(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<CalibrationView>> {
+    let job = calibration_row(&state, &id).await?;
+    Ok(Json(view(&state, &job, true).await?))
+}
+
+/// Cancel a queued or running calibration (a running one within a batch of steps of its
+/// current trial); as `DELETE /api/jobs/{id}`.
+#[utoipa::path(delete, path = "/api/calibrations/{id}", tag = "calibrations",
+    params(("id" = String, Path)),
+    responses((status = 200, body = CalibrationView), (status = 404, body = ErrorBody),
+        (status = 409, description = "Already finished", body = ErrorBody)))]
+pub async fn cancel_calibration(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<CalibrationView>> {
+    let job = calibration_row(&state, &id).await?;
+    if job.status.is_finished() {
+        return Err(ApiError::Conflict(format!(
+            "calibration {id} is already {}",
+            job.status.as_str()
+        )));
+    }
+    state.store.cancel(&id).await?;
+    state.runner.live.cancel(&id);
+    let job = calibration_row(&state, &id).await?;
+    Ok(Json(view(&state, &job, true).await?))
+}
+
+/// Why a calibration stopped before its search ended.
+enum Stop {
+    Cancelled,
+    /// Given back to the queue (a graceful stop).
+    Released,
+    LeaseLost,
+    Failed(String),
+}
+
+/// Run a calibration job on the calling (non-runtime) thread: the search of
+/// [`dlsm::calibrate::calibrate`] with each trial run in batches, so that the lease is renewed,
+/// cancellation and a graceful stop are seen, and the server's step and wall-clock limits hold
+/// while a trial runs. A trial's numbers are those of [`dlsm::calibrate::measure`].
+pub(crate) fn run(
+    runner: &Runner,
+    job: &JobRow,
+    rt: &tokio::runtime::Handle,
+    tx: &watch::Sender<Published>,
+    cancel: &AtomicBool,
+) -> Result<Outcome, String> {
+    let cfg = &runner.config;
+    let store = &runner.store;
+    let lease = job.lease_owner.as_deref().unwrap_or_default();
+    let started = Instant::now();
+    let spec = Spec::from_json(&job.spec).map_err(|e| e.to_string())?;
+    let request: Request = serde_json::from_str(job.request.as_deref().unwrap_or(""))
+        .map_err(|e| format!("the stored calibration request is unreadable: {e}"))?;
+    let limits = cfg.limits.core();
+    dlsm::calibrate::check_spec(&spec, &limits).map_err(|e| e.to_string())?;
+    let max_trials = request.options.max_trials.max(1);
+
+    let stop: RefCell<Option<Stop>> = RefCell::new(None);
+    let trials: RefCell<Vec<Trial>> = RefCell::new(Vec::new());
+    let hb = Cell::new(Heartbeat::default());
+    let last_beat = Cell::new(Instant::now());
+    let publish = |h: Heartbeat| {
+        hb.set(h);
+        tx.send_replace(Published {
+            status: JobStatus::Running,
+            hb: h,
+        });
+    };
+    // After a heartbeat was stored: what its answer means.
+    let answer = |r: Result<Option<bool>, sqlx::Error>| -> Option<Stop> {
+        match r {
+            Ok(Some(true)) => Some(Stop::Cancelled),
+            Ok(Some(false)) => None,
+            Ok(None) => {
+                tracing::warn!("calibration {}: lease lost; leaving it", job.id);
+                Some(Stop::LeaseLost)
+            }
+            Err(e) => {
+                // A store hiccup: keep running, the lease has slack.
+                tracing::warn!("calibration {}: heartbeat failed: {e}", job.id);
+                None
+            }
+        }
+    };
+    // Between batches of a trial: cancellation, a graceful stop, the limits, the lease.
+    let between = |h: Heartbeat| -> Option<Stop> {
+        publish(h);
+        if cancel.load(Ordering::Relaxed) {
+            return Some(Stop::Cancelled);
+        }
+        if runner.is_stopping() {
+            match rt.block_on(store.release(&job.id, lease)) {
+                Ok(true) => tracing::info!("calibration {}: given back to the queue", job.id),
+                Ok(false) => {}
+                Err(e) => tracing::warn!("calibration {}: giving it back failed: {e}", job.id),
+            }
+            return Some(Stop::Released);
+        }
+        let elapsed = started.elapsed().as_secs_f64();
+        if elapsed > cfg.limits.max_wall_seconds {
+            return Some(Stop::Failed(format!(
+                "stopped after {elapsed:.0} s in trial {}: the server's limit is {} s for the \
+                 whole calibration; use a coarser lattice (particle_size_mm), an earlier stop \
+                 criterion or fewer trials (max_trials)",
+                trials.borrow().len(),
+                cfg.limits.max_wall_seconds
+            )));
+        }
+        if last_beat.get().elapsed() >= HEARTBEAT_EVERY {
+            last_beat.set(Instant::now());
+            return answer(rt.block_on(store.heartbeat(&job.id, lease, cfg.lease, &h)));
+        }
+        None
+    };
+    // One trial: `dlsm::calibrate::measure`, in batches.
+    let mut eval = |theta: f64, xi: f64| -> Result<(f64, f64), String> {
+        if stop.borrow().is_some() {
+            return Err("the calibration was stopped".into());
+        }
+        let s = with_factors(&spec, theta, xi).map_err(|e| e.to_string())?;
+        let mut sim =
+            Simulation::new(&s, &limits, cfg.threads_per_job).map_err(|e| e.to_string())?;
+        let done = trials.borrow().len() as f64;
+        loop {
+            sim.advance(BATCH_STEPS);
+            if !sim.is_running() {
+                break;
+            }
+            let h = Heartbeat {
+                step: sim.state.step,
+                progress: ((done + sim.progress()) / max_trials as f64).min(0.999),
+                ..Heartbeat::default()
+            };
+            let why = if sim.state.step >= cfg.limits.max_steps {
+                Some(Stop::Failed(format!(
+                    "trial {done} (ϑ = {theta}, ξ = {xi}) stopped at step {}: the server's limit \
+                     is {} steps per run; set stop.max_steps (or an earlier stop criterion) \
+                     within it",
+                    sim.state.step, cfg.limits.max_steps
+                )))
+            } else {
+                between(h)
+            };
+            if let Some(why) = why {
+                *stop.borrow_mut() = Some(why);
+                return Err("the calibration was stopped".into());
+            }
+        }
+        if let Some(e) = sim.summary().error {
+            return Err(e);
+        }
+        let load = sim.curve().column(col::LOAD).ok_or("no load column")?;
+        let cmod = sim.curve().column(col::CMOD).ok_or("no CMOD column")?;
+        peak_of(&load, &cmod).ok_or_else(|| "the run recorded no positive load".to_string())
+    };
+    // After each trial: the trials so far into the store (which renews the lease too).
+    let mut progress = |t: &Trial| {
+        trials.borrow_mut().push(t.clone());
+        if stop.borrow().is_some() {
+            return;
+        }
+        let h = Heartbeat {
+            step: hb.get().step,
+            progress: (trials.borrow().len() as f64 / max_trials as f64).min(0.999),
+            ..Heartbeat::default()
+        };
+        publish(h);
+        let text = serde_json::to_string(&*trials.borrow()).unwrap_or_else(|_| "[]".into());
+        last_beat.set(Instant::now());
+        let why = answer(rt.block_on(store.record_trials(&job.id, lease, cfg.lease, &h, &text)));
+        if let Some(why) = why {
+            *stop.borrow_mut() = Some(why);
+        }
+    };
+    let cal: Calibration = search(&mut eval, request.targets, &request.options, &mut progress);
+    let mut h = hb.get();
+    match stop.into_inner() {
+        Some(Stop::Cancelled) => Ok((
+            JobStatus::Cancelled,
+            h,
+            None,
+            None,
+            Some("cancelled".into()),
+        )),
+        Some(Stop::Released) => Ok((JobStatus::Queued, h, None, None, None)),
+        Some(Stop::LeaseLost) => Ok((JobStatus::Running, h, None, None, None)),
+        Some(Stop::Failed(e)) => Ok((JobStatus::Failed, h, None, None, Some(e))),
+        None => {
+            h.progress = 1.0;
+            let summary = serde_json::to_string_pretty(&cal).map_err(|e| e.to_string())?;
+            // Without one successful trial there is no answer: the job failed (its trials say why).
+            let (status, error) = if cal.theta.is_finite() {
+                (JobStatus::Done, None)
+            } else {
+                let why = cal
+                    .trials
+                    .iter()
+                    .find_map(|t| t.failed.clone())
+                    .unwrap_or_default();
+                (JobStatus::Failed, Some(format!("{}: {why}", cal.message)))
+            };
+            Ok((status, h, Some(summary), None, error))
+        }
+    }
+}
