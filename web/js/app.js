@@ -670,6 +670,13 @@ function renderJobs(jobs) {
     const li = document.createElement('li');
     const when = j.created_ms ? new Date(j.created_ms).toLocaleTimeString() : '';
     const pct = j.status === 'running' && j.progress != null ? ` ${Math.round(100 * j.progress)}%` : '';
+    if (j.kind === 'calibration') {
+      // A calibration has no frames or stream of its own: its trials and result are JSON.
+      li.innerHTML = `<span class="name" title="${j.id}">calibration ${String(j.id).slice(0, 8)} · ${when}</span>` +
+        `<span class="meta">${j.status}${pct}</span> <a class="small" href="/api/calibrations/${j.id}">result</a>`;
+      ul.appendChild(li);
+      continue;
+    }
     const vtk = j.status === 'done' ? ` <a class="small" href="/api/jobs/${j.id}/vtk.zip" download>VTK</a>` : '';
     li.innerHTML = `<span class="name" title="${j.id}">job ${String(j.id).slice(0, 8)} · ${when}</span>` +
       `<span class="meta">${j.status}${pct}</span>${vtk}<button class="small">${j.status === 'running' || j.status === 'queued' ? 'watch' : 'replay'}</button>`;
