@@ -4,7 +4,7 @@
 use crate::kernel::{StepParams, StepReport, Stepper};
 use crate::model::State;
 use crate::scenario::{build, Built};
-use crate::spec::{Limits, Spec};
+use crate::spec::{Limits, ShearForce, Spec};
 
 /// A square quasi-brittle C40 block (D = 1 mm) with Weibull bonds (m = 6) of about `bonds`
 /// bonds, in a strained, moving state: a homogeneous stretch, a shear ripple and a velocity field.
@@ -18,6 +18,16 @@ pub struct BenchCase {
 
 impl BenchCase {
     pub fn new(bonds: usize, threads: usize) -> Result<BenchCase, String> {
+        Self::with_shear_force(bonds, threads, ShearForce::default())
+    }
+
+    /// As [`BenchCase::new`] with the given shear-spring force (the published one is one fused
+    /// sweep per step, the variational one two).
+    pub fn with_shear_force(
+        bonds: usize,
+        threads: usize,
+        shear_force: ShearForce,
+    ) -> Result<BenchCase, String> {
         let d_mm = 1.0;
         let h = d_mm * 3f64.sqrt() / 2.0;
         let side = ((bonds as f64 / 3.0) * d_mm * h).sqrt().max(10.0);
@@ -27,6 +37,7 @@ impl BenchCase {
             "particle_size_mm": d_mm,
             "heterogeneity": {"weibull_m": 6.0},
             "loading": {"control": "constant", "ramp_steps": 1},
+            "solver": {"shear_force": shear_force},
         }))
         .map_err(|e| e.to_string())?;
         spec.validate(&Limits {

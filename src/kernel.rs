@@ -36,7 +36,7 @@ macro_rules! wide {
 
 // After `wide!`, which it uses.
 mod variational;
-use variational::{run_chunk_forces, run_chunk_shear};
+use variational::{run_chunk_variational, VarRows};
 
 /// The cluster mask of a particle with all six neighbours.
 const FULL_CLUSTER: u8 = 63;
@@ -345,10 +345,8 @@ struct Scratch {
     s_next: Vec<f64>,
     f_prev: Vec<f64>,
     f_cur: Vec<f64>,
-    /// With variational shear: the shear tensors S of a row's bonds and of the row below
-    /// (layout [dir][comp][i]).
-    t_cur: Vec<f64>,
-    t_prev: Vec<f64>,
+    /// The row buffers of the variational step (empty for the published one).
+    var: VarRows,
     halo: Vec<f32>,
     events: Vec<BondEvent>,
     tmp: RowTmp,
@@ -364,10 +362,8 @@ struct RowTmp {
 
 impl Scratch {
     fn new(nx: usize, variational: bool) -> Scratch {
-        let nt = if variational { 9 * nx } else { 0 };
         Scratch {
-            t_cur: vec![0.0; nt],
-            t_prev: vec![0.0; nt],
+            var: VarRows::new(if variational { nx } else { 0 }),
             s_cur: vec![0.0; 3 * nx],
             s_next: vec![0.0; 3 * nx],
             f_prev: vec![0.0; 6 * nx],
@@ -393,9 +389,6 @@ struct Shared<'a> {
     mask: &'a [u8],
     p: StepParams,
     shear_damage: bool,
-    /// Sweep 2 of the variational step: the damage and T after sweep 1 (empty otherwise).
-    damage: &'a [f32],
-    tens: [&'a [f64]; 3],
     /// First boundary-condition slot of each row (`Model::row_slot_start`).
     row_slot: &'a [usize],
     /// Which build of the passes runs.
@@ -411,8 +404,6 @@ struct ChunkMut<'a> {
     vx: &'a mut [f64],
     vy: &'a mut [f64],
     dmg: [&'a mut [f32]; 3],
-    /// Sweep 1 of the variational step: T of the chunk's rows (empty otherwise).
-    tens: [&'a mut [f64]; 3],
     bcf: &'a mut [[f64; 2]],
     slot0: usize,
     rows: &'a mut [RowSums],
@@ -674,6 +665,11 @@ mod wide {
                 fy: &mut [f64],
             ) {
                 super::super::variational::force_pass(c, n, wi, wj, us, ut, dk, ti, tj, fx, fy)
+            }
+
+            $(#[$attr])*
+            pub fn tensor_sum_wide(s: [&[f64]; 6], t: &mut [f64]) {
+                super::super::variational::tensor_sum(s, t)
             }
 
             /// Cluster strain of a row window with the full cluster's weights.
@@ -1097,7 +1093,6 @@ struct Parts<'a> {
     vx: &'a mut [f64],
     vy: &'a mut [f64],
     dmg: [&'a mut [f32]; 3],
-    tens: [&'a mut [f64]; 3],
     rows: &'a mut [RowSums],
     bcf: &'a mut [[f64; 2]],
     scratch: &'a mut [Scratch],
@@ -1126,10 +1121,6 @@ fn chunk_work<'a>(
     let mut d0 = rows_or_empty(d0, bounds, nx).into_iter();
     let mut d1 = rows_or_empty(d1, bounds, nx).into_iter();
     let mut d2 = rows_or_empty(d2, bounds, nx).into_iter();
-    let [t0, t1, t2] = p.tens;
-    let mut t0 = rows_or_empty(t0, bounds, nx).into_iter();
-    let mut t1 = rows_or_empty(t1, bounds, nx).into_iter();
-    let mut t2 = rows_or_empty(t2, bounds, nx).into_iter();
     let mut rows = split_rows(p.rows, bounds, 1).into_iter();
     let mut bcf = rows_or_empty(p.bcf, slot_bounds, 1).into_iter();
     let mut scratch = p.scratch.iter_mut();
@@ -1144,7 +1135,6 @@ fn chunk_work<'a>(
             vx: vx.next().unwrap(),
             vy: vy.next().unwrap(),
             dmg: [d0.next().unwrap(), d1.next().unwrap(), d2.next().unwrap()],
-            tens: [t0.next().unwrap(), t1.next().unwrap(), t2.next().unwrap()],
             bcf: bcf.next().unwrap(),
             slot0: slot_bounds[c].0,
             rows: rows.next().unwrap(),
@@ -1190,9 +1180,9 @@ pub struct Stepper {
     row_slot: Vec<usize>,
     /// The build of the passes that runs: the widest the CPU has unless told otherwise.
     simd: Simd,
-    /// Variational shear springs: T (xx, yy, xy) per site, written by sweep 1 of a step.
+    /// Variational shear springs (`ShearForce::Variational`): the fused pipeline of
+    /// `variational.rs` instead of `run_chunk`.
     variational: bool,
-    tens: [Vec<f64>; 3],
     #[cfg(feature = "parallel")]
     workers: Option<crate::workers::Workers>,
 }
@@ -1276,7 +1266,6 @@ impl Stepper {
         #[cfg(not(feature = "parallel"))]
         let _ = threads;
         let variational = model.shear_force == ShearForce::Variational;
-        let nt = if variational { lat.sites() } else { 0 };
         Stepper {
             classes: kernel_classes(model),
             shear_damage: model.classes.iter().any(|c| !c.shear.is_elastic()),
@@ -1285,7 +1274,6 @@ impl Stepper {
                 .map(|_| Scratch::new(lat.nx, variational))
                 .collect(),
             variational,
-            tens: std::array::from_fn(|_| vec![0.0; nt]),
             chunks: bounds,
             ux2: vec![0.0; lat.sites()],
             uy2: vec![0.0; lat.sites()],
@@ -1319,11 +1307,9 @@ impl Stepper {
                 .scratch
                 .iter()
                 .map(|s| {
-                    (s.s_cur.len() * 2 + s.f_cur.len() * 2 + s.t_cur.len() * 2) * 8
-                        + s.halo.len() * 4
+                    (s.s_cur.len() * 2 + s.f_cur.len() * 2) * 8 + s.halo.len() * 4 + s.var.bytes()
                 })
                 .sum::<usize>()
-            + self.tens.iter().map(|t| t.len() * 8).sum::<usize>()
     }
 
     /// Advance the state by one time step.
@@ -1336,13 +1322,25 @@ impl Stepper {
             *r = RowSums::default();
         }
         // Halo copies of the damage of each chunk's row below, taken before anyone writes.
-        for (c, &(r0, _)) in self.chunks.iter().enumerate() {
-            let h = &mut self.scratch[c].halo;
+        let copy_row = |h: &mut [f32], row: usize| {
             for k in 0..3 {
-                let a = k * ns + (r0 - 1) * nx;
+                let a = k * ns + row * nx;
                 h[k * nx..(k + 1) * nx].copy_from_slice(&st.damage[a..a + nx]);
             }
-            self.scratch[c].events.clear();
+        };
+        for (c, &(r0, r1)) in self.chunks.iter().enumerate() {
+            let sc = &mut self.scratch[c];
+            if self.variational {
+                // The variational pipeline also recomputes row r0 − 2 and the row above.
+                if r0 >= 2 {
+                    copy_row(&mut sc.var.below2, r0 - 2);
+                }
+                copy_row(&mut sc.var.below1, r0 - 1);
+                copy_row(&mut sc.var.above, r1);
+            } else {
+                copy_row(&mut sc.halo, r0 - 1);
+            }
+            sc.events.clear();
         }
         let sh = Shared {
             model,
@@ -1352,8 +1350,6 @@ impl Stepper {
             mask: &st.mask,
             p,
             shear_damage: self.shear_damage,
-            damage: &[],
-            tens: [&[], &[], &[]],
             row_slot: &self.row_slot,
             simd: self.simd,
         };
@@ -1369,69 +1365,27 @@ impl Stepper {
         let (dm0, rest) = st.damage.split_at_mut(ns);
         let (dm1, dm2) = rest.split_at_mut(ns);
         let dmg = [dm0, dm1, dm2];
+        let mut work = chunk_work(
+            bounds,
+            nx,
+            &slot_bounds,
+            Parts {
+                ux2: &mut self.ux2,
+                uy2: &mut self.uy2,
+                vx: &mut st.vx,
+                vy: &mut st.vy,
+                dmg,
+                rows: &mut self.rows,
+                bcf: &mut report.bc_force,
+                scratch: &mut self.scratch,
+            },
+        );
         if self.variational {
-            // Sweep 1: damage and T; the velocities and positions are not touched.
-            let [t0, t1, t2] = &mut self.tens;
-            let mut work = chunk_work(
-                bounds,
-                nx,
-                &slot_bounds,
-                Parts {
-                    ux2: &mut [],
-                    uy2: &mut [],
-                    vx: &mut [],
-                    vy: &mut [],
-                    dmg,
-                    tens: [t0, t1, t2],
-                    rows: &mut self.rows,
-                    bcf: &mut [],
-                    scratch: &mut self.scratch,
-                },
-            );
-            run_chunks(workers, &mut work, |c| run_chunk_shear(&sh, c));
-            drop(work);
-            // Sweep 2: forces, integration.
-            let sh2 = Shared {
-                damage: &st.damage,
-                tens: [&self.tens[0], &self.tens[1], &self.tens[2]],
-                ..sh
-            };
-            let mut work = chunk_work(
-                bounds,
-                nx,
-                &slot_bounds,
-                Parts {
-                    ux2: &mut self.ux2,
-                    uy2: &mut self.uy2,
-                    vx: &mut st.vx,
-                    vy: &mut st.vy,
-                    dmg: [&mut [], &mut [], &mut []],
-                    tens: [&mut [], &mut [], &mut []],
-                    rows: &mut self.rows,
-                    bcf: &mut report.bc_force,
-                    scratch: &mut self.scratch,
-                },
-            );
-            run_chunks(workers, &mut work, |c| run_chunk_forces(&sh2, c));
+            run_chunks(workers, &mut work, |c| run_chunk_variational(&sh, c));
         } else {
-            let mut work = chunk_work(
-                bounds,
-                nx,
-                &slot_bounds,
-                Parts {
-                    ux2: &mut self.ux2,
-                    uy2: &mut self.uy2,
-                    vx: &mut st.vx,
-                    vy: &mut st.vy,
-                    dmg,
-                    tens: [&mut [], &mut [], &mut []],
-                    rows: &mut self.rows,
-                    bcf: &mut report.bc_force,
-                    scratch: &mut self.scratch,
-                },
-            );
             run_chunks(workers, &mut work, |c| run_chunk(&sh, c));
         }
+        drop(work);
         std::mem::swap(&mut st.ux, &mut self.ux2);
         std::mem::swap(&mut st.uy, &mut self.uy2);
         let mut total = RowSums::default();

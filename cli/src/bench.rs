@@ -25,6 +25,10 @@ pub struct BenchArgs {
     /// this CPU has; a wider one than it has falls back).
     #[arg(long, value_parser = ["portable", "avx2", "avx512"])]
     simd: Option<String>,
+    /// Shear-spring force: variational (the default, two sweeps per step) or published (the
+    /// paper's, one fused sweep).
+    #[arg(long, default_value = "variational", value_parser = ["variational", "published"])]
+    shear_force: String,
     /// Time the C20 beam (D = 2 mm, ϑ = 1.5, ξ = 0.5) to CMOD = 0.3 mm end to end instead.
     #[arg(long)]
     beam: bool,
@@ -40,7 +44,12 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     if a.beam {
         return beam(&a);
     }
-    let mut case = BenchCase::new(a.bonds, a.threads).map_err(|e| anyhow::anyhow!(e))?;
+    let shear_force = match a.shear_force.as_str() {
+        "published" => dlsm::spec::ShearForce::Published,
+        _ => dlsm::spec::ShearForce::Variational,
+    };
+    let mut case = BenchCase::with_shear_force(a.bonds, a.threads, shear_force)
+        .map_err(|e| anyhow::anyhow!(e))?;
     case.stepper.set_simd(match a.simd.as_deref() {
         Some("portable") => Simd::Portable,
         Some("avx2") => Simd::Avx2,

@@ -1,99 +1,191 @@
-//! The step with variational shear springs (`ShearForce::Variational`), in two sweeps.
+//! The step with variational shear springs (`ShearForce::Variational`), fused into one sweep.
 //!
 //! The shear energy Φ_s = Σ_b ½ (1 − D) k_s |u_s|² depends on the displacements through the
 //! cluster strains, so its force −∂Φ_s/∂u reaches every member of both ends' clusters. Written per
 //! neighbour pair it is still one antisymmetric force per bond (`variational_force`), but it needs
 //! the tensor T = ½ Σ S of the particles at both ends, and T of a row needs the bonds of the row
-//! below. Sweep 1 (strain, bond law, damage, energy, T) writes T for every particle; after a
-//! barrier, sweep 2 (bond forces from T, gather, integrate) reads it. A chunk's first row needs the
-//! row below it in each sweep: recomputed as a halo, from a copy of its damage taken before the step.
+//! below. So the pipeline of the published step gets one more row of lead: to move row j, the
+//! sweep takes the strain of row j + 2, the bond law, damage and S of row j + 1, T of row j + 1,
+//! then the forces of row j's bonds from T of rows j and j + 1. Only row buffers are kept. A chunk
+//! recomputes the two rows below it and the one above it as halos, from copies of their damage
+//! taken before the step (their owners update the originals meanwhile).
 
 use super::*;
 
-/// Sweep 1 for the rows of one chunk: S of every bond, damage, strain and damage energy, T.
-pub(super) fn run_chunk_shear(sh: &Shared, c: &mut ChunkMut) {
-    let nx = sh.model.lattice.nx;
-    let r0 = c.r0;
-    {
-        let sc = &mut *c.scratch;
-        strain_row(sh, r0 - 1, &mut sc.s_next);
-        strain_row(sh, r0, &mut sc.s_cur);
-        let (h0, rest) = sc.halo.split_at_mut(nx);
-        let (h1, h2) = rest.split_at_mut(nx);
-        shear_row(
-            sh,
-            r0 - 1,
-            1,
-            &sc.s_next,
-            &sc.s_cur,
-            [h0, h1, h2],
-            &mut sc.t_prev,
-            &mut sc.tmp,
-            None,
-        );
+/// Row buffers of the variational sweep (each `Scratch` has one).
+pub(super) struct VarRows {
+    /// Strain of two rows, S of two rows (layout [dir][comp][i], 9 nx), T of two rows (3 nx).
+    s_a: Vec<f64>,
+    s_b: Vec<f64>,
+    sh_prev: Vec<f64>,
+    sh_cur: Vec<f64>,
+    t_cur: Vec<f64>,
+    t_next: Vec<f64>,
+    /// Damage copies of rows r0 − 2, r0 − 1 (below) and r1 (above), 3 nx each.
+    pub(super) below2: Vec<f32>,
+    pub(super) below1: Vec<f32>,
+    pub(super) above: Vec<f32>,
+}
+
+impl VarRows {
+    pub(super) fn new(nx: usize) -> VarRows {
+        VarRows {
+            s_a: vec![0.0; 3 * nx],
+            s_b: vec![0.0; 3 * nx],
+            sh_prev: vec![0.0; 9 * nx],
+            sh_cur: vec![0.0; 9 * nx],
+            t_cur: vec![0.0; 3 * nx],
+            t_next: vec![0.0; 3 * nx],
+            below2: vec![0.0; 3 * nx],
+            below1: vec![0.0; 3 * nx],
+            above: vec![0.0; 3 * nx],
+        }
     }
-    for j in r0..c.r1 {
-        let l0 = (j - r0) * nx;
-        let sc = &mut *c.scratch;
-        strain_row(sh, j + 1, &mut sc.s_next);
-        let [d0, d1, d2] = &mut c.dmg;
-        let dm = [
-            &mut d0[l0..l0 + nx],
-            &mut d1[l0..l0 + nx],
-            &mut d2[l0..l0 + nx],
-        ];
-        shear_row(
-            sh,
-            j,
-            0,
-            &sc.s_cur,
-            &sc.s_next,
-            dm,
-            &mut sc.t_cur,
-            &mut sc.tmp,
-            Some((&mut c.rows[j - r0], &mut sc.events)),
-        );
-        let [t0, t1, t2] = &mut c.tens;
-        tensor_row(
-            sh,
-            j,
-            &sc.t_cur,
-            &sc.t_prev,
-            [
-                &mut t0[l0..l0 + nx],
-                &mut t1[l0..l0 + nx],
-                &mut t2[l0..l0 + nx],
-            ],
-        );
-        std::mem::swap(&mut sc.t_cur, &mut sc.t_prev);
-        std::mem::swap(&mut sc.s_cur, &mut sc.s_next);
+
+    pub(super) fn bytes(&self) -> usize {
+        (self.s_a.len() * 2 + self.sh_cur.len() * 2 + self.t_cur.len() * 2) * 8
+            + (self.below2.len() * 3) * 4
     }
 }
 
-/// Sweep 2 for the rows of one chunk: bond forces from T, then the row pass of the published step.
-pub(super) fn run_chunk_forces(sh: &Shared, c: &mut ChunkMut) {
-    let r0 = c.r0;
+fn split3<T>(v: &mut [T], nx: usize) -> [&mut [T]; 3] {
+    let (a, rest) = v.split_at_mut(nx);
+    let (b, c) = rest.split_at_mut(nx);
+    [a, b, &mut c[..nx]]
+}
+
+fn view3<T>(v: &[T], nx: usize) -> [&[T]; 3] {
+    [&v[..nx], &v[nx..2 * nx], &v[2 * nx..3 * nx]]
+}
+
+/// The rows of one chunk through the fused variational pipeline.
+pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
+    let nx = sh.model.lattice.nx;
+    let (r0, r1) = (c.r0, c.r1);
+    let mut sc = std::mem::replace(&mut c.scratch.var, VarRows::new(0));
+    // Prologue: S of rows r0 − 2 (NE, NW: they reach row r0 − 1) and r0 − 1, T of rows r0 − 1
+    // and r0, and the forces of row r0 − 1's NE and NW bonds pulling on row r0.
+    if r0 >= 2 {
+        strain_row(sh, r0 - 2, &mut sc.s_a);
+        strain_row(sh, r0 - 1, &mut sc.s_b);
+        shear_row(
+            sh,
+            r0 - 2,
+            1,
+            &sc.s_a,
+            &sc.s_b,
+            split3(&mut sc.below2, nx),
+            &mut sc.sh_prev,
+            &mut c.scratch.tmp,
+            None,
+        );
+    } else {
+        strain_row(sh, r0 - 1, &mut sc.s_b);
+        sc.sh_prev.fill(0.0);
+    }
+    strain_row(sh, r0, &mut sc.s_a);
+    shear_row(
+        sh,
+        r0 - 1,
+        0,
+        &sc.s_b,
+        &sc.s_a,
+        split3(&mut sc.below1, nx),
+        &mut sc.sh_cur,
+        &mut c.scratch.tmp,
+        None,
+    );
+    tensor_row(sh, r0 - 1, &sc.sh_cur, &sc.sh_prev, &mut sc.t_cur);
+    std::mem::swap(&mut sc.sh_prev, &mut sc.sh_cur);
+    // Now s_a = strain of row r0, sh_prev = S of row r0 − 1, t_cur = T of row r0 − 1.
+    strain_row(sh, r0 + 1, &mut sc.s_b);
     {
-        let sc = &mut *c.scratch;
-        force_row(sh, r0 - 1, 1, &mut sc.f_prev);
+        let l0 = 0;
+        let [d0, d1, d2] = &mut c.dmg;
+        shear_row(
+            sh,
+            r0,
+            0,
+            &sc.s_a,
+            &sc.s_b,
+            [
+                &mut d0[l0..l0 + nx],
+                &mut d1[l0..l0 + nx],
+                &mut d2[l0..l0 + nx],
+            ],
+            &mut sc.sh_cur,
+            &mut c.scratch.tmp,
+            Some((&mut c.rows[0], &mut c.scratch.events)),
+        );
     }
-    for j in r0..c.r1 {
-        {
-            let sc = &mut *c.scratch;
-            force_row(sh, j, 0, &mut sc.f_cur);
+    tensor_row(sh, r0, &sc.sh_cur, &sc.sh_prev, &mut sc.t_next);
+    force_row(
+        sh,
+        r0 - 1,
+        1,
+        view3(&sc.below1, nx),
+        &sc.t_cur,
+        &sc.t_next,
+        &mut c.scratch.f_prev,
+    );
+    std::mem::swap(&mut sc.sh_prev, &mut sc.sh_cur);
+    std::mem::swap(&mut sc.t_cur, &mut sc.t_next);
+    // s_b = strain of row r0 + 1 (the next row's "current"), sh_prev = S of row r0, t_cur = T of
+    // row r0.
+    std::mem::swap(&mut sc.s_a, &mut sc.s_b);
+    for j in r0..r1 {
+        // s_a: strain of row j + 1; the bond law of row j + 1 needs row j + 2's too.
+        strain_row(sh, j + 2, &mut sc.s_b);
+        if j + 1 < r1 {
+            let l1 = (j + 1 - r0) * nx;
+            let [d0, d1, d2] = &mut c.dmg;
+            shear_row(
+                sh,
+                j + 1,
+                0,
+                &sc.s_a,
+                &sc.s_b,
+                [
+                    &mut d0[l1..l1 + nx],
+                    &mut d1[l1..l1 + nx],
+                    &mut d2[l1..l1 + nx],
+                ],
+                &mut sc.sh_cur,
+                &mut c.scratch.tmp,
+                Some((&mut c.rows[j + 1 - r0], &mut c.scratch.events)),
+            );
+        } else {
+            shear_row(
+                sh,
+                j + 1,
+                0,
+                &sc.s_a,
+                &sc.s_b,
+                split3(&mut sc.above, nx),
+                &mut sc.sh_cur,
+                &mut c.scratch.tmp,
+                None,
+            );
         }
-        let (f_cur, f_prev) = {
-            let sc = &mut *c.scratch;
-            (
-                std::mem::take(&mut sc.f_cur),
-                std::mem::take(&mut sc.f_prev),
-            )
-        };
+        tensor_row(sh, j + 1, &sc.sh_cur, &sc.sh_prev, &mut sc.t_next);
+        let l0 = (j - r0) * nx;
+        {
+            let [d0, d1, d2] = &c.dmg;
+            let dm = [&d0[l0..l0 + nx], &d1[l0..l0 + nx], &d2[l0..l0 + nx]];
+            force_row(sh, j, 0, dm, &sc.t_cur, &sc.t_next, &mut c.scratch.f_cur);
+        }
+        let (f_cur, f_prev) = (
+            std::mem::take(&mut c.scratch.f_cur),
+            std::mem::take(&mut c.scratch.f_prev),
+        );
         integrate_row(sh, j, &f_cur, &f_prev, c);
-        let sc = &mut *c.scratch;
-        sc.f_prev = f_cur;
-        sc.f_cur = f_prev;
+        c.scratch.f_prev = f_cur;
+        c.scratch.f_cur = f_prev;
+        std::mem::swap(&mut sc.sh_prev, &mut sc.sh_cur);
+        std::mem::swap(&mut sc.t_cur, &mut sc.t_next);
+        std::mem::swap(&mut sc.s_a, &mut sc.s_b);
     }
+    c.scratch.var = sc;
 }
 
 /// The bonds of one class over a row window, branch-free, as if no damage grew: shear tensor S
@@ -258,27 +350,39 @@ fn shear_row(
     }
 }
 
-/// T = ½ ΣS over the six bonds of each particle of row j, in the gather order of `integrate_row`
-/// (E, W's E, NE, NW, SW's NE, SE's NW). `s_cur` holds S of row j's bonds, `s_prev` of row j − 1.
-fn tensor_row(sh: &Shared, j: usize, s_cur: &[f64], s_prev: &[f64], t: [&mut [f64]; 3]) {
+/// T = ½ ΣS over the six bonds of each particle of row j into `t` (layout [comp][i], 3 nx), in
+/// the gather order of `integrate_row` (E, W's E, NE, NW, SW's NE, SE's NW). `s_cur` holds S of
+/// row j's bonds, `s_prev` of row j − 1's. The padding columns stay zero.
+fn tensor_row(sh: &Shared, j: usize, s_cur: &[f64], s_prev: &[f64], t: &mut [f64]) {
     let lat = &sh.model.lattice;
     let nx = lat.nx;
     if j == 0 || j + 1 >= lat.ny {
+        t.fill(0.0);
         return;
     }
     let (sw, se) = if j % 2 == 1 { (1usize, 2usize) } else { (0, 1) };
     let n = nx - 2;
-    for (c, tc) in t.into_iter().enumerate() {
+    for (c, tc) in t.chunks_exact_mut(nx).enumerate() {
         let e = window(s_cur, c * nx + 1, n);
         let w = window(s_cur, c * nx, n);
         let ne = window(s_cur, (3 + c) * nx + 1, n);
         let nw = window(s_cur, (6 + c) * nx + 1, n);
         let pne = window(s_prev, (3 + c) * nx + sw, n);
         let pnw = window(s_prev, (6 + c) * nx + se, n);
-        let tc = &mut tc[1..1 + n];
-        for i in 0..n {
-            tc[i] = 0.5 * (((((e[i] + w[i]) + ne[i]) + nw[i]) + pne[i]) + pnw[i]);
-        }
+        wide!(
+            sh.simd,
+            tensor_sum_wide([e, w, ne, nw, pne, pnw], &mut tc[1..1 + n])
+        );
+    }
+}
+
+/// T = ½ (((((S_E + S_W) + S_NE) + S_NW) + S_SW) + S_SE) of one component over a row.
+#[inline(always)]
+pub(crate) fn tensor_sum(s: [&[f64]; 6], t: &mut [f64]) {
+    let n = t.len();
+    let [e, w, ne, nw, pne, pnw] = s.map(|v| &v[..n]);
+    for i in 0..n {
+        t[i] = 0.5 * (((((e[i] + w[i]) + ne[i]) + nw[i]) + pne[i]) + pnw[i]);
     }
 }
 
@@ -323,8 +427,16 @@ pub(crate) fn force_pass(
 }
 
 /// Forces of the bonds owned by row j (directions `k0..3`) into `out` (layout [dir][comp][i]),
-/// from the damage and T of sweep 1.
-fn force_row(sh: &Shared, j: usize, k0: usize, out: &mut [f64]) {
+/// from the row's updated damage `dmg` (per direction, nx each) and T of rows j and j + 1.
+fn force_row(
+    sh: &Shared,
+    j: usize,
+    k0: usize,
+    dmg: [&[f32]; 3],
+    t_row: &[f64],
+    t_next: &[f64],
+    out: &mut [f64],
+) {
     let m = sh.model;
     let lat = &m.lattice;
     let nx = lat.nx;
@@ -344,7 +456,6 @@ fn force_row(sh: &Shared, j: usize, k0: usize, out: &mut [f64]) {
     let n_real = nx - 2;
     let r0 = j * nx + 1;
     let all_full = u64::from_ne_bytes([FULL_CLUSTER; 8]);
-    let t = sh.tens;
     for k in k0..3 {
         let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
         let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
@@ -352,9 +463,15 @@ fn force_row(sh: &Shared, j: usize, k0: usize, out: &mut [f64]) {
         let b0 = k * ns + r0;
         let us = [window(sh.ux, r0, n_real), window(sh.uy, r0, n_real)];
         let ut = [window(sh.ux, t0, n_real), window(sh.uy, t0, n_real)];
-        let ti: [&[f64]; 3] = std::array::from_fn(|c| window(t[c], r0, n_real));
-        let tj: [&[f64]; 3] = std::array::from_fn(|c| window(t[c], t0, n_real));
-        let dk = &sh.damage[b0..b0 + n_real];
+        // The far end's T: the same row one column on for E, the next row for NE and NW.
+        let (t_far, col) = if k == 0 {
+            (t_row, 2usize)
+        } else {
+            (t_next, (1 + off[k] - nx as isize) as usize)
+        };
+        let ti: [&[f64]; 3] = std::array::from_fn(|c| window(t_row, c * nx + 1, n_real));
+        let tj: [&[f64]; 3] = std::array::from_fn(|c| window(t_far, c * nx + col, n_real));
+        let dk = &dmg[k][1..1 + n_real];
         let cls = &m.bond_class[b0..b0 + n_real];
         let n = DIRS[k];
         for_runs(cls, |a, b, class| {
