@@ -672,17 +672,21 @@ fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
     let lat = model.lattice.clone();
     let v = t.load_velocity_mm_s * mm;
     let pad = t.pad_half_angle_deg.to_radians();
+    let support = t
+        .support_half_angle_deg
+        .unwrap_or(t.pad_half_angle_deg)
+        .to_radians();
     let polar = |s: usize| {
         let p = lat.position(s);
         let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
         ((dx * dx + dy * dy).sqrt(), libm::atan2(dy, dx))
     };
     let outer = |s: usize| polar(s).0 > ro - 1.01 * d;
-    let in_pad = |s: usize, centre: f64| {
+    let in_arc = |s: usize, centre: f64, half: f64| {
         let a = polar(s).1;
         let diff = (a - centre + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
             - std::f64::consts::PI;
-        diff.abs() <= pad
+        diff.abs() <= half
     };
     let half_pi = std::f64::consts::FRAC_PI_2;
     let invert = nearest_in(&lat, [c[0], c[1] - ro], |_| true).unwrap();
@@ -703,16 +707,16 @@ fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
     model.set_bcs(rules, |s| {
         if s == invert {
             Some(2)
-        } else if outer(s) && in_pad(s, half_pi) {
+        } else if outer(s) && in_arc(s, half_pi, pad) {
             Some(0)
-        } else if outer(s) && in_pad(s, -half_pi) {
+        } else if outer(s) && in_arc(s, -half_pi, support) {
             Some(1)
         } else {
             None
         }
     });
     let load = slots_with_rule(&model, 0);
-    let support = slots_where(&model, |_, r| r >= 1);
+    let supports = slots_where(&model, |_, r| r >= 1);
     let width = 2.0 * ro * libm::sin(pad);
     let probes = Probes {
         applied: SlotSet {
@@ -721,7 +725,7 @@ fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
             sign: 1.0,
         },
         reaction: SlotSet {
-            slots: support,
+            slots: supports,
             axis: 1,
             sign: -1.0,
         },

@@ -143,8 +143,11 @@ pub struct LiningTestSpec {
     /// Out-of-plane length of the lining segment (mm).
     pub thickness_mm: f64,
     pub load_velocity_mm_s: f64,
-    /// Half-angle of the loading pad at the crown and of the support at the invert (degrees).
+    /// Half-angle of the loading pad at the crown (degrees).
     pub pad_half_angle_deg: f64,
+    /// Half-angle of the support at the invert (degrees); default: the pad's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub support_half_angle_deg: Option<f64>,
 }
 
 impl Default for LiningTestSpec {
@@ -155,6 +158,7 @@ impl Default for LiningTestSpec {
             thickness_mm: 1000.0,
             load_velocity_mm_s: 5.0,
             pad_half_angle_deg: 8.0,
+            support_half_angle_deg: None,
         }
     }
 }
@@ -599,6 +603,16 @@ impl Spec {
             let path = e.path().to_string();
             let inner = e.into_inner();
             let named = json_error_field(&inner);
+            // An unknown variant is a bad value, not a field: name the field that holds it (the
+            // `kind` of the tagged scenario and law).
+            if inner.to_string().contains("unknown variant `") {
+                let field = match path.as_str() {
+                    "scenario" | "law" => format!("{path}.kind"),
+                    "." | "" => "spec".to_string(),
+                    p => p.to_string(),
+                };
+                return SpecError::single(field, inner.to_string());
+            }
             let field = match (path.as_str(), named.as_str()) {
                 (".", n) | ("", n) => n.to_string(),
                 (p, "spec") => p.to_string(),
@@ -815,6 +829,16 @@ impl Spec {
                     false,
                     "degrees",
                 );
+                if let Some(a) = s.support_half_angle_deg {
+                    c.range(
+                        "scenario.support_half_angle_deg",
+                        a,
+                        0.0,
+                        90.0,
+                        false,
+                        "degrees",
+                    );
+                }
                 if d.is_finite() && d > 0.0 && s.lining_thickness_mm < 3.0 * d {
                     c.err(
                         "particle_size_mm",

@@ -194,3 +194,32 @@ fn tiny_refused_numbers_are_shown_in_exponent_form() {
     assert!(msg.contains("got 1e-320"), "{msg}");
     assert!(msg.len() < 200, "{msg}");
 }
+
+#[test]
+fn unknown_solver_models_and_support_angles_are_refused_by_name() {
+    assert_field(
+        &format!(r#"{{{BEAM}, "solver": {{"shear_force": "pair"}}}}"#),
+        "solver.shear_force",
+    );
+    assert_field(
+        &format!(r#"{{{BEAM}, "solver": {{"bond_kinematics": "exact"}}}}"#),
+        "solver.bond_kinematics",
+    );
+    assert_field(
+        r#"{"scenario": {"kind": "lining_test", "support_half_angle_deg": 120}, "particle_size_mm": 50}"#,
+        "scenario.support_half_angle_deg",
+    );
+}
+
+#[test]
+fn an_unknown_kind_or_mode_names_the_field_that_holds_it() {
+    assert_field(r#"{"scenario": {"kind": "bogus"}}"#, "scenario.kind");
+    assert_field(
+        &format!(r#"{{{BEAM}, "law": {{"kind": "plastic"}}}}"#),
+        "law.kind",
+    );
+    assert_field(
+        &format!(r#"{{{BEAM}, "loading": {{"control": "fast"}}}}"#),
+        "loading.control",
+    );
+}
