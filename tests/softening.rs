@@ -102,3 +102,42 @@ fn published_shear_springs_do_not_close_the_energy_balance_in_the_tail() {
     let load = sim.curve().column(col::LOAD).unwrap();
     assert!(*load.last().unwrap() > 0.05 * s.peak_load_kN);
 }
+
+/// The lining load test to complete failure (the load below 5% of its peak) at the coarsest
+/// lattice the ring allows (three particles through its thickness): finite, bounded, balanced.
+#[test]
+fn lining_load_test_fails_completely_without_blowing_up() {
+    let sim = common::run(json!({
+        "scenario": {"kind": "lining_test", "load_velocity_mm_s": 5},
+        "material": {"grade": "C60"},
+        "particle_size_mm": 100,
+        "law": {"kind": "quasi_brittle", "theta": 1.5, "xi": 0.5},
+        "loading": {"control": "constant"},
+        "stop": {"load_drop_fraction": 0.05}
+    }));
+    let s = sim.summary();
+    assert_eq!(s.stop_reason, "load fell below 0.05 of its peak", "{s:?}");
+    let c = sim.curve();
+    for name in [col::LOAD, col::KINETIC, col::STRAIN_E, col::EXT_WORK] {
+        assert!(
+            c.column(name).unwrap().iter().all(|v| v.is_finite()),
+            "{name} has NaN"
+        );
+    }
+    let ke = c.column(col::KINETIC).unwrap();
+    let w = c.column(col::EXT_WORK).unwrap();
+    let w_end = *w.last().unwrap();
+    for (k, w) in ke.iter().zip(&w) {
+        assert!(
+            *k <= 0.05 * w + 1e-3 * w_end,
+            "kinetic {k} J against work {w} J"
+        );
+    }
+    assert!(
+        s.energy_balance_error_max < 0.02,
+        "energy balance error up to {}",
+        s.energy_balance_error_max
+    );
+    let seq = s.crack_sequence.as_ref().expect("a crack sequence");
+    assert_eq!(seq[0].location, dlsm::probe::Location::Top, "{seq:?}");
+}
