@@ -383,11 +383,39 @@ fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
         x1: w,
         y1: h,
     };
-    let (mats, aggs) = concrete_materials(spec, &block, bbox, w * h, &[]);
+    let d = spec.particle_size_mm * 1e-3;
+    let notches: Vec<Shape> = if u.notch_depth_mm > 0.0 {
+        // Between the two rows nearest to mid-height (the rows are centred in the box as
+        // `Lattice::build` places them), so that no particle sits on the cut.
+        let hl = d * 3f64.sqrt() / 2.0;
+        let nrows = ((h / hl).round() as usize).max(1);
+        let first_y = (h - (nrows as f64 - 1.0) * hl) / 2.0;
+        let j = ((h / 2.0 - first_y) / hl).floor();
+        let y = first_y + (j + 0.5) * hl;
+        let a = u.notch_depth_mm * 1e-3;
+        vec![
+            Shape::Rect {
+                x0: -d,
+                y0: y,
+                x1: a,
+                y1: y,
+            },
+            Shape::Rect {
+                x0: w - a,
+                y0: y,
+                x1: w + d,
+                y1: y,
+            },
+        ]
+    } else {
+        Vec::new()
+    };
+    let (mats, aggs) = concrete_materials(spec, &block, bbox, w * h, &notches);
     let mut geom = Geometry {
         regions: vec![Region::solid(block, 0)],
     };
     geom.regions.extend(aggs);
+    geom.regions.extend(notches.into_iter().map(Region::cut));
     let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
     let lat = model.lattice.clone();
     let (jmin, jmax) = row_range(&lat);

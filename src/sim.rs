@@ -690,7 +690,10 @@ impl Simulation {
             // Load-point displacement at peak is not tracked separately for the beam.
             s.load_point_displacement_at_peak_mm = self.value_at_peak(col::LOAD_POINT);
         }
-        if let ScenarioSpec::Uniaxial(_) = &self.spec.scenario {
+        if let ScenarioSpec::Uniaxial(u) = &self.spec.scenario {
+            // Per area of the cross-section between the notch tips (the whole width without).
+            let lig = (u.width_mm - 2.0 * u.notch_depth_mm) * 1e-3 * self.spec.thickness_m();
+            s.dissipated_energy_per_ligament_area_N_m = Some(self.energies.damage / lig);
             let (e2, nu2, peak) = self.fit_elastic();
             let (e, nu) = match self.spec.plane() {
                 crate::material::Plane::Stress => (e2, nu2),

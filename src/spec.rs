@@ -82,6 +82,10 @@ pub struct UniaxialSpec {
     pub thickness_mm: f64,
     pub mode: UniaxialMode,
     pub load_velocity_mm_s: f64,
+    /// Depth of two line notches cut into the side faces between the two rows of particles
+    /// nearest to mid-height (mm); 0 = none. They make the crack of a tension test run straight
+    /// across the ligament between their tips (the reference for `energy_regularised`).
+    pub notch_depth_mm: f64,
 }
 
 impl Default for UniaxialSpec {
@@ -92,6 +96,7 @@ impl Default for UniaxialSpec {
             thickness_mm: 100.0,
             mode: UniaxialMode::Tension,
             load_velocity_mm_s: 10.0,
+            notch_depth_mm: 0.0,
         }
     }
 }
@@ -711,6 +716,14 @@ impl Spec {
                     1e4,
                     false,
                     "mm/s",
+                );
+                c.range(
+                    "scenario.notch_depth_mm",
+                    s.notch_depth_mm,
+                    0.0,
+                    0.4 * s.width_mm.max(0.0),
+                    true,
+                    "mm (each side; at most 0.4 × width_mm)",
                 );
                 if d.is_finite() && d > 0.0 && (s.width_mm < 4.0 * d || s.height_mm < 4.0 * d) {
                     c.err(

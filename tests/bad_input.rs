@@ -209,6 +209,10 @@ fn unknown_solver_models_and_support_angles_are_refused_by_name() {
         r#"{"scenario": {"kind": "lining_test", "support_half_angle_deg": 120}, "particle_size_mm": 50}"#,
         "scenario.support_half_angle_deg",
     );
+    assert_field(
+        r#"{"scenario": {"kind": "uniaxial", "notch_depth_mm": 60}}"#,
+        "scenario.notch_depth_mm",
+    );
 }
 
 #[test]
