@@ -1519,9 +1519,11 @@ fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
          crown is not a robust result of this model: the ring and its loads are symmetric left–right \
          and nearly top–bottom (an elastic ring under two opposite loads has its largest moments \
          under both loads, then at the sides), so the next sector is decided by rounding-level \
-         differences. This spec gives top → bottom → right, identically (same steps, same peak \
-         208.457 kN) with the scalar kernel before commit 413606e and the vectorised one since; \
-         runs with other law settings gave the paper's order. Adaptive loading and coarser D gave other orders too. \
+         differences. With the paper's shear force this spec gave top → bottom → right (peak \
+         208.457 kN); with the variational one (the default) top → bottom → right → left (peak \
+         106 kN). The invert support's width decides it (`scenario.support_half_angle_deg`: 20° \
+         and 30° give top → bottom, 45° and 60° top → right → left with no bottom crack before \
+         the load falls to 20%); the paper's width is in its missing Fig. 14b. \
          --quick therefore asserts the first crack at the crown only and shows the full order \
          check; the full run asserts the order. The lining in rock fails at lower stresses than the paper's ~30 / 56 MPa; \
          nothing was tuned to it (docs/model.md)."
