@@ -134,7 +134,7 @@ fn material_envelopes(
                 let p = micro_params(&mm, d, &f);
                 let mut env = Envelope::quasi_brittle(p.u_ultimate_m, p.delta1, p.delta2);
                 if q.energy_regularised {
-                    env = regularise(env, &mm, spec.plane(), q.gamma);
+                    env = regularise(env, &mm, spec.plane(), d, spec.thickness_m());
                 }
                 (
                     env,
@@ -157,16 +157,17 @@ fn material_envelopes(
 
 /// Rescale the softening branch so that a straight crack dissipates G_F per unit area.
 ///
-/// For a straight crack in this lattice the law as published dissipates (4/3)·γ/(1 − ν)·G_F
-/// (MODEL.md, "Known numerical pitfalls"); only the elastic part is tied to the particle size, so
-/// the post-peak deformations are stretched or shrunk about the peak by the factor that brings the
-/// total to G_F.
-fn regularise(env: Envelope, m: &MacroMaterial, plane: Plane, gamma: f64) -> Envelope {
-    let nu = match plane {
-        Plane::Stress => m.poisson_ratio,
-        Plane::Strain => m.poisson_ratio / (1.0 - m.poisson_ratio),
-    };
-    let ratio = (4.0 / 3.0) * gamma / (1.0 - nu);
+/// A straight crack along the lattice rows cuts the NE and NW bonds of one row: 2 bonds per D of
+/// length, each taken through its whole envelope (its normal deformation reaches u′ whatever its
+/// angle), so it dissipates 2 k_n A / (D t) per area, with A the area under the envelope per unit
+/// stiffness. With the paper's law that is 1.17 G_F for C20 at ν = 0.2 (MODEL.md's estimate
+/// (4/3)·γ/(1 − ν) gives 1.33; measured on a notched tension block: 1.17, docs/model.md). Only the
+/// elastic part is tied to the particle size, so the post-peak deformations are stretched or
+/// shrunk about the peak by the factor that brings the total to G_F. A crack across the rows cuts
+/// 4/√3 bonds per D instead (15% more): a regular lattice's fracture energy depends on the crack's
+/// direction.
+fn regularise(env: Envelope, m: &MacroMaterial, plane: Plane, d: f64, thickness: f64) -> Envelope {
+    let kn = 2.0 * stiffness_half(m.youngs_modulus_pa, m.poisson_ratio, plane, thickness).0;
     let u1 = env.delta1 * env.u_ultimate_m;
     let u2 = env.delta2 * env.u_ultimate_m;
     let uu = env.u_ultimate_m;
@@ -174,8 +175,7 @@ fn regularise(env: Envelope, m: &MacroMaterial, plane: Plane, gamma: f64) -> Env
     let elastic = 0.5 * u1 * u1;
     let soft = 0.5 * (1.0 + crate::params::BETA) * u1 * (u2 - u1)
         + 0.5 * crate::params::BETA * u1 * (uu - u2);
-    let total = elastic + soft;
-    let target = total / ratio;
+    let target = m.fracture_energy_n_m * d * thickness / (2.0 * kn);
     let c = ((target - elastic) / soft).max(1e-3);
     let u2n = u1 + c * (u2 - u1);
     let uun = u1 + c * (uu - u1);
@@ -437,7 +437,7 @@ fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
             y: Dof::Fixed,
         },
         BcRule {
-            x: Dof::Free,
+            x: if u.clamped { Dof::Fixed } else { Dof::Free },
             y: Dof::Velocity(v),
         },
     ];

@@ -86,6 +86,9 @@ pub struct UniaxialSpec {
     /// nearest to mid-height (mm); 0 = none. They make the crack of a tension test run straight
     /// across the ligament between their tips (the reference for `energy_regularised`).
     pub notch_depth_mm: f64,
+    /// The pulled face is held horizontally too (glued platens) instead of on rollers: after a
+    /// crack has formed the two halves cannot slide past each other.
+    pub clamped: bool,
 }
 
 impl Default for UniaxialSpec {
@@ -97,6 +100,7 @@ impl Default for UniaxialSpec {
             mode: UniaxialMode::Tension,
             load_velocity_mm_s: 10.0,
             notch_depth_mm: 0.0,
+            clamped: false,
         }
     }
 }
