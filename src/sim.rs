@@ -144,6 +144,8 @@ pub struct Simulation {
     /// Adaptive speed-up factor over the scenario's velocity.
     speedup: f64,
     measure_filtered: f64,
+    /// External work and damage dissipation at the previous check (for their rates).
+    last_check_energies: (f64, f64),
     rate: f64,
     energies: Energies,
     last_strain: f64,
@@ -215,6 +217,7 @@ impl Simulation {
             stop,
             speedup: 1.0,
             measure_filtered: 0.0,
+            last_check_energies: (0.0, 0.0),
             rate: 0.0,
             energies: Energies::default(),
             last_strain: 0.0,
@@ -625,6 +628,20 @@ impl Simulation {
             (self.last_kinetic / self.last_strain) / (0.1 * target)
         } else {
             0.0
+        };
+        // Damage dissipation as a share of the work put in since the last check: cracking begins
+        // before the gap shows it, and braking late makes an inertial spike of its own.
+        let (w0, d0) = self.last_check_energies;
+        let (w1, d1) = (self.energies.external, self.energies.damage);
+        self.last_check_energies = (w1, d1);
+        let dissipation = if w1 - w0 > 0.0 {
+            ((d1 - d0) / (w1 - w0)).max(0.0)
+        } else {
+            0.0
+        };
+        let measure = match l.max_dissipation_share {
+            Some(share) => measure.max(dissipation / share),
+            None => measure,
         };
         // A filtered measure: single crack events spike the gap for a few checks, and a controller
         // that jumps at every spike makes impacts of its own.

@@ -422,6 +422,12 @@ pub struct LoadingSpec {
     pub max_speedup: f64,
     /// Velocity ramp at the start (steps); avoids the impact of a sudden start.
     pub ramp_steps: u64,
+    /// Adaptive: the boundary also slows down as the damage dissipation approaches this share of
+    /// the work put in, so that it has braked before a crack runs (braking late is itself an
+    /// impact). Off by default; 0.1 cut the load gap's 90th percentile from 1.8% to 1.0% on the
+    /// D = 10 mm beam for 30% more steps (docs/model.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_dissipation_share: Option<f64>,
 }
 
 impl Default for LoadingSpec {
@@ -431,6 +437,7 @@ impl Default for LoadingSpec {
             max_load_gap: 0.01,
             max_speedup: 1000.0,
             ramp_steps: 2000,
+            max_dissipation_share: None,
         }
     }
 }
@@ -1002,6 +1009,9 @@ impl Spec {
         let l = &self.loading;
         c.range("loading.max_load_gap", l.max_load_gap, 0.0, 0.5, false, "");
         c.range("loading.max_speedup", l.max_speedup, 1.0, 1e6, true, "");
+        if let Some(share) = l.max_dissipation_share {
+            c.range("loading.max_dissipation_share", share, 0.0, 1.0, false, "");
+        }
         if l.ramp_steps > 10_000_000 {
             c.err(
                 "loading.ramp_steps",
