@@ -790,6 +790,51 @@ fn bond_pass<const SHEAR: bool>(
     growing
 }
 
+/// Calls `f(i)` for each flagged bond of a row, skipping four clear flags at a time, until the
+/// `growing` flagged bonds have been seen.
+#[inline(always)]
+fn for_flagged(flag: &[u64], mut growing: u64, mut f: impl FnMut(usize)) {
+    let n = flag.len();
+    let mut i = 0;
+    while growing > 0 && i < n {
+        if i + 4 <= n && (flag[i] | flag[i + 1] | flag[i + 2] | flag[i + 3]) == 0 {
+            i += 4;
+            continue;
+        }
+        if flag[i] != 0 {
+            growing -= 1;
+            f(i);
+        }
+        i += 1;
+    }
+}
+
+/// The damage dissipated by a bond whose damage went from `d_old` to `d_new` at the elastic
+/// energy measure `e`, recording its event if it broke or left the clusters.
+#[inline(always)]
+fn damage_grew(
+    d_old: f32,
+    d_new: f32,
+    e: f64,
+    exit: f64,
+    bond: u32,
+    events: &mut Vec<BondEvent>,
+) -> f64 {
+    if d_new <= d_old {
+        return 0.0;
+    }
+    let broke = d_new >= 1.0;
+    let left = d_new as f64 >= exit && (d_old as f64) < exit;
+    if broke || left {
+        events.push(BondEvent {
+            bond,
+            broke,
+            left_cluster: left,
+        });
+    }
+    0.5 * (d_new as f64 - d_old as f64) * e
+}
+
 /// Forces of the bonds owned by row j (directions `k0..3`) into `out` (layout [dir][comp][i]).
 /// `dmg` holds the row's stored damage per direction and is updated; sums and events are recorded
 /// only when `own` is set (a halo row belongs to another chunk).
@@ -874,18 +919,7 @@ fn bond_row(
         });
         // The bonds at or past their peak (none in most rows): the full law, damage growth,
         // energy and events.
-        let mut i = 0;
-        while growing > 0 && i < n_real {
-            if i + 4 <= n_real && (flag[i] | flag[i + 1] | flag[i + 2] | flag[i + 3]) == 0 {
-                i += 4;
-                continue;
-            }
-            i += 1;
-            let i = i - 1;
-            if flag[i] == 0 {
-                continue;
-            }
-            growing -= 1;
+        for_flagged(flag, growing, |i| {
             let c = &sh.classes[cls[i] as usize];
             let d_old = dk[i];
             let (f, d_new, e) = bond_response(
@@ -902,19 +936,8 @@ fn bond_row(
             fx_out[i] = f[0];
             fy_out[i] = f[1];
             energy[i] = 0.5 * (1.0 - d_new as f64) * e;
-            if d_new > d_old {
-                dd += 0.5 * (d_new as f64 - d_old as f64) * e;
-                let broke = d_new >= 1.0;
-                let left = d_new as f64 >= exit && (d_old as f64) < exit;
-                if broke || left {
-                    events.push(BondEvent {
-                        bond: (b0 + i) as u32,
-                        broke,
-                        left_cluster: left,
-                    });
-                }
-            }
-        }
+            dd += damage_grew(d_old, d_new, e, exit, (b0 + i) as u32, &mut events);
+        });
         se += lane_sum(energy);
     }
     if let Some((sums, ev)) = own {

@@ -299,18 +299,7 @@ fn shear_row(
                 shear_pass_wide(sh.shear_damage, c, &r, &dk[a..b], s, e, fl)
             );
         });
-        let mut i = 0;
-        while growing > 0 && i < n_real {
-            if i + 4 <= n_real && (flag[i] | flag[i + 1] | flag[i + 2] | flag[i + 3]) == 0 {
-                i += 4;
-                continue;
-            }
-            i += 1;
-            let i = i - 1;
-            if flag[i] == 0 {
-                continue;
-            }
-            growing -= 1;
+        for_flagged(flag, growing, |i| {
             let c = &sh.classes[cls[i] as usize];
             let d_old = dk[i];
             let (d_new, t, e) = bond_shear_response(
@@ -328,19 +317,8 @@ fn shear_row(
             syy[i] = t[1];
             sxy[i] = t[2];
             energy[i] = 0.5 * (1.0 - d_new as f64) * e;
-            if d_new > d_old {
-                dd += 0.5 * (d_new as f64 - d_old as f64) * e;
-                let broke = d_new >= 1.0;
-                let left = d_new as f64 >= exit && (d_old as f64) < exit;
-                if broke || left {
-                    events.push(BondEvent {
-                        bond: (b0 + i) as u32,
-                        broke,
-                        left_cluster: left,
-                    });
-                }
-            }
-        }
+            dd += damage_grew(d_old, d_new, e, exit, (b0 + i) as u32, &mut events);
+        });
         se += lane_sum(energy);
     }
     if let Some((sums, ev)) = own {
