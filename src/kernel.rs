@@ -790,6 +790,61 @@ fn bond_pass<const SHEAR: bool>(
     growing
 }
 
+/// Prepares a row's per-bond output (`comps` values per direction, layout [dir][comp][i]): a
+/// padding row is all zero (returns false); otherwise the padding columns and the directions
+/// below `k0` (a halo row needs only NE and NW) are zeroed, and every other value is the
+/// caller's to write.
+#[inline(always)]
+fn clear_row_out(lat: &Lattice, j: usize, k0: usize, comps: usize, out: &mut [f64]) -> bool {
+    let nx = lat.nx;
+    if j == 0 || j + 1 >= lat.ny {
+        out.fill(0.0);
+        return false;
+    }
+    out[..comps * k0 * nx].fill(0.0);
+    for c in comps * k0..3 * comps {
+        out[c * nx] = 0.0;
+        out[c * nx + nx - 1] = 0.0;
+    }
+    true
+}
+
+/// The bonds of row j in direction k over the row's real sites, and the index of the first. The
+/// neighbour's strain is in the same row for E, the next row for NE/NW.
+#[inline(always)]
+fn bond_run<'a>(
+    sh: &Shared<'a>,
+    j: usize,
+    k: usize,
+    s_cur: &'a [f64],
+    s_next: &'a [f64],
+) -> (BondRun<'a>, usize) {
+    let m = sh.model;
+    let lat = &m.lattice;
+    let nx = lat.nx;
+    let n_real = nx - 2;
+    let r0 = j * nx + 1;
+    let off = Lattice::offsets(nx, j % 2 == 1);
+    let (nb_strain, shift) = if k == 0 {
+        (s_cur, 1isize)
+    } else {
+        (s_next, off[k] - nx as isize)
+    };
+    let nb0 = (1 + shift) as usize;
+    let t0 = (r0 as isize + off[k]) as usize;
+    let b0 = k * lat.sites() + r0;
+    let run = BondRun {
+        n: DIRS[k],
+        len: lat.d,
+        cs: std::array::from_fn(|c| window(s_cur, c * nx + 1, n_real)),
+        ns: std::array::from_fn(|c| window(nb_strain, c * nx + nb0, n_real)),
+        us: [window(sh.ux, r0, n_real), window(sh.uy, r0, n_real)],
+        ut: [window(sh.ux, t0, n_real), window(sh.uy, t0, n_real)],
+        zeta: &m.zeta[b0..b0 + n_real],
+    };
+    (run, b0)
+}
+
 /// Calls `f(i)` for each flagged bond of a row, skipping four clear flags at a time, until the
 /// `growing` flagged bonds have been seen.
 #[inline(always)]
@@ -852,22 +907,10 @@ fn bond_row(
     own: Option<(&mut RowSums, &mut Vec<BondEvent>)>,
 ) {
     let m = sh.model;
-    let lat = &m.lattice;
-    let nx = lat.nx;
-    let ns = lat.sites();
-    if j == 0 || j + 1 >= lat.ny {
-        out.fill(0.0);
+    let nx = m.lattice.nx;
+    if !clear_row_out(&m.lattice, j, k0, 2, out) {
         return;
     }
-    // The padding columns, and the directions below `k0` (a halo row needs only NE and NW): every
-    // other value is written below.
-    out[..2 * k0 * nx].fill(0.0);
-    for c in 2 * k0..6 {
-        out[c * nx] = 0.0;
-        out[c * nx + nx - 1] = 0.0;
-    }
-    let off = Lattice::offsets(nx, j % 2 == 1);
-    let (ux, uy) = (sh.ux, sh.uy);
     let exit = m.cluster_exit_damage;
     let mut se = 0.0;
     let mut dd = 0.0;
@@ -875,28 +918,10 @@ fn bond_row(
     let [d0, d1, d2] = dmg;
     let mut dmg_dirs = [d0, d1, d2];
     let n_real = nx - 2;
-    let r0 = j * nx + 1;
     for (k, dk) in dmg_dirs.iter_mut().enumerate().skip(k0) {
         let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
         let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
-        // The neighbour's strain: same row for E, next row for NE/NW; its column is i + shift.
-        let (nb_strain, shift) = if k == 0 {
-            (s_cur, 1isize)
-        } else {
-            (s_next, off[k] - nx as isize)
-        };
-        let nb0 = (1 + shift) as usize;
-        let t0 = (r0 as isize + off[k]) as usize;
-        let b0 = k * ns + r0;
-        let run = BondRun {
-            n: DIRS[k],
-            len: lat.d,
-            cs: std::array::from_fn(|c| window(s_cur, c * nx + 1, n_real)),
-            ns: std::array::from_fn(|c| window(nb_strain, c * nx + nb0, n_real)),
-            us: [window(ux, r0, n_real), window(uy, r0, n_real)],
-            ut: [window(ux, t0, n_real), window(uy, t0, n_real)],
-            zeta: &m.zeta[b0..b0 + n_real],
-        };
+        let (run, b0) = bond_run(sh, j, k, s_cur, s_next);
         let cls = &m.bond_class[b0..b0 + n_real];
         let dk = &mut dk[1..1 + n_real];
         let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);

@@ -155,30 +155,38 @@ impl ReferenceSim {
         }
         // 2. Bond forces (on the first particle; the second gets the opposite).
         let mut fb = vec![[0.0f64; 2]; self.bonds.len()];
-        if self.variational {
-            self.variational_forces(&eps, &masks, &mut fb, &mut sums);
-        } else {
-            for (b, &(i, j, k)) in self.bonds.iter().enumerate() {
-                let eb = bond_strain(&eps, i, j);
-                let du = [self.u[j][0] - self.u[i][0], self.u[j][1] - self.u[i][1]];
-                let d_old = self.damage[b];
-                let (f, d_new, e) = bond_response(
-                    &self.class[self.bond_class[b]],
-                    self.zeta[b],
-                    d_old,
-                    DIRS[k],
-                    du,
-                    eb,
-                    self.d,
-                    self.shear_damage,
-                );
-                self.damage[b] = d_new;
-                fb[b] = f;
-                sums.strain += 0.5 * (1.0 - d_new as f64) * e;
-                if d_new > d_old {
-                    sums.damage += 0.5 * (d_new as f64 - d_old as f64) * e;
-                }
+        // With variational shear the bond law gives S per bond; the forces follow from T.
+        let mut sb = vec![
+            [0.0f64; 3];
+            if self.variational {
+                self.bonds.len()
+            } else {
+                0
             }
+        ];
+        for (b, &(i, j, k)) in self.bonds.iter().enumerate() {
+            let eb = bond_strain(&eps, i, j);
+            let du = [self.u[j][0] - self.u[i][0], self.u[j][1] - self.u[i][1]];
+            let d_old = self.damage[b];
+            let c = &self.class[self.bond_class[b]];
+            let (z, l, sd) = (self.zeta[b], self.d, self.shear_damage);
+            let (d_new, e) = if self.variational {
+                let (d_new, sten, e) = bond_shear_response(c, z, d_old, DIRS[k], du, eb, l, sd);
+                sb[b] = sten;
+                (d_new, e)
+            } else {
+                let (f, d_new, e) = bond_response(c, z, d_old, DIRS[k], du, eb, l, sd);
+                fb[b] = f;
+                (d_new, e)
+            };
+            self.damage[b] = d_new;
+            sums.strain += 0.5 * (1.0 - d_new as f64) * e;
+            if d_new > d_old {
+                sums.damage += 0.5 * (d_new as f64 - d_old as f64) * e;
+            }
+        }
+        if self.variational {
+            self.variational_forces(&sb, &masks, &mut fb);
         }
         // 3. Gather in the kernel's order (E, −W's E, NE, NW, −SW's NE, −SE's NW) and integrate.
         let get = |i: usize, k: usize, c: usize| -> f64 {
@@ -229,37 +237,9 @@ fn bond_strain(eps: &[[f64; 3]], i: usize, j: usize) -> [f64; 3] {
 }
 
 impl ReferenceSim {
-    /// Damage, shear tensors S per bond, cluster tensors T = ½ ΣS per particle, then the pair
-    /// forces: the order of every sum is the kernel's.
-    fn variational_forces(
-        &mut self,
-        eps: &[[f64; 3]],
-        masks: &[usize],
-        fb: &mut [[f64; 2]],
-        sums: &mut RowSums,
-    ) {
-        let mut sb = vec![[0.0f64; 3]; self.bonds.len()];
-        for (b, &(i, j, k)) in self.bonds.iter().enumerate() {
-            let eb = bond_strain(eps, i, j);
-            let du = [self.u[j][0] - self.u[i][0], self.u[j][1] - self.u[i][1]];
-            let d_old = self.damage[b];
-            let (d_new, sten, e) = bond_shear_response(
-                &self.class[self.bond_class[b]],
-                self.zeta[b],
-                d_old,
-                DIRS[k],
-                du,
-                eb,
-                self.d,
-                self.shear_damage,
-            );
-            self.damage[b] = d_new;
-            sb[b] = sten;
-            sums.strain += 0.5 * (1.0 - d_new as f64) * e;
-            if d_new > d_old {
-                sums.damage += 0.5 * (d_new as f64 - d_old as f64) * e;
-            }
-        }
+    /// Cluster tensors T = ½ ΣS per particle from the bonds' S, then the pair forces: the order
+    /// of every sum is the kernel's.
+    fn variational_forces(&self, sb: &[[f64; 3]], masks: &[usize], fb: &mut [[f64; 2]]) {
         // The kernel's order: E, W's E, NE, NW, SW's NE, SE's NW; a missing bond adds zero.
         let t: Vec<[f64; 3]> = (0..self.pos.len())
             .map(|i| {

@@ -15,22 +15,16 @@ fn to_the_end(d_mm: f64, theta: f64, xi: f64, solver: serde_json::Value) -> dlsm
     }))
 }
 
-fn check(sim: &dlsm::Simulation, drop: f64) {
-    let s = sim.summary();
-    assert_eq!(
-        s.stop_reason,
-        format!("load fell below {drop} of its peak"),
-        "{s:?}"
-    );
+/// Every named column finite, and no particle speed beyond a physical bound: the kinetic energy
+/// stays a small part of the work put in (a blow-up makes it exceed the work).
+fn finite_and_bounded(sim: &dlsm::Simulation, columns: &[&str]) {
     let c = sim.curve();
-    for name in [col::LOAD, col::CMOD, col::KINETIC, col::STRAIN_E] {
+    for name in columns {
         assert!(
             c.column(name).unwrap().iter().all(|v| v.is_finite()),
             "{name} has NaN"
         );
     }
-    // No particle speed beyond a physical bound: the kinetic energy stays a small part of the work
-    // put in (a blow-up makes it exceed the work).
     let ke = c.column(col::KINETIC).unwrap();
     let w = c.column(col::EXT_WORK).unwrap();
     let w_end = *w.last().unwrap();
@@ -40,6 +34,17 @@ fn check(sim: &dlsm::Simulation, drop: f64) {
             "kinetic {k} J against work {w} J"
         );
     }
+}
+
+fn check(sim: &dlsm::Simulation, drop: f64) {
+    let s = sim.summary();
+    assert_eq!(
+        s.stop_reason,
+        format!("load fell below {drop} of its peak"),
+        "{s:?}"
+    );
+    finite_and_bounded(sim, &[col::LOAD, col::CMOD, col::KINETIC, col::STRAIN_E]);
+    let c = sim.curve();
     // The softening curve is continuous: no load jump bigger than a fifth of the peak between points.
     let load = c.column(col::LOAD).unwrap();
     for p in load.windows(2) {
@@ -117,22 +122,10 @@ fn lining_load_test_fails_completely_without_blowing_up() {
     }));
     let s = sim.summary();
     assert_eq!(s.stop_reason, "load fell below 0.05 of its peak", "{s:?}");
-    let c = sim.curve();
-    for name in [col::LOAD, col::KINETIC, col::STRAIN_E, col::EXT_WORK] {
-        assert!(
-            c.column(name).unwrap().iter().all(|v| v.is_finite()),
-            "{name} has NaN"
-        );
-    }
-    let ke = c.column(col::KINETIC).unwrap();
-    let w = c.column(col::EXT_WORK).unwrap();
-    let w_end = *w.last().unwrap();
-    for (k, w) in ke.iter().zip(&w) {
-        assert!(
-            *k <= 0.05 * w + 1e-3 * w_end,
-            "kinetic {k} J against work {w} J"
-        );
-    }
+    finite_and_bounded(
+        &sim,
+        &[col::LOAD, col::KINETIC, col::STRAIN_E, col::EXT_WORK],
+    );
     assert!(
         s.energy_balance_error_max < 0.02,
         "energy balance error up to {}",

@@ -239,19 +239,10 @@ fn shear_row(
     own: Option<(&mut RowSums, &mut Vec<BondEvent>)>,
 ) {
     let m = sh.model;
-    let lat = &m.lattice;
-    let nx = lat.nx;
-    let ns = lat.sites();
-    if j == 0 || j + 1 >= lat.ny {
-        out.fill(0.0);
+    let nx = m.lattice.nx;
+    if !clear_row_out(&m.lattice, j, k0, 3, out) {
         return;
     }
-    out[..3 * k0 * nx].fill(0.0);
-    for c in 3 * k0..9 {
-        out[c * nx] = 0.0;
-        out[c * nx + nx - 1] = 0.0;
-    }
-    let off = Lattice::offsets(nx, j % 2 == 1);
     let exit = m.cluster_exit_damage;
     let mut se = 0.0;
     let mut dd = 0.0;
@@ -259,7 +250,6 @@ fn shear_row(
     let [d0, d1, d2] = dmg;
     let mut dmg_dirs = [d0, d1, d2];
     let n_real = nx - 2;
-    let r0 = j * nx + 1;
     for (k, dk) in dmg_dirs.iter_mut().enumerate().skip(k0) {
         let (sxx, rest) = out[3 * k * nx..3 * (k + 1) * nx].split_at_mut(nx);
         let (syy, sxy) = rest.split_at_mut(nx);
@@ -268,23 +258,7 @@ fn shear_row(
             &mut syy[1..1 + n_real],
             &mut sxy[1..1 + n_real],
         );
-        let (nb_strain, shift) = if k == 0 {
-            (s_cur, 1isize)
-        } else {
-            (s_next, off[k] - nx as isize)
-        };
-        let nb0 = (1 + shift) as usize;
-        let t0 = (r0 as isize + off[k]) as usize;
-        let b0 = k * ns + r0;
-        let run = BondRun {
-            n: DIRS[k],
-            len: lat.d,
-            cs: std::array::from_fn(|c| window(s_cur, c * nx + 1, n_real)),
-            ns: std::array::from_fn(|c| window(nb_strain, c * nx + nb0, n_real)),
-            us: [window(sh.ux, r0, n_real), window(sh.uy, r0, n_real)],
-            ut: [window(sh.ux, t0, n_real), window(sh.uy, t0, n_real)],
-            zeta: &m.zeta[b0..b0 + n_real],
-        };
+        let (run, b0) = bond_run(sh, j, k, s_cur, s_next);
         let cls = &m.bond_class[b0..b0 + n_real];
         let dk = &mut dk[1..1 + n_real];
         let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);
@@ -419,14 +393,8 @@ fn force_row(
     let lat = &m.lattice;
     let nx = lat.nx;
     let ns = lat.sites();
-    if j == 0 || j + 1 >= lat.ny {
-        out.fill(0.0);
+    if !clear_row_out(lat, j, k0, 2, out) {
         return;
-    }
-    out[..2 * k0 * nx].fill(0.0);
-    for c in 2 * k0..6 {
-        out[c * nx] = 0.0;
-        out[c * nx + nx - 1] = 0.0;
     }
     let off = Lattice::offsets(nx, j % 2 == 1);
     let w = &m.table.w;
