@@ -16,36 +16,126 @@ pub struct ClusterTable {
     pub w: [[[f64; 2]; 6]; 64],
 }
 
+/// Mask bit of a site whose cluster has a member of fractional weight: its weights are not the
+/// table's but computed for it and kept in [`CustomWeights`].
+pub const CUSTOM: u8 = 1 << 6;
+
+/// The weights of one cluster, per direction.
+pub type Weights = [[f64; 2]; 6];
+
+/// How much a bond still counts in its ends' clusters, by its damage: 1 below `lo`, 0 from `hi` on,
+/// linear between. `lo == hi` is a sharp exit at that damage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fade {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Fade {
+    /// The band of width `width` centred on `exit`, cut to [0, 1] so that a fully broken bond is
+    /// never a member (sharp for `width` = 0).
+    pub fn new(exit: f64, width: f64) -> Fade {
+        Fade {
+            lo: (exit - 0.5 * width).max(0.0),
+            hi: (exit + 0.5 * width).min(1.0),
+        }
+    }
+
+    #[inline]
+    pub fn weight(&self, damage: f32) -> f64 {
+        let d = damage as f64;
+        if d < self.lo {
+            1.0
+        } else if d >= self.hi {
+            0.0
+        } else {
+            (self.hi - d) / (self.hi - self.lo)
+        }
+    }
+}
+
+/// The weights of a cluster whose neighbour k counts with `c[k]` (0 = not a member) and the
+/// particle itself with 1, for lattice spacing `d`: the weighted least-squares fit of a linear
+/// field. Zero when the members cannot fit a plane.
+pub fn cluster_weights(c: &[f64; 6], d: f64) -> Weights {
+    let mut w = [[0.0; 2]; 6];
+    let members: Vec<usize> = (0..6).filter(|&k| c[k] > 0.0).collect();
+    let mut n = 1.0;
+    let mut centre = Vector2::zeros();
+    for &k in &members {
+        n += c[k];
+        centre += c[k] * Vector2::new(DIRS[k][0], DIRS[k][1]);
+    }
+    centre /= n;
+    // The particle itself contributes (0 − c)(0 − c)ᵀ.
+    let mut m = centre * centre.transpose();
+    for &k in &members {
+        let r = Vector2::new(DIRS[k][0], DIRS[k][1]) - centre;
+        m += c[k] * (r * r.transpose());
+    }
+    // Collinear or too few members: M is (nearly) singular, no strain can be fitted.
+    if m.determinant().abs() < 1e-9 {
+        return w;
+    }
+    let minv: Matrix2<f64> = m.try_inverse().expect("non-singular");
+    for &k in &members {
+        let r = Vector2::new(DIRS[k][0], DIRS[k][1]) - centre;
+        let wk = c[k] * (minv * r) / d;
+        w[k] = [wk[0], wk[1]];
+    }
+    w
+}
+
 impl ClusterTable {
     /// Weights for lattice spacing `d` (they scale as 1/d).
     pub fn new(d: f64) -> ClusterTable {
         let mut w = [[[0.0; 2]; 6]; 64];
         for (mask, wm) in w.iter_mut().enumerate() {
-            let members: Vec<usize> = (0..6).filter(|k| mask & (1 << k) != 0).collect();
-            let n = members.len() as f64 + 1.0;
-            let mut c = Vector2::zeros();
-            for &k in &members {
-                c += Vector2::new(DIRS[k][0], DIRS[k][1]);
-            }
-            c /= n;
-            // The particle itself contributes (0 − c)(0 − c)ᵀ.
-            let mut m = c * c.transpose();
-            for &k in &members {
-                let r = Vector2::new(DIRS[k][0], DIRS[k][1]) - c;
-                m += r * r.transpose();
-            }
-            // Collinear or too few members: M is (nearly) singular, no strain can be fitted.
-            if m.determinant().abs() < 1e-9 {
-                continue;
-            }
-            let minv: Matrix2<f64> = m.try_inverse().expect("non-singular");
-            for &k in &members {
-                let r = Vector2::new(DIRS[k][0], DIRS[k][1]) - c;
-                let wk = minv * r / d;
-                wm[k] = [wk[0], wk[1]];
-            }
+            let c: [f64; 6] = std::array::from_fn(|k| ((mask >> k) & 1) as f64);
+            *wm = cluster_weights(&c, d);
         }
         ClusterTable { w }
+    }
+}
+
+/// The weights of the sites flagged [`CUSTOM`], sorted by site.
+#[derive(Clone, Debug, Default)]
+pub struct CustomWeights {
+    sites: Vec<u32>,
+    w: Vec<Weights>,
+}
+
+impl CustomWeights {
+    pub fn get(&self, site: usize) -> &Weights {
+        let i = self
+            .sites
+            .binary_search(&(site as u32))
+            .expect("a site flagged CUSTOM has weights");
+        &self.w[i]
+    }
+
+    pub fn set(&mut self, site: usize, w: Option<Weights>) {
+        let s = site as u32;
+        match (self.sites.binary_search(&s), w) {
+            (Ok(i), Some(w)) => self.w[i] = w,
+            (Ok(i), None) => {
+                self.sites.remove(i);
+                self.w.remove(i);
+            }
+            (Err(i), Some(w)) => {
+                self.sites.insert(i, s);
+                self.w.insert(i, w);
+            }
+            (Err(_), None) => {}
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.sites.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.sites.is_empty()
     }
 }
 
@@ -82,5 +172,68 @@ mod tests {
         // The full hexagon: w_k = n_k / (3 D).
         let full = &t.w[63];
         assert!((full[1][0] - 0.5 / (3.0 * d)).abs() < 1e-9);
+    }
+
+    /// A fractional member still leaves a fit that is exact for a homogeneous gradient, and its
+    /// weights go continuously from the cluster with it to the cluster without it.
+    #[test]
+    fn fading_member_moves_the_weights_continuously_between_the_two_clusters() {
+        let d = 0.01;
+        let t = ClusterTable::new(d);
+        let g = [[1e-3, -2e-4], [3e-4, -5e-4]];
+        let fit = |w: &Weights| {
+            let mut f = [[0.0; 2]; 2];
+            for k in 0..6 {
+                let r = [DIRS[k][0] * d, DIRS[k][1] * d];
+                for a in 0..2 {
+                    let du = g[a][0] * r[0] + g[a][1] * r[1];
+                    f[a][0] += w[k][0] * du;
+                    f[a][1] += w[k][1] * du;
+                }
+            }
+            f
+        };
+        // Full hexagon losing neighbour 1; a face site (mask 0b000111) losing neighbour 2.
+        for (mask, k) in [(63usize, 1usize), (0b000111, 2), (0b110111, 4)] {
+            for c_k in [0.999, 0.7, 0.3, 1e-3] {
+                let mut c: [f64; 6] = std::array::from_fn(|m| ((mask >> m) & 1) as f64);
+                c[k] = c_k;
+                let w = cluster_weights(&c, d);
+                let f = fit(&w);
+                for a in 0..2 {
+                    for b in 0..2 {
+                        assert!((f[a][b] - g[a][b]).abs() < 1e-12, "mask {mask:06b} c {c_k}");
+                    }
+                }
+            }
+            let near = |c_k: f64, other: &Weights| {
+                let mut c: [f64; 6] = std::array::from_fn(|m| ((mask >> m) & 1) as f64);
+                c[k] = c_k;
+                let w = cluster_weights(&c, d);
+                (0..6)
+                    .flat_map(|m| (0..2).map(move |a| (m, a)))
+                    .map(|(m, a)| (w[m][a] - other[m][a]).abs())
+                    .fold(0.0, f64::max)
+            };
+            let with = &t.w[mask];
+            let without = &t.w[mask & !(1 << k)];
+            let scale = 1.0 / d;
+            assert!(near(1.0, with) == 0.0, "c = 1 is the table's cluster");
+            assert!(near(1.0 - 1e-6, with) < 1e-5 * scale);
+            assert!(near(1e-6, without) < 1e-5 * scale, "mask {mask:06b}");
+        }
+    }
+
+    #[test]
+    fn fade_weight_is_one_below_the_band_zero_above_and_linear_inside() {
+        let f = Fade::new(0.5, 0.3);
+        assert_eq!(f.weight(0.0), 1.0);
+        assert_eq!(f.weight(0.3), 1.0);
+        assert!((f.weight(0.5) - 0.5).abs() < 1e-6);
+        assert_eq!(f.weight(0.7), 0.0);
+        assert_eq!(f.weight(1.0), 0.0);
+        let sharp = Fade::new(0.5, 0.0);
+        assert_eq!(sharp.weight(0.499), 1.0);
+        assert_eq!(sharp.weight(0.5), 0.0);
     }
 }

@@ -9,6 +9,7 @@
 //! gathers its own forces in one fixed order, and every sum is taken per row and then reduced in
 //! row order, so the result is bit-identical for any number of threads or chunks.
 
+use crate::cluster::{CustomWeights, Fade};
 use crate::lattice::{Lattice, ABSENT, DIRS};
 use crate::law::damage;
 use crate::model::{Dof, Model, State};
@@ -70,7 +71,8 @@ pub struct BondEvent {
     /// Bond index `dir · sites + owner`.
     pub bond: u32,
     pub broke: bool,
-    pub left_cluster: bool,
+    /// The bond's weight in its ends' clusters changed (it faded or left).
+    pub cluster_changed: bool,
 }
 
 /// Bond class constants in the form the loop uses.
@@ -387,6 +389,7 @@ struct Shared<'a> {
     ux: &'a [f64],
     uy: &'a [f64],
     mask: &'a [u8],
+    custom: &'a CustomWeights,
     p: StepParams,
     shear_damage: bool,
     /// First boundary-condition slot of each row (`Model::row_slot_start`).
@@ -530,7 +533,8 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
         let e = if mat[i] == ABSENT {
             [0.0; 3]
         } else {
-            cluster_strain(&w[mask[i] as usize], &nbx, &nby, ux0[i], uy0[i], i)
+            let wi = sh.model.weights(sh.custom, r0 + i, mask[i]);
+            cluster_strain(wi, &nbx, &nby, ux0[i], uy0[i], i)
         };
         exx[i] = e[0];
         eyy[i] = e[1];
@@ -871,7 +875,7 @@ fn damage_grew(
     d_old: f32,
     d_new: f32,
     e: f64,
-    exit: f64,
+    fade: Fade,
     bond: u32,
     events: &mut Vec<BondEvent>,
 ) -> f64 {
@@ -879,12 +883,12 @@ fn damage_grew(
         return 0.0;
     }
     let broke = d_new >= 1.0;
-    let left = d_new as f64 >= exit && (d_old as f64) < exit;
-    if broke || left {
+    let changed = fade.weight(d_new) != fade.weight(d_old);
+    if broke || changed {
         events.push(BondEvent {
             bond,
             broke,
-            left_cluster: left,
+            cluster_changed: changed,
         });
     }
     0.5 * (d_new as f64 - d_old as f64) * e
@@ -911,7 +915,7 @@ fn bond_row(
     if !clear_row_out(&m.lattice, j, k0, 2, out) {
         return;
     }
-    let exit = m.cluster_exit_damage;
+    let fade = m.fade;
     let mut se = 0.0;
     let mut dd = 0.0;
     let mut events = Vec::new();
@@ -961,7 +965,7 @@ fn bond_row(
             fx_out[i] = f[0];
             fy_out[i] = f[1];
             energy[i] = 0.5 * (1.0 - d_new as f64) * e;
-            dd += damage_grew(d_old, d_new, e, exit, (b0 + i) as u32, &mut events);
+            dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
         });
         se += lane_sum(energy);
     }
@@ -1396,6 +1400,7 @@ impl Stepper {
             ux: &st.ux,
             uy: &st.uy,
             mask: &st.mask,
+            custom: &st.custom,
             p,
             shear_damage: self.shear_damage,
             row_slot: &self.row_slot,
@@ -1445,20 +1450,24 @@ impl Stepper {
         for sc in &self.scratch {
             report.events.extend_from_slice(&sc.events);
         }
-        apply_cluster_exits(lat, &mut st.mask, &report.events);
+        update_clusters(model, st, &report.events);
         st.step += 1;
         st.time_s += p.dt;
     }
 }
 
-/// A bond leaving the clusters removes each end from the other's cluster.
-pub fn apply_cluster_exits(lat: &Lattice, mask: &mut [u8], events: &[BondEvent]) {
+/// A bond whose cluster weight changed gives both its ends new clusters (from the damage at the end
+/// of the step, so that the next step's strain and forces use one set of weights).
+pub fn update_clusters(model: &Model, st: &mut State, events: &[BondEvent]) {
+    let lat = &model.lattice;
     let ns = lat.sites();
-    for e in events.iter().filter(|e| e.left_cluster) {
+    for e in events.iter().filter(|e| e.cluster_changed) {
         let b = e.bond as usize;
         let (k, s) = (b / ns, b % ns);
-        mask[s] &= !(1 << k);
-        let t = lat.neighbour(s, k);
-        mask[t] &= !(1 << (k + 3));
+        for site in [s, lat.neighbour(s, k)] {
+            let (mask, w) = model.site_cluster(&st.damage, site);
+            st.mask[site] = mask;
+            st.custom.set(site, w);
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! The assembled lattice model: static data (lattice, bond and particle classes, boundary
 //! conditions, heterogeneity) and the dynamic state, all as flat arrays.
 
-use crate::cluster::ClusterTable;
+use crate::cluster::{cluster_weights, ClusterTable, CustomWeights, Fade, Weights, CUSTOM};
 use crate::lattice::{Lattice, ABSENT};
 use crate::law::Envelope;
 
@@ -50,8 +50,8 @@ pub struct Model {
     /// Sites with a boundary condition, in site order, with their rule.
     pub bc_sites: Vec<(u32, u16)>,
     pub table: ClusterTable,
-    /// A bond leaves the strain clusters once its damage reaches this.
-    pub cluster_exit_damage: f64,
+    /// How a damaged bond's weight in its ends' strain clusters fades.
+    pub fade: Fade,
     pub bond_kinematics: crate::spec::BondKinematics,
     pub shear_force: crate::spec::ShearForce,
 }
@@ -91,24 +91,52 @@ impl Model {
         }
     }
 
-    /// Initial cluster masks: a neighbour is a member when the bond to it exists and its damage is
-    /// below the exit threshold.
-    pub fn cluster_masks(&self, damage: &[f32]) -> Vec<u8> {
+    /// The cluster of site `s` from the bonds' damage: its mask (with [`CUSTOM`] set when a member
+    /// has a fractional weight) and, then, its weights.
+    pub fn site_cluster(&self, damage: &[f32], s: usize) -> (u8, Option<Weights>) {
         let lat = &self.lattice;
-        let mut masks = vec![0u8; self.sites()];
-        for (s, m) in masks.iter_mut().enumerate() {
-            if !lat.is_present(s) {
-                continue;
-            }
-            for k in 0..6 {
-                if lat.has_bond(s, k)
-                    && (damage[lat.bond_index(s, k)] as f64) < self.cluster_exit_damage
-                {
-                    *m |= 1 << k;
+        if !lat.is_present(s) {
+            return (0, None);
+        }
+        let mut c = [0.0; 6];
+        let mut mask = 0u8;
+        let mut partial = false;
+        for (k, ck) in c.iter_mut().enumerate() {
+            if lat.has_bond(s, k) {
+                *ck = self.fade.weight(damage[lat.bond_index(s, k)]);
+                if *ck > 0.0 {
+                    mask |= 1 << k;
+                    partial |= *ck < 1.0;
                 }
             }
         }
-        masks
+        if partial {
+            (mask | CUSTOM, Some(cluster_weights(&c, lat.d)))
+        } else {
+            (mask, None)
+        }
+    }
+
+    /// Cluster masks and custom weights of every site.
+    pub fn clusters(&self, damage: &[f32]) -> (Vec<u8>, CustomWeights) {
+        let mut masks = vec![0u8; self.sites()];
+        let mut custom = CustomWeights::default();
+        for (s, m) in masks.iter_mut().enumerate() {
+            let (mask, w) = self.site_cluster(damage, s);
+            *m = mask;
+            custom.set(s, w);
+        }
+        (masks, custom)
+    }
+
+    /// The weights of site `s` with mask `mask`.
+    #[inline]
+    pub fn weights<'a>(&'a self, custom: &'a CustomWeights, s: usize, mask: u8) -> &'a Weights {
+        if mask & CUSTOM != 0 {
+            custom.get(s)
+        } else {
+            &self.table.w[mask as usize]
+        }
     }
 
     /// Bytes of static per-particle and per-bond data (for the benchmark's memory figures).
@@ -129,8 +157,10 @@ pub struct State {
     pub vy: Vec<f64>,
     /// Largest damage so far per bond (rounded up to f32 so it never decreases).
     pub damage: Vec<f32>,
-    /// Cluster membership per site (6 bits).
+    /// Cluster membership per site (6 bits, and [`CUSTOM`] for a fractional member).
     pub mask: Vec<u8>,
+    /// The weights of the sites flagged [`CUSTOM`].
+    pub custom: CustomWeights,
     pub step: u64,
     pub time_s: f64,
 }
@@ -147,7 +177,7 @@ impl State {
                 }
             }
         }
-        let mask = model.cluster_masks(&damage);
+        let (mask, custom) = model.clusters(&damage);
         State {
             ux: vec![0.0; ns],
             uy: vec![0.0; ns],
@@ -155,6 +185,7 @@ impl State {
             vy: vec![0.0; ns],
             damage,
             mask,
+            custom,
             step: 0,
             time_s: 0.0,
         }

@@ -4,7 +4,7 @@
 //! and the step runs in three plain passes (strains, bond forces, integration). It adds forces in
 //! the same order as the kernel, so the two agree bit for bit.
 
-use crate::cluster::ClusterTable;
+use crate::cluster::{cluster_weights, Fade, Weights};
 use crate::kernel::{
     bond_response, bond_shear_response, integrate_dof, kernel_classes, variational_force, KClass,
     RowSums, StepParams,
@@ -29,9 +29,8 @@ pub struct ReferenceSim {
     pub u: Vec<[f64; 2]>,
     pub v: Vec<[f64; 2]>,
     pub damage: Vec<f32>,
-    pub table: ClusterTable,
     pub d: f64,
-    pub exit: f64,
+    pub fade: Fade,
     pub shear_damage: bool,
     /// Shear springs by −∂Φ_s/∂u (`ShearForce::Variational`) instead of the paper's pair force.
     pub variational: bool,
@@ -114,9 +113,8 @@ impl ReferenceSim {
             bond_class,
             zeta,
             rule,
-            table: m.table.clone(),
             d: lat.d,
-            exit: m.cluster_exit_damage,
+            fade: m.fade,
             shear_damage: m.classes.iter().any(|c| !c.shear.is_elastic()),
             variational: m.shear_force == crate::spec::ShearForce::Variational,
             site,
@@ -129,18 +127,17 @@ impl ReferenceSim {
         let mut sums = RowSums::default();
         // 1. Cluster strains.
         let mut eps = vec![[0.0f64; 3]; n];
-        let mut masks = vec![0usize; n];
+        let mut weights = vec![[[0.0f64; 2]; 6]; n];
         for i in 0..n {
-            let mut mask = 0usize;
-            for k in 0..6 {
-                if let Some(b) = self.bond_of[i][k] {
-                    if (self.damage[b] as f64) < self.exit {
-                        mask |= 1 << k;
-                    }
-                }
-            }
-            masks[i] = mask;
-            let w = &self.table.w[mask];
+            // Every cluster from its members' weights, every step (the kernel keeps them and
+            // updates those whose bonds' weights changed).
+            let c: [f64; 6] = std::array::from_fn(|k| {
+                self.bond_of[i][k]
+                    .map(|b| self.fade.weight(self.damage[b]))
+                    .unwrap_or(0.0)
+            });
+            weights[i] = cluster_weights(&c, self.d);
+            let w = &weights[i];
             let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
             for k in 0..6 {
                 let uk = self.nb[i][k].map(|j| self.u[j]).unwrap_or([0.0, 0.0]);
@@ -186,7 +183,7 @@ impl ReferenceSim {
             }
         }
         if self.variational {
-            self.variational_forces(&sb, &masks, &mut fb);
+            self.variational_forces(&sb, &weights, &mut fb);
         }
         // 3. Gather in the kernel's order (E, −W's E, NE, NW, −SW's NE, −SE's NW) and integrate.
         let get = |i: usize, k: usize, c: usize| -> f64 {
@@ -239,7 +236,7 @@ fn bond_strain(eps: &[[f64; 3]], i: usize, j: usize) -> [f64; 3] {
 impl ReferenceSim {
     /// Cluster tensors T = ½ ΣS per particle from the bonds' S, then the pair forces: the order
     /// of every sum is the kernel's.
-    fn variational_forces(&self, sb: &[[f64; 3]], masks: &[usize], fb: &mut [[f64; 2]]) {
+    fn variational_forces(&self, sb: &[[f64; 3]], weights: &[Weights], fb: &mut [[f64; 2]]) {
         // The kernel's order: E, W's E, NE, NW, SW's NE, SE's NW; a missing bond adds zero.
         let t: Vec<[f64; 3]> = (0..self.pos.len())
             .map(|i| {
@@ -264,9 +261,9 @@ impl ReferenceSim {
                 DIRS[k],
                 du,
                 t[i],
-                self.table.w[masks[i]][k],
+                weights[i][k],
                 t[j],
-                self.table.w[masks[j]][k + 3],
+                weights[j][k + 3],
             );
         }
     }

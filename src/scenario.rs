@@ -7,7 +7,7 @@
 //! - `lining_in_rock`: a ring in an elastic rock block whose faces are driven inward, horizontal
 //!   over vertical velocity λ (Fig. 14c).
 
-use crate::cluster::ClusterTable;
+use crate::cluster::{ClusterTable, Fade};
 use crate::geometry::{Geometry, Region, Shape};
 use crate::heterogeneity::{place_aggregates, weibull, Uniform};
 use crate::lattice::{Lattice, ABSENT};
@@ -271,7 +271,10 @@ fn assemble(
         bc_slot: Vec::new(),
         bc_sites: Vec::new(),
         table: ClusterTable::new(d),
-        cluster_exit_damage: spec.solver.cluster_exit_damage,
+        fade: Fade::new(
+            spec.solver.cluster_exit_damage,
+            spec.solver.cluster_fade_width,
+        ),
         bond_kinematics: spec.solver.bond_kinematics,
         shear_force: spec.solver.shear_force,
         lattice: lat,

@@ -79,7 +79,9 @@ pub struct Summary {
     pub energy_balance_error: f64,
     /// The largest such error over the run's points after the first 5% of the external work.
     pub energy_balance_error_max: f64,
-    /// Largest |applied − reaction| / reaction over the points near and after the peak.
+    /// Largest |applied − reaction| / reaction over the curve's points after the start-up ramp
+    /// with the reaction above half the run's peak (0 where the load is put in and reacted at the
+    /// same particles).
     pub load_gap_max: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dissipated_energy_per_ligament_area_N_m: Option<f64>,
@@ -156,7 +158,6 @@ pub struct Simulation {
     curve_every: u64,
     points: u64,
     peak: (f64, f64, f64),
-    load_gap_max: f64,
     balance_max: f64,
     cracks: Vec<CrackEvent>,
     failure_stress: Option<f64>,
@@ -225,7 +226,6 @@ impl Simulation {
             broken: 0,
             points: 0,
             peak: (0.0, 0.0, 0.0),
-            load_gap_max: 0.0,
             balance_max: 0.0,
             cracks: Vec::new(),
             failure_stress: None,
@@ -558,16 +558,10 @@ impl Simulation {
             self.peak = (load, cmod.unwrap_or(lpd), self.energies.external);
         }
         let gap = if separate_supports && self.peak.0 > 0.0 {
-            (applied - load).abs() / load.abs().max(0.2 * self.peak.0)
+            (applied - load).abs() / load.abs().max(0.5 * self.peak.0)
         } else {
             0.0
         };
-        if separate_supports
-            && load > 0.5 * self.peak.0
-            && self.state.step > self.spec.loading.ramp_steps
-        {
-            self.load_gap_max = self.load_gap_max.max(gap);
-        }
         if self.spec.loading.control == LoadingControl::Adaptive {
             self.adapt(gap, separate_supports);
         }
@@ -653,8 +647,15 @@ impl Simulation {
             .measure_filtered
             .max(measure.min(4.0 * self.measure_filtered.max(0.25)));
         // Small multiplicative changes keep the boundary's acceleration (an inertial load) small.
+        // Below the scenario's velocity only once damage has begun: the elastic response does not
+        // depend on the rate, and early on the damping gap is large beside the still small load.
+        let floor = if self.energies.damage > 0.0 {
+            l.min_speedup
+        } else {
+            l.min_speedup.max(1.0)
+        };
         if m > 1.0 {
-            self.speedup = (self.speedup * 0.97).max(1.0);
+            self.speedup = (self.speedup * 0.97).max(floor);
         } else if m < 0.5 {
             self.speedup = (self.speedup * 1.005).min(l.max_speedup);
         }
@@ -689,7 +690,7 @@ impl Simulation {
             kinetic_energy_J: self.last_kinetic,
             energy_balance_error: self.energy_error(),
             energy_balance_error_max: self.balance_max,
-            load_gap_max: self.load_gap_max,
+            load_gap_max: self.load_gap_max(),
             dissipated_energy_per_ligament_area_N_m: None,
             E_GPa: None,
             nu: None,
@@ -736,6 +737,30 @@ impl Simulation {
             s.crack_sequence = Some(self.cracks.clone());
         }
         s
+    }
+
+    /// The gap is judged against the run's final peak: judged online, against the peak so far, the
+    /// first points after the ramp count with loads a few per cent of the peak and noisy gaps.
+    fn load_gap_max(&self) -> f64 {
+        let p = &self.built.probes;
+        let (Some(load), Some(applied), Some(step)) = (
+            self.curve.column(col::LOAD),
+            self.curve.column(col::APPLIED),
+            self.curve.column(col::STEP),
+        ) else {
+            return 0.0;
+        };
+        let peak = self.peak.0;
+        if p.applied.slots == p.reaction.slots || peak.is_nan() || peak <= 0.0 {
+            return 0.0;
+        }
+        let ramp = self.spec.loading.ramp_steps as f64;
+        load.iter()
+            .zip(&applied)
+            .zip(&step)
+            .filter(|((l, _), s)| **l > 0.5 * peak && **s > ramp)
+            .map(|((l, a), _)| (a - l).abs() / l)
+            .fold(0.0, f64::max)
     }
 
     fn value_at_peak(&self, c: &str) -> f64 {

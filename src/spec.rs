@@ -420,12 +420,15 @@ pub struct LoadingSpec {
     pub max_load_gap: f64,
     /// Adaptive: the boundary speed never exceeds this multiple of the scenario's velocity.
     pub max_speedup: f64,
+    /// Adaptive: once damage has begun, the boundary may slow down to this multiple of the
+    /// scenario's velocity to hold the load gap (1 = never slower than the scenario's velocity;
+    /// fine lattices need less: 0.1 at D = 2.5 mm, docs/model.md).
+    pub min_speedup: f64,
     /// Velocity ramp at the start (steps); avoids the impact of a sudden start.
     pub ramp_steps: u64,
     /// Adaptive: the boundary also slows down as the damage dissipation approaches this share of
-    /// the work put in, so that it has braked before a crack runs (braking late is itself an
-    /// impact). Off by default; 0.1 cut the load gap's 90th percentile from 1.8% to 1.0% on the
-    /// D = 10 mm beam for 30% more steps (docs/model.md).
+    /// the work put in, so that it has braked before a crack runs. Off by default: with fading
+    /// cluster members it no longer lowers the largest load gap (docs/model.md).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_dissipation_share: Option<f64>,
 }
@@ -434,8 +437,9 @@ impl Default for LoadingSpec {
     fn default() -> Self {
         LoadingSpec {
             control: LoadingControl::Adaptive,
-            max_load_gap: 0.01,
+            max_load_gap: 0.005,
             max_speedup: 1000.0,
+            min_speedup: 0.1,
             ramp_steps: 2000,
             max_dissipation_share: None,
         }
@@ -455,6 +459,11 @@ pub struct SolverSpec {
     /// A bond leaves the strain clusters of its particles once its damage reaches this value
     /// (1 = only when fully broken, MODEL.md; lower values keep the softening tail stable).
     pub cluster_exit_damage: f64,
+    /// Width of the damage band, centred on `cluster_exit_damage` and cut to [0, 1], over which a
+    /// bond's weight in its ends' clusters fades linearly from 1 to 0 (0 = a sharp exit). A sharp exit changes the
+    /// strain of both clusters at once, and that jump sends a stress wave through the specimen
+    /// (a 5% load-gap spike on the D = 10 mm beam; docs/model.md).
+    pub cluster_fade_width: f64,
     /// How a bond's normal deformation is read from its ends' displacements.
     pub bond_kinematics: BondKinematics,
     /// How the multi-body shear springs act on the particles.
@@ -495,6 +504,7 @@ impl Default for SolverSpec {
             time_step_s: None,
             time_step_safety: 0.5,
             cluster_exit_damage: 0.5,
+            cluster_fade_width: 0.3,
             bond_kinematics: BondKinematics::SecondOrder,
             shear_force: ShearForce::Variational,
         }
@@ -1009,6 +1019,7 @@ impl Spec {
         let l = &self.loading;
         c.range("loading.max_load_gap", l.max_load_gap, 0.0, 0.5, false, "");
         c.range("loading.max_speedup", l.max_speedup, 1.0, 1e6, true, "");
+        c.range("loading.min_speedup", l.min_speedup, 0.0, 1.0, false, "");
         if let Some(share) = l.max_dissipation_share {
             c.range("loading.max_dissipation_share", share, 0.0, 1.0, false, "");
         }
@@ -1037,6 +1048,14 @@ impl Spec {
             0.0,
             1.0,
             false,
+            "",
+        );
+        c.range(
+            "solver.cluster_fade_width",
+            s.cluster_fade_width,
+            0.0,
+            1.0,
+            true,
             "",
         );
         if let Some(n) = self.output.curve_every_steps {

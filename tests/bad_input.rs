@@ -215,6 +215,32 @@ fn unknown_solver_models_and_support_angles_are_refused_by_name() {
     );
 }
 
+/// A fade band wider than the damage range, or a speed floor of zero (the run would stall), is
+/// refused; a band reaching past 0 or 1 is cut to it.
+#[test]
+fn a_fade_band_wider_than_the_damage_range_or_a_zero_speed_floor_is_refused() {
+    for (exit, width) in [(0.5, 1.2), (0.5, -0.1)] {
+        assert_field(
+            &format!(
+                r#"{{{BEAM}, "solver": {{"cluster_exit_damage": {exit}, "cluster_fade_width": {width}}}}}"#
+            ),
+            "solver.cluster_fade_width",
+        );
+    }
+    for speed in ["0", "1.5", "-1"] {
+        assert_field(
+            &format!(r#"{{{BEAM}, "loading": {{"min_speedup": {speed}}}}}"#),
+            "loading.min_speedup",
+        );
+    }
+    for exit in [0.01, 0.9, 1.0] {
+        assert!(errors(&format!(
+            r#"{{{BEAM}, "solver": {{"cluster_exit_damage": {exit}}}}}"#
+        ))
+        .is_empty());
+    }
+}
+
 #[test]
 fn an_unknown_kind_or_mode_names_the_field_that_holds_it() {
     assert_field(r#"{"scenario": {"kind": "bogus"}}"#, "scenario.kind");

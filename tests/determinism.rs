@@ -76,11 +76,14 @@ fn the_same_seed_repeats_and_another_seed_differs() {
 }
 
 /// Drive the fast kernel (each of its builds that this CPU runs: AVX-512, AVX2, portable) and the
-/// reference with the same model for `steps` steps.
-fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) {
-    for simd in [Simd::Avx512, Simd::Avx2, Simd::Portable] {
-        compare_build_with_reference(spec.clone(), steps, chunks, simd);
-    }
+/// reference with the same model for `steps` steps. Returns the most sites seen at once with a
+/// fractional cluster member (a bond whose damage is inside the fade band).
+fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) -> usize {
+    [Simd::Avx512, Simd::Avx2, Simd::Portable]
+        .into_iter()
+        .map(|simd| compare_build_with_reference(spec.clone(), steps, chunks, simd))
+        .max()
+        .unwrap_or(0)
 }
 
 /// Energy sums are taken in another order by the kernel (in lanes, so that they vectorise): they
@@ -102,7 +105,12 @@ fn assert_sums_close(fast: &RowSums, reference: &RowSums, step: usize) {
     }
 }
 
-fn compare_build_with_reference(spec: serde_json::Value, steps: usize, chunks: usize, simd: Simd) {
+fn compare_build_with_reference(
+    spec: serde_json::Value,
+    steps: usize,
+    chunks: usize,
+    simd: Simd,
+) -> usize {
     let spec = common::spec(spec).filled();
     let built = build(&spec).unwrap();
     let m = &built.model;
@@ -113,6 +121,7 @@ fn compare_build_with_reference(spec: serde_json::Value, steps: usize, chunks: u
     let dt = 0.5 * dlsm::sim::critical_time_step(&built);
     let mut rep = StepReport::default();
     let mut damaged = false;
+    let mut fading = 0;
     for n in 0..steps {
         // A fast ramp so that bonds soften and break within the comparison.
         let p = StepParams {
@@ -123,6 +132,7 @@ fn compare_build_with_reference(spec: serde_json::Value, steps: usize, chunks: u
         fast.step(m, &mut st, p, &mut rep);
         let sums = reference.step(p);
         assert_sums_close(&rep.sums, &sums, n);
+        fading = fading.max(st.custom.len());
     }
     for (k, &s) in reference.site.iter().enumerate() {
         assert_eq!(
@@ -153,15 +163,21 @@ fn compare_build_with_reference(spec: serde_json::Value, steps: usize, chunks: u
         damaged |= reference.damage[b] > 0.0;
     }
     assert!(damaged, "the comparison should include damage");
+    fading
 }
 
 #[test]
 fn fast_kernel_matches_the_reference_step_on_a_weibull_beam() {
-    compare_with_reference(
+    let fading = compare_with_reference(
         json!({"scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 60, "notch_depth_mm": 20},
                "particle_size_mm": 4, "heterogeneity": {"weibull_m": 3.0}}),
         3000,
         3,
+    );
+    // The kept weights of fading clusters are what the reference recomputes every step.
+    assert!(
+        fading > 0,
+        "the comparison should include fading cluster members"
     );
 }
 
@@ -178,12 +194,16 @@ fn fast_kernel_matches_the_reference_step_with_aggregates_shear_damage_and_a_bri
 
 #[test]
 fn fast_kernel_matches_the_reference_step_on_a_lining_in_rock() {
-    compare_with_reference(
+    let fading = compare_with_reference(
         json!({"scenario": {"kind": "lining_in_rock", "block_size_mm": 9000, "lambda": 0.5},
                "material": {"grade": "C60"}, "particle_size_mm": 150,
                "law": {"kind": "quasi_brittle", "shear_damage": true}}),
         2000,
         2,
+    );
+    assert!(
+        fading > 0,
+        "the comparison should include fading cluster members"
     );
 }
 

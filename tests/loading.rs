@@ -1,5 +1,5 @@
-//! Adaptive loading (issues 3 and 8): the peak does not depend on the loading rate, and braking on
-//! the damage dissipation keeps the applied load closer to the support reaction.
+//! Adaptive loading (issues 3 and 8): the peak does not depend on the loading rate, and the applied
+//! load stays within 1% of the support reaction.
 mod common;
 use serde_json::json;
 
@@ -27,17 +27,46 @@ fn halving_the_loading_rate_changes_the_adaptive_peak_by_less_than_two_percent()
     );
 }
 
-/// Without it the controller brakes only once the gap shows the crack, and that hard braking is
-/// an inertial load of its own (12.5% gap at D = 10 mm against 4.6% with it).
+/// With the defaults (fading cluster members, a 0.5% target) the applied load stays within 1% of
+/// the support reaction at every curve point past half the peak: D = 10 mm measured 0.8%.
 #[test]
-fn braking_on_dissipation_lowers_the_largest_load_gap() {
-    let plain = beam(1.0, json!({}));
-    let braking = beam(1.0, json!({"max_dissipation_share": 0.1}));
+fn adaptive_loading_keeps_the_load_gap_under_one_percent_at_every_point() {
+    let s = beam(1.0, json!({}));
     assert!(
-        braking.load_gap_max < 0.6 * plain.load_gap_max,
-        "largest gap {} with braking on dissipation, {} without",
-        braking.load_gap_max,
-        plain.load_gap_max
+        s.load_gap_max < 0.01,
+        "largest load gap {} (peak {} kN)",
+        s.load_gap_max,
+        s.peak_load_kN
     );
-    assert!((braking.peak_load_kN / plain.peak_load_kN - 1.0).abs() < 0.02);
+}
+
+/// The cause of the gap spikes that the loading rate cannot remove: a bond leaving both its ends'
+/// clusters at once. Even slowed to a fifth of the speed, the sharp exit spikes the gap (5.6%
+/// measured), the fading one does not.
+#[test]
+fn a_sharp_cluster_exit_spikes_the_load_gap_and_a_fading_one_does_not() {
+    let run = |width: f64| {
+        common::run(json!({
+            "scenario": {"kind": "three_point_bending", "load_velocity_mm_s": 1.0},
+            "particle_size_mm": 10,
+            "law": {"kind": "quasi_brittle", "theta": 1.5, "xi": 0.5},
+            "loading": {"min_speedup": 0.2, "max_dissipation_share": 0.1},
+            "solver": {"cluster_fade_width": width},
+            "stop": {"cmod_mm": 0.15}
+        }))
+        .summary()
+    };
+    let sharp = run(0.0);
+    let fading = run(0.3);
+    assert!(
+        sharp.load_gap_max > 0.02,
+        "sharp exit: largest gap {}",
+        sharp.load_gap_max
+    );
+    assert!(
+        fading.load_gap_max < 0.01,
+        "fading: largest gap {}",
+        fading.load_gap_max
+    );
+    assert!((fading.peak_load_kN / sharp.peak_load_kN - 1.0).abs() < 0.02);
 }

@@ -243,7 +243,7 @@ fn shear_row(
     if !clear_row_out(&m.lattice, j, k0, 3, out) {
         return;
     }
-    let exit = m.cluster_exit_damage;
+    let fade = m.fade;
     let mut se = 0.0;
     let mut dd = 0.0;
     let mut events = Vec::new();
@@ -291,7 +291,7 @@ fn shear_row(
             syy[i] = t[1];
             sxy[i] = t[2];
             energy[i] = 0.5 * (1.0 - d_new as f64) * e;
-            dd += damage_grew(d_old, d_new, e, exit, (b0 + i) as u32, &mut events);
+            dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
         });
         se += lane_sum(energy);
     }
@@ -465,9 +465,9 @@ fn force_row(
                 n,
                 [ut[0][i] - us[0][i], ut[1][i] - us[1][i]],
                 [ti[0][i], ti[1][i], ti[2][i]],
-                w[mi[i] as usize][k],
+                m.weights(sh.custom, r0 + i, mi[i])[k],
                 [tj[0][i], tj[1][i], tj[2][i]],
-                w[mj[i] as usize][k + 3],
+                m.weights(sh.custom, t0 + i, mj[i])[k + 3],
             );
             fx_out[i] = f[0];
             fy_out[i] = f[1];
