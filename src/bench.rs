@@ -18,15 +18,18 @@ pub struct BenchCase {
 
 impl BenchCase {
     pub fn new(bonds: usize, threads: usize) -> Result<BenchCase, String> {
-        Self::with_shear_force(bonds, threads, ShearForce::default())
+        let fade = crate::spec::SolverSpec::default().cluster_fade_width;
+        Self::with_solver(bonds, threads, ShearForce::default(), fade)
     }
 
     /// As [`BenchCase::new`] with the given shear-spring force (the published one is one fused
-    /// sweep per step, the variational one two).
-    pub fn with_shear_force(
+    /// sweep per step, the variational one two) and cluster fade width (a fading member costs a
+    /// cluster fit per step at both its ends).
+    pub fn with_solver(
         bonds: usize,
         threads: usize,
         shear_force: ShearForce,
+        cluster_fade_width: f64,
     ) -> Result<BenchCase, String> {
         let d_mm = 1.0;
         let h = d_mm * 3f64.sqrt() / 2.0;
@@ -37,7 +40,7 @@ impl BenchCase {
             "particle_size_mm": d_mm,
             "heterogeneity": {"weibull_m": 6.0},
             "loading": {"control": "constant", "ramp_steps": 1},
-            "solver": {"shear_force": shear_force},
+            "solver": {"shear_force": shear_force, "cluster_fade_width": cluster_fade_width},
         }))
         .map_err(|e| e.to_string())?;
         spec.validate(&Limits {

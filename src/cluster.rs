@@ -41,6 +41,10 @@ impl Fade {
         }
     }
 
+    /// Continuous in the damage: a weight that moved in steps (tried: 1/32 and 1/256 of the
+    /// exit) made each step a small impact, and the adaptive loading braked on their noise (the
+    /// D = 10 mm beam took 2.5× the steps and its largest load gap rose 0.8% → 2%). So every
+    /// damage increase inside the band refits both ends' clusters.
     #[inline]
     pub fn weight(&self, damage: f32) -> f64 {
         let d = damage as f64;
@@ -59,17 +63,17 @@ impl Fade {
 /// field. Zero when the members cannot fit a plane.
 pub fn cluster_weights(c: &[f64; 6], d: f64) -> Weights {
     let mut w = [[0.0; 2]; 6];
-    let members: Vec<usize> = (0..6).filter(|&k| c[k] > 0.0).collect();
+    let members = || (0..6).filter(|&k| c[k] > 0.0);
     let mut n = 1.0;
     let mut centre = Vector2::zeros();
-    for &k in &members {
+    for k in members() {
         n += c[k];
         centre += c[k] * Vector2::new(DIRS[k][0], DIRS[k][1]);
     }
     centre /= n;
     // The particle itself contributes (0 − c)(0 − c)ᵀ.
     let mut m = centre * centre.transpose();
-    for &k in &members {
+    for k in members() {
         let r = Vector2::new(DIRS[k][0], DIRS[k][1]) - centre;
         m += c[k] * (r * r.transpose());
     }
@@ -78,7 +82,7 @@ pub fn cluster_weights(c: &[f64; 6], d: f64) -> Weights {
         return w;
     }
     let minv: Matrix2<f64> = m.try_inverse().expect("non-singular");
-    for &k in &members {
+    for k in members() {
         let r = Vector2::new(DIRS[k][0], DIRS[k][1]) - centre;
         let wk = c[k] * (minv * r) / d;
         w[k] = [wk[0], wk[1]];
@@ -230,6 +234,15 @@ mod tests {
         assert_eq!(f.weight(0.0), 1.0);
         assert_eq!(f.weight(0.3), 1.0);
         assert!((f.weight(0.5) - 0.5).abs() < 1e-6);
+        assert!(f.weight(0.6499) > 0.0 && f.weight(0.6499) < 1e-3);
+        assert!(f.weight(0.3501) < 1.0);
+        // Monotone in the damage.
+        let mut last = 1.0;
+        for i in 0..=1000 {
+            let w = f.weight(i as f32 / 1000.0);
+            assert!(w <= last);
+            last = w;
+        }
         assert_eq!(f.weight(0.7), 0.0);
         assert_eq!(f.weight(1.0), 0.0);
         let sharp = Fade::new(0.5, 0.0);

@@ -1461,13 +1461,21 @@ impl Stepper {
 pub fn update_clusters(model: &Model, st: &mut State, events: &[BondEvent]) {
     let lat = &model.lattice;
     let ns = lat.sites();
-    for e in events.iter().filter(|e| e.cluster_changed) {
-        let b = e.bond as usize;
-        let (k, s) = (b / ns, b % ns);
-        for site in [s, lat.neighbour(s, k)] {
-            let (mask, w) = model.site_cluster(&st.damage, site);
-            st.mask[site] = mask;
-            st.custom.set(site, w);
-        }
+    // A site with several fading bonds is fitted once.
+    let mut sites: Vec<usize> = events
+        .iter()
+        .filter(|e| e.cluster_changed)
+        .flat_map(|e| {
+            let b = e.bond as usize;
+            let (k, s) = (b / ns, b % ns);
+            [s, lat.neighbour(s, k)]
+        })
+        .collect();
+    sites.sort_unstable();
+    sites.dedup();
+    for site in sites {
+        let (mask, w) = model.site_cluster(&st.damage, site);
+        st.mask[site] = mask;
+        st.custom.set(site, w);
     }
 }

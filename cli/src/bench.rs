@@ -29,6 +29,10 @@ pub struct BenchArgs {
     /// paper's, one fused sweep).
     #[arg(long, default_value = "variational", value_parser = ["variational", "published"])]
     shear_force: String,
+    /// Width of the damage band over which a bond fades out of its ends' clusters (0 = a sharp
+    /// exit).
+    #[arg(long, default_value_t = dlsm::spec::SolverSpec::default().cluster_fade_width)]
+    cluster_fade_width: f64,
     /// Time the C20 beam (D = 2 mm, ϑ = 1.5, ξ = 0.5) to CMOD = 0.3 mm end to end instead.
     #[arg(long)]
     beam: bool,
@@ -48,7 +52,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         "published" => dlsm::spec::ShearForce::Published,
         _ => dlsm::spec::ShearForce::Variational,
     };
-    let mut case = BenchCase::with_shear_force(a.bonds, a.threads, shear_force)
+    let mut case = BenchCase::with_solver(a.bonds, a.threads, shear_force, a.cluster_fade_width)
         .map_err(|e| anyhow::anyhow!(e))?;
     case.stepper.set_simd(match a.simd.as_deref() {
         Some("portable") => Simd::Portable,
@@ -80,7 +84,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         "bond_steps_per_s": rate, "bonds": bonds, "particles": particles, "sites": sites,
         "threads": threads, "chunks": stepper.chunks(), "simd": stepper.simd().name(), "steps": a.steps, "seconds": secs,
         "bytes_per_bond": bytes_per_bond, "bytes_per_particle": bytes_per_particle,
-        "broken_bonds_during_run": rep.events.len(),
+        "bonds_broken_last_step": rep.events.iter().filter(|e| e.broke).count(),
+        "fading_sites": st.custom.len(),
     });
     if a.json {
         println!("{out}");
@@ -93,6 +98,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         println!("bytes_per_bond     {bytes_per_bond:.1}");
         println!("bytes_per_particle {bytes_per_particle:.1}");
         println!("seconds            {secs:.3} for {} steps", a.steps);
+        println!("fading_sites       {}", st.custom.len());
     }
     Ok(())
 }
