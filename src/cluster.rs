@@ -102,6 +102,23 @@ impl ClusterTable {
     }
 }
 
+/// Walks [`CustomWeights`] forward; the sites asked for must not decrease.
+pub struct CustomCursor<'a> {
+    sites: &'a [u32],
+    w: &'a [Weights],
+    pos: usize,
+}
+
+impl<'a> CustomCursor<'a> {
+    pub fn get(&mut self, site: usize) -> &'a Weights {
+        while (self.sites[self.pos] as usize) < site {
+            self.pos += 1;
+        }
+        debug_assert_eq!(self.sites[self.pos] as usize, site, "site flagged CUSTOM");
+        &self.w[self.pos]
+    }
+}
+
 /// The weights of the sites flagged [`CUSTOM`], sorted by site.
 #[derive(Clone, Debug, Default)]
 pub struct CustomWeights {
@@ -110,14 +127,6 @@ pub struct CustomWeights {
 }
 
 impl CustomWeights {
-    pub fn get(&self, site: usize) -> &Weights {
-        let i = self
-            .sites
-            .binary_search(&(site as u32))
-            .expect("a site flagged CUSTOM has weights");
-        &self.w[i]
-    }
-
     pub fn set(&mut self, site: usize, w: Option<Weights>) {
         let s = site as u32;
         match (self.sites.binary_search(&s), w) {
@@ -131,6 +140,15 @@ impl CustomWeights {
                 self.w.insert(i, w);
             }
             (Err(_), None) => {}
+        }
+    }
+
+    /// A cursor for lookups in increasing site order from `from` on: a walk instead of a search.
+    pub fn cursor(&self, from: usize) -> CustomCursor<'_> {
+        CustomCursor {
+            sites: &self.sites,
+            w: &self.w,
+            pos: self.sites.partition_point(|&s| (s as usize) < from),
         }
     }
 

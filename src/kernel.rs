@@ -519,6 +519,7 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
         strain_full(full, &nbx, &nby, ux0, uy0, exx, eyy, exy)
     );
     let all_full = u64::from_ne_bytes([FULL_CLUSTER; 8]);
+    let mut custom = sh.custom.cursor(r0);
     let mut i = 0;
     while i < n {
         if i + 8 <= n && u64::from_ne_bytes(mask[i..i + 8].try_into().unwrap()) == all_full {
@@ -533,7 +534,7 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
         let e = if mat[i] == ABSENT {
             [0.0; 3]
         } else {
-            let wi = sh.model.weights(sh.custom, r0 + i, mask[i]);
+            let wi = sh.model.weights(&mut custom, r0 + i, mask[i]);
             cluster_strain(wi, &nbx, &nby, ux0[i], uy0[i], i)
         };
         exx[i] = e[0];

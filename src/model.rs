@@ -1,7 +1,9 @@
 //! The assembled lattice model: static data (lattice, bond and particle classes, boundary
 //! conditions, heterogeneity) and the dynamic state, all as flat arrays.
 
-use crate::cluster::{cluster_weights, ClusterTable, CustomWeights, Fade, Weights, CUSTOM};
+use crate::cluster::{
+    cluster_weights, ClusterTable, CustomCursor, CustomWeights, Fade, Weights, CUSTOM,
+};
 use crate::lattice::{Lattice, ABSENT};
 use crate::law::Envelope;
 
@@ -129,9 +131,10 @@ impl Model {
         (masks, custom)
     }
 
-    /// The weights of site `s` with mask `mask`.
+    /// The weights of site `s` with mask `mask`; `custom` walks the kept weights of fading sites
+    /// (the sites asked for must not decrease).
     #[inline]
-    pub fn weights<'a>(&'a self, custom: &'a CustomWeights, s: usize, mask: u8) -> &'a Weights {
+    pub fn weights<'a>(&'a self, custom: &mut CustomCursor<'a>, s: usize, mask: u8) -> &'a Weights {
         if mask & CUSTOM != 0 {
             custom.get(s)
         } else {

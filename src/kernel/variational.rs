@@ -443,6 +443,7 @@ fn force_row(
         // The bonds with another cluster at either end: faces, notch, cracks, missing bonds.
         let mi = &sh.mask[r0..r0 + n_real];
         let mj = &sh.mask[t0..t0 + n_real];
+        let (mut ci, mut cj) = (sh.custom.cursor(r0), sh.custom.cursor(t0));
         let mut i = 0;
         while i < n_real {
             if i + 8 <= n_real
@@ -465,9 +466,9 @@ fn force_row(
                 n,
                 [ut[0][i] - us[0][i], ut[1][i] - us[1][i]],
                 [ti[0][i], ti[1][i], ti[2][i]],
-                m.weights(sh.custom, r0 + i, mi[i])[k],
+                m.weights(&mut ci, r0 + i, mi[i])[k],
                 [tj[0][i], tj[1][i], tj[2][i]],
-                m.weights(sh.custom, t0 + i, mj[i])[k + 3],
+                m.weights(&mut cj, t0 + i, mj[i])[k + 3],
             );
             fx_out[i] = f[0];
             fy_out[i] = f[1];
