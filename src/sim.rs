@@ -11,6 +11,9 @@ use crate::spec::{Limits, LoadingControl, ScenarioSpec, Spec, SpecError, StopSpe
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
+/// Checks (every [`CHECK_EVERY`] steps) over which the reaction's median gives the peak.
+const PEAK_WINDOW_CHECKS: usize = 51;
+
 /// The curve columns, with units in their names. Which ones a scenario records: [`Simulation::columns`].
 pub mod col {
     pub const TIME: &str = "time_s";
@@ -64,7 +67,7 @@ pub struct Summary {
     pub simulated_time_s: f64,
     /// Filled in by the caller that owns a clock.
     pub wall_seconds: f64,
-    /// Peak of the reported load: the support reaction (kN).
+    /// Peak of the reported load, the support reaction's median over 510 steps (kN).
     pub peak_load_kN: f64,
     pub cmod_at_peak_mm: Option<f64>,
     pub load_point_displacement_at_peak_mm: f64,
@@ -165,6 +168,8 @@ pub struct Simulation {
     stop_reason: String,
     error: Option<String>,
     frames: VecDeque<Snapshot>,
+    /// (reaction, peak abscissa, external work) at the last [`PEAK_WINDOW_CHECKS`] checks.
+    recent: VecDeque<(f64, f64, f64)>,
     last_snapshot_step: Option<u64>,
     progress: f64,
 }
@@ -233,6 +238,7 @@ impl Simulation {
             stop_reason: String::new(),
             error: None,
             frames: VecDeque::new(),
+            recent: VecDeque::with_capacity(PEAK_WINDOW_CHECKS + 1),
             last_snapshot_step: None,
             progress: 0.0,
         })
@@ -553,9 +559,23 @@ impl Simulation {
                 p.applied.slots != p.reaction.slots,
             )
         };
-        if load > self.peak.0 {
-            // For the beam the peak's abscissa is the CMOD, otherwise the load-point displacement.
-            self.peak = (load, cmod.unwrap_or(lpd), self.energies.external);
+        // The peak and the load-drop stop read the median of the reaction over the last 510 steps
+        // (a load cell's filter): a brittle crack event rings the specimen, and as the lining's
+        // crown cracked under quasi-static loading its support reaction spiked from 114 kN to
+        // 282 kN for a few hundred steps (a 100-step mean still read 147 kN). The median drops
+        // such spikes and follows a slow curve; the peak's abscissa is the window's middle sample,
+        // so it does not lag. For the beam the abscissa is the CMOD, else the load-point travel.
+        self.recent
+            .push_back((load, cmod.unwrap_or(lpd), self.energies.external));
+        if self.recent.len() > PEAK_WINDOW_CHECKS {
+            self.recent.pop_front();
+        }
+        let mut loads: Vec<f64> = self.recent.iter().map(|r| r.0).collect();
+        loads.sort_unstable_by(f64::total_cmp);
+        let load_median = loads[loads.len() / 2];
+        if load_median > self.peak.0 {
+            let middle = self.recent[self.recent.len() / 2];
+            self.peak = (load_median, middle.1, middle.2);
         }
         let gap = if separate_supports && self.peak.0 > 0.0 {
             (applied - load).abs() / load.abs().max(0.5 * self.peak.0)
@@ -581,7 +601,7 @@ impl Simulation {
             }
         }
         if let Some(f) = stop.load_drop_fraction {
-            if self.peak.0 > 0.0 && load < f * self.peak.0 && self.broken > 0 {
+            if self.peak.0 > 0.0 && load_median < f * self.peak.0 && self.broken > 0 {
                 return self.finish(format!("load fell below {f} of its peak"));
             }
         }
