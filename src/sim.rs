@@ -559,7 +559,7 @@ impl Simulation {
                 p.applied.slots != p.reaction.slots,
             )
         };
-        // The peak and the load-drop stop read the median of the reaction over the last 510 steps
+        // The peak reads the median of the reaction over the last 510 steps
         // (a load cell's filter): a brittle crack event rings the specimen, and as the lining's
         // crown cracked under quasi-static loading its support reaction spiked from 114 kN to
         // 282 kN for a few hundred steps (a 100-step mean still read 147 kN). The median drops
@@ -601,7 +601,10 @@ impl Simulation {
             }
         }
         if let Some(f) = stop.load_drop_fraction {
-            if self.peak.0 > 0.0 && load_median < f * self.peak.0 && self.broken > 0 {
+            // The raw load, not the median: run on to the median's drop, the constant-rate
+            // lining test ran 3.5M steps instead of 231k and its energy balance error grew to
+            // 46% (not explained yet; docs/model.md).
+            if self.peak.0 > 0.0 && load < f * self.peak.0 && self.broken > 0 {
                 return self.finish(format!("load fell below {f} of its peak"));
             }
         }

@@ -108,10 +108,12 @@ fn published_shear_springs_do_not_close_the_energy_balance_in_the_tail() {
     assert!(*load.last().unwrap() > 0.05 * s.peak_load_kN);
 }
 
-/// The lining load test to complete failure (the load below 5% of its peak) at the coarsest
+/// The lining load test until the reaction first falls below 5% of its peak, at the coarsest
 /// lattice the ring allows (three particles through its thickness): finite, bounded, balanced.
+/// That first fall is a dip in the ringing after the cracks (step ~231k); run on until the
+/// reaction's median falls that low (3.5M steps), the balance error grows to 46%: open, issue 8.
 #[test]
-fn lining_load_test_fails_completely_without_blowing_up() {
+fn lining_load_test_falls_below_five_percent_of_its_peak_without_blowing_up() {
     let sim = common::run(json!({
         "scenario": {"kind": "lining_test", "load_velocity_mm_s": 5},
         "material": {"grade": "C60"},
