@@ -78,9 +78,10 @@ try {
   check('the curve has points', res.n > 20, `${res.n} points`);
   check('the curve has a peak', res.peak > 0 && res.at > 0 && res.at < res.n - 1 && res.last < res.peak,
     `peak ${res.peak.toFixed(3)} kN at point ${res.at}, last ${res.last && res.last.toFixed(3)} kN; summary ${res.summary && res.summary.peak_load_kN}`);
-  // The summary's peak is checked every 10 steps, the curve sampled more coarsely.
-  check('summary peak matches the curve peak', res.summary.peak_load_kN >= 0.999 * res.peak && res.summary.peak_load_kN <= 1.25 * res.peak,
-    `${res.summary.peak_load_kN.toFixed(3)} kN`);
+  // The summary's peak is the median of the reaction over 510 steps (a crack's ringing cannot
+  // fake it), the curve's the largest raw sample every 100 steps: close, not equal.
+  check('summary peak matches the curve peak', Math.abs(res.summary.peak_load_kN / res.peak - 1) < 0.02,
+    `summary ${res.summary.peak_load_kN.toFixed(4)} kN, curve ${res.peak.toFixed(4)} kN`);
   check('frames were recorded for the timeline', res.frames > 2, `${res.frames} frames`);
   check('bonds broke', res.summary.broken_bonds > 0, `${res.summary.broken_bonds} broken bonds`);
   const broken = await page.evaluate(() => window.dlsmLab.brokenPixels());
