@@ -165,31 +165,36 @@ impl CustomWeights {
 mod tests {
     use super::*;
 
+    /// The weights `w` fit the homogeneous gradient below exactly from the six neighbours.
+    fn assert_recovers(w: &Weights, d: f64, what: &str) {
+        let g = [[1e-3, -2e-4], [3e-4, -5e-4]]; // du_a/dx_b
+        let mut fit = [[0.0; 2]; 2];
+        for k in 0..6 {
+            let r = [DIRS[k][0] * d, DIRS[k][1] * d];
+            for a in 0..2 {
+                let du = g[a][0] * r[0] + g[a][1] * r[1];
+                fit[a][0] += w[k][0] * du;
+                fit[a][1] += w[k][1] * du;
+            }
+        }
+        for a in 0..2 {
+            for b in 0..2 {
+                assert!((fit[a][b] - g[a][b]).abs() < 1e-12, "{what}");
+            }
+        }
+    }
+
     /// Any cluster that can fit a plane recovers a homogeneous strain exactly.
     #[test]
     fn homogeneous_gradient_is_recovered_by_every_fittable_cluster() {
         let d = 0.01;
         let t = ClusterTable::new(d);
-        let g = [[1e-3, -2e-4], [3e-4, -5e-4]]; // du_a/dx_b
         for mask in 0..64usize {
             let wm = &t.w[mask];
             if wm.iter().all(|w| w[0] == 0.0 && w[1] == 0.0) {
                 continue;
             }
-            let mut fit = [[0.0; 2]; 2];
-            for k in 0..6 {
-                let r = [DIRS[k][0] * d, DIRS[k][1] * d];
-                for a in 0..2 {
-                    let du = g[a][0] * r[0] + g[a][1] * r[1];
-                    fit[a][0] += wm[k][0] * du;
-                    fit[a][1] += wm[k][1] * du;
-                }
-            }
-            for a in 0..2 {
-                for b in 0..2 {
-                    assert!((fit[a][b] - g[a][b]).abs() < 1e-12, "mask {mask:06b}");
-                }
-            }
+            assert_recovers(wm, d, &format!("mask {mask:06b}"));
         }
         // The full hexagon: w_k = n_k / (3 D).
         let full = &t.w[63];
@@ -202,31 +207,13 @@ mod tests {
     fn fading_member_moves_the_weights_continuously_between_the_two_clusters() {
         let d = 0.01;
         let t = ClusterTable::new(d);
-        let g = [[1e-3, -2e-4], [3e-4, -5e-4]];
-        let fit = |w: &Weights| {
-            let mut f = [[0.0; 2]; 2];
-            for k in 0..6 {
-                let r = [DIRS[k][0] * d, DIRS[k][1] * d];
-                for a in 0..2 {
-                    let du = g[a][0] * r[0] + g[a][1] * r[1];
-                    f[a][0] += w[k][0] * du;
-                    f[a][1] += w[k][1] * du;
-                }
-            }
-            f
-        };
         // Full hexagon losing neighbour 1; a face site (mask 0b000111) losing neighbour 2.
         for (mask, k) in [(63usize, 1usize), (0b000111, 2), (0b110111, 4)] {
             for c_k in [0.999, 0.7, 0.3, 1e-3] {
                 let mut c: [f64; 6] = std::array::from_fn(|m| ((mask >> m) & 1) as f64);
                 c[k] = c_k;
                 let w = cluster_weights(&c, d);
-                let f = fit(&w);
-                for a in 0..2 {
-                    for b in 0..2 {
-                        assert!((f[a][b] - g[a][b]).abs() < 1e-12, "mask {mask:06b} c {c_k}");
-                    }
-                }
+                assert_recovers(&w, d, &format!("mask {mask:06b} c {c_k}"));
             }
             let near = |c_k: f64, other: &Weights| {
                 let mut c: [f64; 6] = std::array::from_fn(|m| ((mask >> m) & 1) as f64);

@@ -570,7 +570,12 @@ impl Simulation {
         if self.recent.len() > PEAK_WINDOW_CHECKS {
             self.recent.pop_front();
         }
-        let mut loads: Vec<f64> = self.recent.iter().map(|r| r.0).collect();
+        // On the stack: this runs every 10 steps.
+        let mut window = [0.0f64; PEAK_WINDOW_CHECKS];
+        let loads = &mut window[..self.recent.len()];
+        for (l, r) in loads.iter_mut().zip(&self.recent) {
+            *l = r.0;
+        }
         loads.sort_unstable_by(f64::total_cmp);
         let load_median = loads[loads.len() / 2];
         if load_median > self.peak.0 {
