@@ -5,7 +5,8 @@
 //! with w_k = M⁻¹ (r_k − x̄), M = Σ (p − x̄)(p − x̄)ᵀ over the members and x̄ their centroid. On a
 //! regular lattice the r_k are the six directions, so the weights depend only on which neighbours
 //! are members: a 6-bit mask. All 64 weight sets are computed once (with nalgebra) and looked up.
-//! A cluster too small to fit a plane (fewer than two non-collinear neighbours) has zero strain.
+//! A cluster too small to fit a plane (fewer than two non-collinear neighbours), or with two
+//! members or fewer, has zero strain; between three members' weight and two it fades out.
 
 use crate::lattice::DIRS;
 use nalgebra::{Matrix2, Vector2};
@@ -60,7 +61,8 @@ impl Fade {
 
 /// The weights of a cluster whose neighbour k counts with `c[k]` (0 = not a member) and the
 /// particle itself with 1, for lattice spacing `d`: the weighted least-squares fit of a linear
-/// field. Zero when the members cannot fit a plane.
+/// field, scaled by min(1, Σc − 2) (see below). Zero when the members cannot fit a plane or weigh
+/// two or less.
 pub fn cluster_weights(c: &[f64; 6], d: f64) -> Weights {
     let mut w = [[0.0; 2]; 6];
     let members = || (0..6).filter(|&k| c[k] > 0.0);
@@ -81,10 +83,21 @@ pub fn cluster_weights(c: &[f64; 6], d: f64) -> Weights {
     if m.determinant().abs() < 1e-9 {
         return w;
     }
+    // A particle held by two bonds or fewer is barely part of the solid: the exact fit of its
+    // three-particle triangle reads the hinge it sits in as a large strain, and the shear springs
+    // of its intact bonds took it up. Traced in the lining test (D = 100 mm): as a crack isolated
+    // a particle, the refits of its cluster raised the shear energy of one intact bond 43 → 196 J
+    // in a step, created 2.9 kJ in all (46% of the work put in) and set off the reaction spikes
+    // that read as the run's peak. So the fit counts in full from three members' weight on and
+    // fades out linearly as that weight falls to two.
+    let embed = (n - 3.0).clamp(0.0, 1.0);
+    if embed == 0.0 {
+        return w;
+    }
     let minv: Matrix2<f64> = m.try_inverse().expect("non-singular");
     for k in members() {
         let r = Vector2::new(DIRS[k][0], DIRS[k][1]) - centre;
-        let wk = c[k] * (minv * r) / d;
+        let wk = (embed * c[k]) * (minv * r) / d;
         w[k] = [wk[0], wk[1]];
     }
     w
@@ -184,18 +197,28 @@ mod tests {
         }
     }
 
-    /// Any cluster that can fit a plane recovers a homogeneous strain exactly.
+    /// Any cluster of three members or more that can fit a plane recovers a homogeneous strain
+    /// exactly; one of two members has none.
     #[test]
-    fn homogeneous_gradient_is_recovered_by_every_fittable_cluster() {
+    fn homogeneous_gradient_is_recovered_by_every_fittable_cluster_of_three_or_more() {
         let d = 0.01;
         let t = ClusterTable::new(d);
+        let mut fitted = 0;
         for mask in 0..64usize {
             let wm = &t.w[mask];
-            if wm.iter().all(|w| w[0] == 0.0 && w[1] == 0.0) {
+            let zero = wm.iter().all(|w| w[0] == 0.0 && w[1] == 0.0);
+            if mask.count_ones() <= 2 {
+                assert!(zero, "mask {mask:06b} has two members or fewer");
                 continue;
             }
+            if zero {
+                // Three or more on one line cannot be: a line holds only two neighbours.
+                panic!("mask {mask:06b} cannot fit");
+            }
             assert_recovers(wm, d, &format!("mask {mask:06b}"));
+            fitted += 1;
         }
+        assert_eq!(fitted, 64 - 1 - 6 - 15);
         // The full hexagon: w_k = n_k / (3 D).
         let full = &t.w[63];
         assert!((full[1][0] - 0.5 / (3.0 * d)).abs() < 1e-9);
@@ -207,8 +230,8 @@ mod tests {
     fn fading_member_moves_the_weights_continuously_between_the_two_clusters() {
         let d = 0.01;
         let t = ClusterTable::new(d);
-        // Full hexagon losing neighbour 1; a face site (mask 0b000111) losing neighbour 2.
-        for (mask, k) in [(63usize, 1usize), (0b000111, 2), (0b110111, 4)] {
+        // Full hexagon losing neighbour 1; a face site (mask 0b001111) losing neighbour 2.
+        for (mask, k) in [(63usize, 1usize), (0b001111, 2), (0b110111, 4)] {
             for c_k in [0.999, 0.7, 0.3, 1e-3] {
                 let mut c: [f64; 6] = std::array::from_fn(|m| ((mask >> m) & 1) as f64);
                 c[k] = c_k;
@@ -231,6 +254,37 @@ mod tests {
             assert!(near(1.0 - 1e-6, with) < 1e-5 * scale);
             assert!(near(1e-6, without) < 1e-5 * scale, "mask {mask:06b}");
         }
+    }
+
+    /// A particle losing its third member (two adjacent ones stay) loses its strain with it,
+    /// continuously: exact fits while the members weigh three or more, then scaled by Σc − 2.
+    #[test]
+    fn a_particle_left_with_two_members_fades_its_strain_out_continuously() {
+        let d = 0.01;
+        let size = |c2: f64| {
+            let w = cluster_weights(&[1.0, 1.0, c2, 0.0, 0.0, 0.0], d);
+            w.iter()
+                .flatten()
+                .map(|v| (v * d).abs())
+                .fold(0.0, f64::max)
+        };
+        let full = size(1.0);
+        assert_recovers(
+            &cluster_weights(&[1.0, 1.0, 1.0, 0.0, 0.0, 0.0], d),
+            d,
+            "three",
+        );
+        let mut last = full;
+        for c2 in [0.8, 0.5, 0.2, 1e-2, 1e-4] {
+            let s = size(c2);
+            assert!(s < last, "c = {c2}: {s} after {last}");
+            last = s;
+        }
+        assert!(
+            last < 1e-3 * full,
+            "c = 1e-4 still weighs {last} against {full}"
+        );
+        assert_eq!(size(0.0), 0.0);
     }
 
     #[test]

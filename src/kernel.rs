@@ -340,6 +340,9 @@ pub struct StepReport {
     /// Internal (bond) force on each boundary-condition particle, per bc slot.
     pub bc_force: Vec<[f64; 2]>,
     pub events: Vec<BondEvent>,
+    /// Change of the elastic energy when this step's refits gave sites new cluster weights (at the
+    /// step's end displacements): no force does that work, so the energy balance books it apart.
+    pub refit_energy: f64,
 }
 
 struct Scratch {
@@ -1451,15 +1454,21 @@ impl Stepper {
         for sc in &self.scratch {
             report.events.extend_from_slice(&sc.events);
         }
-        update_clusters(model, st, &report.events);
+        report.refit_energy = update_clusters(model, &self.classes, st, &report.events);
         st.step += 1;
         st.time_s += p.dt;
     }
 }
 
 /// A bond whose cluster weight changed gives both its ends new clusters (from the damage at the end
-/// of the step, so that the next step's strain and forces use one set of weights).
-pub fn update_clusters(model: &Model, st: &mut State, events: &[BondEvent]) {
+/// of the step, so that the next step's strain and forces use one set of weights). Returns the
+/// change of the elastic energy of the bonds touching the refitted sites.
+pub fn update_clusters(
+    model: &Model,
+    classes: &[KClass],
+    st: &mut State,
+    events: &[BondEvent],
+) -> f64 {
     let lat = &model.lattice;
     let ns = lat.sites();
     // A site with several fading bonds is fitted once.
@@ -1472,11 +1481,73 @@ pub fn update_clusters(model: &Model, st: &mut State, events: &[BondEvent]) {
             [s, lat.neighbour(s, k)]
         })
         .collect();
+    if sites.is_empty() {
+        return 0.0;
+    }
     sites.sort_unstable();
     sites.dedup();
-    for site in sites {
+    let bonds = bonds_of_sites(model, &sites);
+    let before = bonds_energy(model, classes, st, &bonds);
+    for &site in &sites {
         let (mask, w) = model.site_cluster(&st.damage, site);
         st.mask[site] = mask;
         st.custom.set(site, w);
     }
+    let after = bonds_energy(model, classes, st, &bonds);
+    after - before
+}
+
+/// The bonds with an end at one of `sites` (sorted), each once.
+fn bonds_of_sites(model: &Model, sites: &[usize]) -> Vec<usize> {
+    let lat = &model.lattice;
+    let mut bonds: Vec<usize> = sites
+        .iter()
+        .flat_map(|&s| {
+            (0..6)
+                .filter(move |&k| lat.has_bond(s, k))
+                .map(move |k| lat.bond_index(s, k))
+        })
+        .collect();
+    bonds.sort_unstable();
+    bonds.dedup();
+    bonds
+}
+
+/// The cluster strain of site `s` from the state's displacements, masks and weights.
+fn site_strain(model: &Model, st: &State, s: usize) -> [f64; 3] {
+    let lat = &model.lattice;
+    if !lat.is_present(s) {
+        return [0.0; 3];
+    }
+    let mut cursor = st.custom.cursor(s);
+    let w = model.weights(&mut cursor, s, st.mask[s]);
+    let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
+    for (k, wk) in w.iter().enumerate() {
+        let j = lat.neighbour(s, k);
+        let (dx, dy) = (st.ux[j] - st.ux[s], st.uy[j] - st.uy[s]);
+        gxx += wk[0] * dx;
+        gxy += wk[1] * dx;
+        gyx += wk[0] * dy;
+        gyy += wk[1] * dy;
+    }
+    [gxx, gyy, 0.5 * (gxy + gyx)]
+}
+
+/// Σ ½ (1 − D)(k_n u_n² + k_s |u_s|²) over `bonds`, at the state's displacements and clusters.
+fn bonds_energy(model: &Model, classes: &[KClass], st: &State, bonds: &[usize]) -> f64 {
+    let lat = &model.lattice;
+    let ns = lat.sites();
+    bonds
+        .iter()
+        .map(|&b| {
+            let (k, s) = (b / ns, b % ns);
+            let j = lat.neighbour(s, k);
+            let (ei, ej) = (site_strain(model, st, s), site_strain(model, st, j));
+            let eb = std::array::from_fn(|c| 0.5 * (ei[c] + ej[c]));
+            let du = [st.ux[j] - st.ux[s], st.uy[j] - st.uy[s]];
+            let c = &classes[model.bond_class[b] as usize];
+            let (un, _, us2, _) = deformation(DIRS[k], du, eb, lat.d, c.rot);
+            0.5 * (1.0 - st.damage[b] as f64) * (c.kn * un * un + c.ks * us2)
+        })
+        .sum()
 }

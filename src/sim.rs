@@ -29,6 +29,7 @@ pub mod col {
     pub const EXT_WORK: &str = "external_work_J";
     pub const DAMAGE_E: &str = "damage_dissipation_J";
     pub const DAMPING_E: &str = "damping_dissipation_J";
+    pub const REFIT_E: &str = "cluster_refit_energy_J";
     pub const BALANCE: &str = "energy_balance_error";
     pub const RATE: &str = "loading_rate";
     pub const STRESS: &str = "stress_MPa";
@@ -78,7 +79,11 @@ pub struct Summary {
     pub external_work_J: f64,
     pub strain_energy_J: f64,
     pub kinetic_energy_J: f64,
-    /// |W_ext − (strain + kinetic + damage + damping)| / W_ext at the end of the run.
+    /// Elastic energy that refitting strain clusters put in (negative: took out) when damaged
+    /// bonds faded out of them (J): no force does that work; the balance counts it beside W_ext.
+    #[serde(default)]
+    pub cluster_refit_energy_J: f64,
+    /// |W_ext + refit − (strain + kinetic + damage + damping)| / W_ext at the end of the run.
     pub energy_balance_error: f64,
     /// The largest such error over the run's points after the first 5% of the external work.
     pub energy_balance_error_max: f64,
@@ -133,6 +138,7 @@ struct Energies {
     external: f64,
     damping: f64,
     damage: f64,
+    refit: f64,
 }
 
 /// How often the controller and the stop criteria look at the probes (steps).
@@ -354,6 +360,7 @@ impl Simulation {
         self.energies.external += s.external_work;
         self.energies.damping += s.damping;
         self.energies.damage += s.damage;
+        self.energies.refit += self.report.refit_energy;
         self.last_strain = s.strain;
         self.last_kinetic = s.kinetic;
         if !s.kinetic.is_finite() || !s.strain.is_finite() {
@@ -475,8 +482,10 @@ impl Simulation {
     fn energy_error(&self) -> f64 {
         let e = &self.energies;
         let stored = self.last_strain + self.last_kinetic + e.damage + e.damping;
+        // The refits' energy is the model's own, put in (or taken out) without a force: counted
+        // on the supply side, and reported on its own so it cannot hide a leak.
         if e.external.abs() > 0.0 {
-            (e.external - stored).abs() / e.external.abs()
+            (e.external + e.refit - stored).abs() / e.external.abs()
         } else {
             0.0
         }
@@ -500,6 +509,7 @@ impl Simulation {
             col::EXT_WORK => self.energies.external,
             col::DAMAGE_E => self.energies.damage,
             col::DAMPING_E => self.energies.damping,
+            col::REFIT_E => self.energies.refit,
             col::BALANCE => self.energy_error(),
             col::RATE => self.rate,
             col::STRESS => self.stress_mpa(),
@@ -606,10 +616,8 @@ impl Simulation {
             }
         }
         if let Some(f) = stop.load_drop_fraction {
-            // The raw load, not the median: run on to the median's drop, the constant-rate
-            // lining test ran 3.5M steps instead of 231k and its energy balance error grew to
-            // 46% (not explained yet; docs/model.md).
-            if self.peak.0 > 0.0 && load < f * self.peak.0 && self.broken > 0 {
+            // The median, as the peak: a raw dip in a crack's ringing is not a failure.
+            if self.peak.0 > 0.0 && load_median < f * self.peak.0 && self.broken > 0 {
                 return self.finish(format!("load fell below {f} of its peak"));
             }
         }
@@ -716,6 +724,7 @@ impl Simulation {
             external_work_J: self.energies.external,
             strain_energy_J: self.last_strain,
             kinetic_energy_J: self.last_kinetic,
+            cluster_refit_energy_J: self.energies.refit,
             energy_balance_error: self.energy_error(),
             energy_balance_error_max: self.balance_max,
             load_gap_max: self.load_gap_max(),
@@ -846,7 +855,8 @@ fn columns_for(s: &ScenarioSpec) -> Vec<&'static str> {
     use col::*;
     let head = [TIME, LOAD_POINT, LOAD];
     let tail = [
-        BROKEN, KINETIC, STRAIN_E, APPLIED, EXT_WORK, DAMAGE_E, DAMPING_E, BALANCE, RATE, STEP,
+        BROKEN, KINETIC, STRAIN_E, APPLIED, EXT_WORK, DAMAGE_E, DAMPING_E, REFIT_E, BALANCE, RATE,
+        STEP,
     ];
     let mid: &[&'static str] = match s {
         ScenarioSpec::ThreePointBending(_) => &[CMOD, GAUGE],

@@ -108,31 +108,56 @@ fn published_shear_springs_do_not_close_the_energy_balance_in_the_tail() {
     assert!(*load.last().unwrap() > 0.05 * s.peak_load_kN);
 }
 
-/// The lining load test until the reaction first falls below 5% of its peak, at the coarsest
-/// lattice the ring allows (three particles through its thickness): finite, bounded, balanced.
-/// That first fall is a dip in the ringing after the cracks (step ~231k); run on until the
-/// reaction's median falls that low (3.5M steps), the balance error grows to 46%: open, issue 8.
+/// The lining load test through complete failure at the coarsest lattice the ring allows (three
+/// particles through its thickness): all four sectors crack, crown first, and the ring becomes a
+/// mechanism; the run stays finite and bounded and its energy balance closes at every point.
+/// Pushed on, the broken ring jams and carries 15–35% of the peak (up to 3.5M steps), so the
+/// run ends at 650k steps, 300k after the fourth sector cracked.
 #[test]
-fn lining_load_test_falls_below_five_percent_of_its_peak_without_blowing_up() {
+fn lining_load_test_through_complete_failure_stays_bounded_and_balanced() {
     let sim = common::run(json!({
         "scenario": {"kind": "lining_test", "load_velocity_mm_s": 5},
         "material": {"grade": "C60"},
         "particle_size_mm": 100,
-        "law": {"kind": "quasi_brittle", "theta": 1.5, "xi": 0.5},
+        "law": {"kind": "quasi_brittle", "theta": 1.5, "xi": 0.5, "gamma": 0.8},
         "loading": {"control": "constant"},
-        "stop": {"load_drop_fraction": 0.05}
+        "stop": {"max_steps": 650000, "load_drop_fraction": 0.05}
     }));
     let s = sim.summary();
-    assert_eq!(s.stop_reason, "load fell below 0.05 of its peak", "{s:?}");
+    assert_eq!(s.stop_reason, "max_steps 650000 reached", "{s:?}");
     finite_and_bounded(
         &sim,
         &[col::LOAD, col::KINETIC, col::STRAIN_E, col::EXT_WORK],
     );
+    let seq = s.crack_sequence.as_ref().expect("a crack sequence");
+    assert_eq!(seq.len(), 4, "every sector cracks: {seq:?}");
+    assert_eq!(seq[0].location, dlsm::probe::Location::Top, "{seq:?}");
     assert!(
         s.energy_balance_error_max < 0.02,
         "energy balance error up to {}",
         s.energy_balance_error_max
     );
-    let seq = s.crack_sequence.as_ref().expect("a crack sequence");
-    assert_eq!(seq[0].location, dlsm::probe::Location::Top, "{seq:?}");
+    // The refits take energy out as members fade (the damage's doing), never put it in beyond
+    // rounding: before the embedding rule they created 46% of the work.
+    let refit = sim.curve().column(col::REFIT_E).unwrap();
+    let w = sim.curve().column(col::EXT_WORK).unwrap();
+    for (r, w) in refit.iter().zip(w) {
+        assert!(*r <= 0.01 * w, "refits put in {r} J of {w} J");
+    }
+    // After the fourth crack the mechanism carries well under the peak.
+    let last_crack = seq.last().unwrap().step as f64;
+    let steps = sim.curve().column(col::STEP).unwrap();
+    let load = sim.curve().column(col::LOAD).unwrap();
+    let after: Vec<f64> = steps
+        .iter()
+        .zip(&load)
+        .filter(|(st, _)| **st > last_crack + 100_000.0)
+        .map(|(_, l)| *l)
+        .collect();
+    let mean = after.iter().sum::<f64>() / after.len() as f64;
+    assert!(
+        mean < 0.5 * s.peak_load_kN,
+        "after the fourth crack the ring carries {mean} kN of a {} kN peak",
+        s.peak_load_kN
+    );
 }
