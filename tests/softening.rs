@@ -109,8 +109,8 @@ fn published_shear_springs_do_not_close_the_energy_balance_in_the_tail() {
 }
 
 /// The lining load test through complete failure at the coarsest lattice the ring allows (three
-/// particles through its thickness): all four sectors crack, crown first, and the ring becomes a
-/// mechanism; the run stays finite and bounded and its energy balance closes at every point.
+/// particles through its thickness): all four sectors crack, crown first; the run stays finite
+/// and bounded and its energy balance closes at every point.
 /// Pushed on, the broken ring jams and carries 15–35% of the peak (up to 3.5M steps), so the
 /// run ends at 650k steps, 300k after the fourth sector cracked.
 #[test]
