@@ -9,7 +9,7 @@
 //! gathers its own forces in one fixed order, and every sum is taken per row and then reduced in
 //! row order, so the result is bit-identical for any number of threads or chunks.
 
-use crate::cluster::{CustomWeights, Fade};
+use crate::cluster::{CustomCursor, CustomWeights, Fade};
 use crate::lattice::{Lattice, ABSENT, DIRS};
 use crate::law::damage;
 use crate::model::{Dof, Model, State};
@@ -1513,14 +1513,19 @@ fn bonds_of_sites(model: &Model, sites: &[usize]) -> Vec<usize> {
     bonds
 }
 
-/// The cluster strain of site `s` from the state's displacements, masks and weights.
-fn site_strain(model: &Model, st: &State, s: usize) -> [f64; 3] {
+/// The cluster strain of site `s` from the state's displacements, masks and weights (`custom`
+/// walks forward: sites asked for must not decrease).
+fn site_strain<'a>(
+    model: &'a Model,
+    st: &'a State,
+    custom: &mut CustomCursor<'a>,
+    s: usize,
+) -> [f64; 3] {
     let lat = &model.lattice;
     if !lat.is_present(s) {
         return [0.0; 3];
     }
-    let mut cursor = st.custom.cursor(s);
-    let w = model.weights(&mut cursor, s, st.mask[s]);
+    let w = model.weights(custom, s, st.mask[s]);
     let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
     for (k, wk) in w.iter().enumerate() {
         let j = lat.neighbour(s, k);
@@ -1537,12 +1542,32 @@ fn site_strain(model: &Model, st: &State, s: usize) -> [f64; 3] {
 fn bonds_energy(model: &Model, classes: &[KClass], st: &State, bonds: &[usize]) -> f64 {
     let lat = &model.lattice;
     let ns = lat.sites();
+    let ends_of = |b: usize| {
+        let (k, s) = (b / ns, b % ns);
+        (k, s, lat.neighbour(s, k))
+    };
+    // Each end's strain once (a site ends up to six of these bonds), in increasing site order
+    // so that one cursor walks the fading sites' weights.
+    let mut ends: Vec<usize> = bonds
+        .iter()
+        .flat_map(|&b| {
+            let (_, s, j) = ends_of(b);
+            [s, j]
+        })
+        .collect();
+    ends.sort_unstable();
+    ends.dedup();
+    let mut custom = st.custom.cursor(ends.first().copied().unwrap_or(0));
+    let strains: Vec<[f64; 3]> = ends
+        .iter()
+        .map(|&s| site_strain(model, st, &mut custom, s))
+        .collect();
+    let strain = |s: usize| strains[ends.binary_search(&s).expect("an end")];
     bonds
         .iter()
         .map(|&b| {
-            let (k, s) = (b / ns, b % ns);
-            let j = lat.neighbour(s, k);
-            let (ei, ej) = (site_strain(model, st, s), site_strain(model, st, j));
+            let (k, s, j) = ends_of(b);
+            let (ei, ej) = (strain(s), strain(j));
             let eb = std::array::from_fn(|c| 0.5 * (ei[c] + ej[c]));
             let du = [st.ux[j] - st.ux[s], st.uy[j] - st.uy[s]];
             let c = &classes[model.bond_class[b] as usize];
