@@ -95,17 +95,26 @@ def studies(quick):
             extra={"heterogeneity": {"aggregates": {"diameter_mm": a, "area_fraction": 0.4,
                                                       "strength_ratio": 10 / 6}}})
     s["5-aggregates"] = cases
-    # 6. Weibull (Fig. 11): the brittle law (as in the paper's Section 3.3) and the quasi-brittle one
+    # 6. Weibull (Fig. 11): the brittle law (as in the paper's Section 3.3) and the quasi-brittle
+    # one. Each m is an ensemble of seeds: one realisation's peak scatters by 10-20% at m = 2
+    # (a weak or strong bond at the notch tip), more than the trend between m = 2 and 8.
     d = 10 if quick else 5
     ms = [1.5, 3, 12] if quick else [1.5, 2, 3, 5, 8, 12]
+    seeds = range(1, 13)
     cases = {"brittle_homogeneous": beam(d, brittle(6e-4), {"load_drop_fraction": 0.7})}
     for m in ms:
-        cases[f"brittle_weibull_m{m:04.1f}"] = beam(d, brittle(6e-4), {"load_drop_fraction": 0.7},
-                                                   extra={"heterogeneity": {"weibull_m": m}})
+        for seed in seeds:
+            b = beam(d, brittle(6e-4), {"load_drop_fraction": 0.7},
+                     extra={"heterogeneity": {"weibull_m": m}})
+            b["seed"] = seed
+            cases[f"brittle_weibull_m{m:04.1f}_seed{seed:02d}"] = b
     cases["quasi_brittle_homogeneous"] = beam(d, qb(), {"load_drop_fraction": 0.7})
     for m in [2, 4, 8]:
-        cases[f"quasi_brittle_weibull_m{m:04.1f}"] = beam(d, qb(), {"load_drop_fraction": 0.7},
-                                                         extra={"heterogeneity": {"weibull_m": m}})
+        for seed in seeds:
+            b = beam(d, qb(), {"load_drop_fraction": 0.7},
+                     extra={"heterogeneity": {"weibull_m": m}})
+            b["seed"] = seed
+            cases[f"quasi_brittle_weibull_m{m:04.1f}_seed{seed:02d}"] = b
     s["6-weibull"] = cases
     # 7. Quasi-brittle grades (Figs. 12-13)
     d = 10 if quick else 5

@@ -54,8 +54,12 @@ fn validate_quick_passes_and_writes_the_report_plots_and_curves() {
             "u'n = 6e-4 mm: pre-peak straight",
         ),
         (
-            "peak rising with m",
-            "quasi-brittle law: peak load rises with m",
+            "mean peak rising with m",
+            "quasi-brittle law: mean peak load rises with m",
+        ),
+        (
+            "peak scatter falling with m",
+            "quasi-brittle law: the scatter of the peak load falls as m rises",
         ),
         (
             "lining first crack at the crown",

@@ -7,6 +7,7 @@ use dlsm::params::{micro_params, QuasiBrittleFactors, BETA};
 use dlsm::sim::col;
 use dlsm::spec::{LawSpec, ScenarioSpec};
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 use std::fs;
 use std::path::Path;
 
@@ -906,24 +907,71 @@ fn aggregates(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
 // ---------------------------------------------------------------------------------------------
 // 6. Weibull (Fig. 11)
 
+/// The peaks of one Weibull shape's seeds.
+#[allow(non_snake_case)]
+struct Ensemble {
+    m: f64,
+    peaks_kN: Vec<f64>,
+}
+
+impl Ensemble {
+    fn mean(&self) -> f64 {
+        self.peaks_kN.iter().sum::<f64>() / self.peaks_kN.len() as f64
+    }
+    /// Sample standard deviation (NaN for one seed).
+    fn sd(&self) -> f64 {
+        let n = self.peaks_kN.len() as f64;
+        let mu = self.mean();
+        (self.peaks_kN.iter().map(|p| (p - mu).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    }
+    /// Standard error of the mean.
+    fn se(&self) -> f64 {
+        self.sd() / (self.peaks_kN.len() as f64).sqrt()
+    }
+}
+
+/// The runs of one law grouped by m, in increasing m.
+fn ensembles(mine: &[&RunResult]) -> Vec<Ensemble> {
+    let mut out: Vec<Ensemble> = Vec::new();
+    for r in mine {
+        let Some(m) = r.spec.heterogeneity.weibull_m else {
+            continue;
+        };
+        match out.iter_mut().find(|e| e.m == m) {
+            Some(e) => e.peaks_kN.push(r.summary.peak_load_kN),
+            None => out.push(Ensemble {
+                m,
+                peaks_kN: vec![r.summary.peak_load_kN],
+            }),
+        }
+    }
+    out.sort_by(|a, b| a.m.total_cmp(&b.m));
+    out
+}
+
 fn weibull(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
     let mut so = run_study(ctx, runs, "Weibull heterogeneity (Fig. 11)")?;
-    let label = |r: &RunResult| match r.spec.heterogeneity.weibull_m {
-        Some(m) => format!("m = {m}"),
-        None => "homogeneous".into(),
-    };
     let d = runs
         .values()
         .next()
         .map(|r| r.spec.particle_size_mm)
         .unwrap_or(f64::NAN);
+    let first_seed = runs
+        .values()
+        .filter(|r| r.spec.heterogeneity.weibull_m.is_some())
+        .map(|r| r.spec.seed)
+        .min()
+        .unwrap_or(1);
     so.text.push(format!(
         "C20 beam, D = {d} mm, constant 1 mm/s; each bond's ultimate deformation scaled by ζ from \
-         a Weibull distribution of shape m (scale 1, seed 1; one seed per m). Two laws: the \
-         brittle law (u'n = 6e-4 mm), as in the paper's Section 3.3, and the calibrated \
-         quasi-brittle law (ϑ = 1.5, ξ = 0.5)."
+         a Weibull distribution of shape m (scale 1). Each m is an ensemble of seeds (one \
+         heterogeneous beam per seed): a single realisation's peak scatters by 10–20% at small m, \
+         as much as the trend itself, so the checks compare ensemble means and standard \
+         deviations. Two laws: the brittle law (u'n = 6e-4 mm), as in the paper's Section 3.3, \
+         and the calibrated quasi-brittle law (ϑ = 1.5, ξ = 0.5). The load curves show seed \
+         {first_seed} of each m."
     ));
-    for (prefix, law, asserted) in [
+    for (prefix, law, trend_in_quick) in [
         ("quasi_brittle", "quasi-brittle law", true),
         ("brittle", "brittle law", false),
     ] {
@@ -934,51 +982,64 @@ fn weibull(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
         if mine.is_empty() {
             continue;
         }
-        draw(
-            ctx,
-            &mut so,
-            &format!("{prefix}_load_cmod"),
-            &Chart {
-                title: format!("Weibull heterogeneity, {law}: load vs CMOD"),
-                x_label: "CMOD (mm)".into(),
-                y_label: "load (kN)".into(),
-                series: mine
-                    .iter()
-                    .map(|r| Series::line(label(r), xy(r, col::CMOD, col::LOAD)))
-                    .collect(),
-            },
-        )?;
-        draw(
-            ctx,
-            &mut so,
-            &format!("{prefix}_load_strain"),
-            &Chart {
-                title: format!("Weibull heterogeneity, {law}: load vs gauge strain"),
-                x_label: "gauge strain".into(),
-                y_label: "load (kN)".into(),
-                series: mine
-                    .iter()
-                    .map(|r| Series::line(label(r), xy(r, col::GAUGE, col::LOAD)))
-                    .collect(),
-            },
-        )?;
+        let shown: Vec<&RunResult> = mine
+            .iter()
+            .copied()
+            .filter(|r| r.spec.heterogeneity.weibull_m.is_none() || r.spec.seed == first_seed)
+            .collect();
+        let label = |r: &RunResult| match r.spec.heterogeneity.weibull_m {
+            Some(m) => format!("m = {m} (seed {})", r.spec.seed),
+            None => "homogeneous".into(),
+        };
+        for (stem, x, x_label, what) in [
+            ("load_cmod", col::CMOD, "CMOD (mm)", "load vs CMOD"),
+            (
+                "load_strain",
+                col::GAUGE,
+                "gauge strain",
+                "load vs gauge strain",
+            ),
+        ] {
+            draw(
+                ctx,
+                &mut so,
+                &format!("{prefix}_{stem}"),
+                &Chart {
+                    title: format!("Weibull heterogeneity, {law}: {what}"),
+                    x_label: x_label.into(),
+                    y_label: "load (kN)".into(),
+                    series: shown
+                        .iter()
+                        .map(|r| Series::line(label(r), xy(r, x, col::LOAD)))
+                        .collect(),
+                },
+            )?;
+        }
         let ph = mine
             .iter()
             .find(|r| r.spec.heterogeneity.weibull_m.is_none())
             .map(|r| r.summary.peak_load_kN);
-        let mut pts: Vec<(f64, f64)> = mine
-            .iter()
-            .filter_map(|r| {
-                r.spec
-                    .heterogeneity
-                    .weibull_m
-                    .map(|m| (m, r.summary.peak_load_kN))
-            })
-            .collect();
-        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut series = vec![Series::line_points("Weibull", pts.clone())];
-        if let (Some(p), Some(f), Some(l)) = (ph, pts.first(), pts.last()) {
-            series.push(Series::line("homogeneous", vec![(f.0, p), (l.0, p)]));
+        let ens = ensembles(&mine);
+        let means: Vec<(f64, f64)> = ens.iter().map(|e| (e.m, e.mean())).collect();
+        let mut series = vec![
+            Series::line_points("ensemble mean", means.clone()),
+            Series::line(
+                "mean + sd",
+                ens.iter().map(|e| (e.m, e.mean() + e.sd())).collect(),
+            ),
+            Series::line(
+                "mean − sd",
+                ens.iter().map(|e| (e.m, e.mean() - e.sd())).collect(),
+            ),
+            Series::points(
+                "each seed",
+                ens.iter()
+                    .flat_map(|e| e.peaks_kN.iter().map(move |p| (e.m, *p)))
+                    .collect(),
+            ),
+        ];
+        if let (Some(p), Some(f), Some(l)) = (ph, ens.first(), ens.last()) {
+            series.push(Series::line("homogeneous", vec![(f.m, p), (l.m, p)]));
         }
         draw(
             ctx,
@@ -991,61 +1052,95 @@ fn weibull(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
                 series,
             },
         )?;
-        let peaks: Vec<f64> = pts.iter().map(|p| p.1).collect();
-        let rising = peaks.windows(2).all(|w| w[1] > w[0]);
-        let below = ph.is_some_and(|h| peaks.iter().all(|p| *p <= h));
+        let mut table = format!(
+            "{law}, peak load by m ({} seeds each; homogeneous {}):\n\n\
+             | m | mean (kN) | sd (kN) | standard error (kN) | lowest (kN) | highest (kN) |\n\
+             |---:|---:|---:|---:|---:|---:|\n",
+            ens.first().map_or(0, |e| e.peaks_kN.len()),
+            ph.map(|p| format!("{p:.3} kN")).unwrap_or("—".into()),
+        );
+        for e in &ens {
+            let lo = e.peaks_kN.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = e.peaks_kN.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let _ = writeln!(
+                table,
+                "| {} | {:.3} | {:.3} | {:.3} | {lo:.3} | {hi:.3} |",
+                e.m,
+                e.mean(),
+                e.sd(),
+                e.se()
+            );
+        }
+        so.text.push(table);
+        let listed = |f: &dyn Fn(&Ensemble) -> f64| {
+            ens.iter()
+                .map(|e| format!("m {}: {:.3} kN", e.m, f(e)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let rising = means.windows(2).all(|w| w[1].1 > w[0].1);
+        let below = ph.is_some_and(|h| means.iter().all(|p| p.1 <= h));
+        let ok = rising && below;
         let mut c = Check::new(
-            format!("{law}: peak load rises with m, below the homogeneous beam"),
+            format!("{law}: mean peak load rises with m, below the homogeneous beam"),
             format!(
                 "increasing with m, toward the homogeneous {}",
                 ph.map(|p| format!("{p:.3} kN")).unwrap_or_default()
             ),
             format!(
-                "{}{}",
-                pts.iter()
-                    .map(|(m, p)| format!("m {m}: {p:.3} kN"))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                if rising && below {
-                    String::new()
-                } else {
-                    ": not reproduced".into()
-                }
+                "means {}{}",
+                listed(&|e: &Ensemble| e.mean()),
+                if ok { "" } else { ": not reproduced" }
             ),
             "strictly increasing, none above the homogeneous peak",
-            rising && below,
+            ok,
         );
-        if !asserted {
+        if !trend_in_quick {
             c = c.full_only();
         }
         so.checks.push(c);
-        if let (Some(ph), Some(f), Some(l)) = (ph, pts.first(), pts.last()) {
-            so.checks.push(
-                Check::new(
-                    format!("{law}: the largest m is the closest to the homogeneous beam"),
-                    format!("homogeneous {ph:.3} kN"),
-                    format!(
-                        "m {}: {:.3} kN ({:+.1}%), m {}: {:.3} kN ({:+.1}%)",
-                        l.0,
-                        l.1,
-                        100.0 * (l.1 / ph - 1.0),
-                        f.0,
-                        f.1,
-                        100.0 * (f.1 / ph - 1.0)
-                    ),
-                    "|P(m_max) − P_h| < |P(m_min) − P_h|",
-                    (l.1 - ph).abs() < (f.1 - ph).abs(),
-                )
-                .full_only(),
+        if let (Some(ph), Some(f), Some(l)) = (ph, ens.first(), ens.last()) {
+            let (pf, pl) = (f.mean(), l.mean());
+            let mut c = Check::new(
+                format!("{law}: the largest m is the closest to the homogeneous beam"),
+                format!("homogeneous {ph:.3} kN"),
+                format!(
+                    "mean at m {}: {pl:.3} kN ({:+.1}%), at m {}: {pf:.3} kN ({:+.1}%); \
+                     difference of the two means {:.1} standard errors",
+                    l.m,
+                    100.0 * (pl / ph - 1.0),
+                    f.m,
+                    100.0 * (pf / ph - 1.0),
+                    (pl - pf).abs() / (l.se().powi(2) + f.se().powi(2)).sqrt()
+                ),
+                "|P(m_max) − P_h| < |P(m_min) − P_h|",
+                (pl - ph).abs() < (pf - ph).abs(),
             );
+            if !trend_in_quick {
+                c = c.full_only();
+            }
+            so.checks.push(c);
         }
+        // Weibull's own signature, independent of how the lattice redistributes load: a narrower
+        // distribution of bond strengths gives a narrower distribution of beam strengths.
+        let sds: Vec<f64> = ens.iter().map(Ensemble::sd).collect();
+        let narrowing = sds.len() >= 2 && sds.windows(2).all(|w| w[1] < w[0]);
+        so.checks.push(Check::new(
+            format!("{law}: the scatter of the peak load falls as m rises"),
+            "standard deviation over the seeds decreasing with m",
+            format!("sd {}", listed(&Ensemble::sd)),
+            "strictly decreasing",
+            narrowing,
+        ));
     }
     so.text.push(
-        "With the brittle law, a wide distribution (small m) puts strong bonds across the crack \
-         path that bridge it, and the peak comes out higher than the homogeneous beam's: the \
-         paper's trend is not reproduced with brittle bonds (the check is asserted by the full \
-         run only, and reported with its numbers here). With the quasi-brittle law the peak rises \
-         with m toward the homogeneous beam, as in Fig. 11; that is the check --quick asserts."
+        "With the brittle law, a wide distribution (small m) also puts strong bonds across the \
+         crack path that bridge it: the ensemble means stay within a few per cent of the \
+         homogeneous beam, some above it, instead of rising toward it as in the paper's Fig. 11 \
+         (the trend is asserted by the full run only and reported with its numbers here). With \
+         the quasi-brittle law the mean peak rises with m toward the homogeneous beam, as in \
+         Fig. 11; that is the trend --quick asserts. With both laws the scatter from seed to \
+         seed shrinks as m grows."
             .into(),
     );
     Ok(so)
