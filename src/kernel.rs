@@ -36,7 +36,9 @@ macro_rules! wide {
 }
 
 // After `wide!`, which it uses.
+mod spans;
 mod variational;
+pub use spans::RowSpans;
 use variational::{run_chunk_variational, VarRows};
 
 /// The cluster mask of a particle with all six neighbours.
@@ -399,6 +401,8 @@ struct Shared<'a> {
     row_slot: &'a [usize],
     /// Which build of the passes runs.
     simd: Simd,
+    /// The windows of each row that hold particles (`spans.rs`).
+    spans: &'a RowSpans,
 }
 
 /// The rows [r0, r1) a chunk owns, as mutable slices of the state.
@@ -517,32 +521,45 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
     // Most sites have the full cluster: all of them with its constant weights first (a loop with
     // no branch and no table lookup), then the few others (faces, notch, cracks) again.
     let full = &w[FULL_CLUSTER as usize];
-    wide!(
-        sh.simd,
-        strain_full(full, &nbx, &nby, ux0, uy0, exx, eyy, exy)
-    );
     let all_full = u64::from_ne_bytes([FULL_CLUSTER; 8]);
     let mut custom = sh.custom.cursor(r0);
-    let mut i = 0;
-    while i < n {
-        if i + 8 <= n && u64::from_ne_bytes(mask[i..i + 8].try_into().unwrap()) == all_full {
-            i += 8;
-            continue;
+    for (a, b) in sh.spans.of(j) {
+        let nbx_ab: [&[f64]; 6] = std::array::from_fn(|k| &nbx[k][a..b]);
+        let nby_ab: [&[f64]; 6] = std::array::from_fn(|k| &nby[k][a..b]);
+        wide!(
+            sh.simd,
+            strain_full(
+                full,
+                &nbx_ab,
+                &nby_ab,
+                &ux0[a..b],
+                &uy0[a..b],
+                &mut exx[a..b],
+                &mut eyy[a..b],
+                &mut exy[a..b]
+            )
+        );
+        let mut i = a;
+        while i < b {
+            if i + 8 <= b && u64::from_ne_bytes(mask[i..i + 8].try_into().unwrap()) == all_full {
+                i += 8;
+                continue;
+            }
+            i += 1;
+            let i = i - 1;
+            if mask[i] == FULL_CLUSTER {
+                continue;
+            }
+            let e = if mat[i] == ABSENT {
+                [0.0; 3]
+            } else {
+                let wi = sh.model.weights(&mut custom, r0 + i, mask[i]);
+                cluster_strain(wi, &nbx, &nby, ux0[i], uy0[i], i)
+            };
+            exx[i] = e[0];
+            eyy[i] = e[1];
+            exy[i] = e[2];
         }
-        i += 1;
-        let i = i - 1;
-        if mask[i] == FULL_CLUSTER {
-            continue;
-        }
-        let e = if mat[i] == ABSENT {
-            [0.0; 3]
-        } else {
-            let wi = sh.model.weights(&mut custom, r0 + i, mask[i]);
-            cluster_strain(wi, &nbx, &nby, ux0[i], uy0[i], i)
-        };
-        exx[i] = e[0];
-        eyy[i] = e[1];
-        exy[i] = e[2];
     }
 }
 
@@ -935,43 +952,47 @@ fn bond_row(
         let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);
         // Missing bonds are stored fully broken, so they need no test here: their force is zero,
         // they add no energy and raise no event.
-        let mut growing = 0;
-        for_runs(cls, |a, b, class| {
-            let c = &sh.classes[class as usize];
-            let r = run.slice(a, b);
-            let (fx, fy, e, fl) = (
-                &mut fx_out[a..b],
-                &mut fy_out[a..b],
-                &mut energy[a..b],
-                &mut flag[a..b],
-            );
-            growing += wide!(
-                sh.simd,
-                bond_pass_wide(sh.shear_damage, c, &r, &dk[a..b], fx, fy, e, fl)
-            );
-        });
-        // The bonds at or past their peak (none in most rows): the full law, damage growth,
-        // energy and events.
-        for_flagged(flag, growing, |i| {
-            let c = &sh.classes[cls[i] as usize];
-            let d_old = dk[i];
-            let (f, d_new, e) = bond_response(
-                c,
-                run.zeta[i] as f64,
-                d_old,
-                run.n,
-                run.du(i),
-                run.bond_strain(i),
-                run.len,
-                sh.shear_damage,
-            );
-            dk[i] = d_new;
-            fx_out[i] = f[0];
-            fy_out[i] = f[1];
-            energy[i] = 0.5 * (1.0 - d_new as f64) * e;
-            dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
-        });
-        se += lane_sum(energy);
+        for (s0, s1) in sh.spans.of(j) {
+            let mut growing = 0;
+            for_runs(&cls[s0..s1], |a, b, class| {
+                let (a, b) = (s0 + a, s0 + b);
+                let c = &sh.classes[class as usize];
+                let r = run.slice(a, b);
+                let (fx, fy, e, fl) = (
+                    &mut fx_out[a..b],
+                    &mut fy_out[a..b],
+                    &mut energy[a..b],
+                    &mut flag[a..b],
+                );
+                growing += wide!(
+                    sh.simd,
+                    bond_pass_wide(sh.shear_damage, c, &r, &dk[a..b], fx, fy, e, fl)
+                );
+            });
+            // The bonds at or past their peak (none in most rows): the full law, damage growth,
+            // energy and events.
+            for_flagged(&flag[s0..s1], growing, |i| {
+                let i = s0 + i;
+                let c = &sh.classes[cls[i] as usize];
+                let d_old = dk[i];
+                let (f, d_new, e) = bond_response(
+                    c,
+                    run.zeta[i] as f64,
+                    d_old,
+                    run.n,
+                    run.du(i),
+                    run.bond_strain(i),
+                    run.len,
+                    sh.shear_damage,
+                );
+                dk[i] = d_new;
+                fx_out[i] = f[0];
+                fy_out[i] = f[1];
+                energy[i] = 0.5 * (1.0 - d_new as f64) * e;
+                dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
+            });
+            se += lane_sum(&energy[s0..s1]);
+        }
     }
     if let Some((sums, ev)) = own {
         sums.strain += se;
@@ -1027,21 +1048,24 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
     }));
     // Every particle of a run of one material as a free particle, branch-free; the few with a
     // boundary condition are redone below.
-    for_runs(mat, |a, b, mt| {
-        if mt == ABSENT {
-            kin[a..b].fill(0.0);
-            damp[a..b].fill(0.0);
-            return;
-        }
-        let g = row.slice(a, b);
-        let mass = m.mass[mt as usize];
-        let (v, u2) = (
-            [&mut vxs[a..b], &mut vys[a..b]],
-            [&mut ux2[a..b], &mut uy2[a..b]],
-        );
-        let (k, d) = (&mut kin[a..b], &mut damp[a..b]);
-        wide!(sh.simd, integrate_free(mass, &p, &g, v, u2, k, d));
-    });
+    for (s0, s1) in sh.spans.of(j) {
+        for_runs(&mat[s0..s1], |a, b, mt| {
+            let (a, b) = (s0 + a, s0 + b);
+            if mt == ABSENT {
+                kin[a..b].fill(0.0);
+                damp[a..b].fill(0.0);
+                return;
+            }
+            let g = row.slice(a, b);
+            let mass = m.mass[mt as usize];
+            let (v, u2) = (
+                [&mut vxs[a..b], &mut vys[a..b]],
+                [&mut ux2[a..b], &mut uy2[a..b]],
+            );
+            let (k, d) = (&mut kin[a..b], &mut damp[a..b]);
+            wide!(sh.simd, integrate_free(mass, &p, &g, v, u2, k, d));
+        });
+    }
     for (slot, &[vxo, vyo]) in slots.zip(&tmp.bc_v) {
         let i = m.bc_sites[slot].0 as usize - r0;
         debug_assert_eq!(bc[i] as usize, slot);
@@ -1063,8 +1087,10 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
         uy2[i] = uy[i] + vy * p.dt;
         kin[i] = 0.5 * mass * (vx * vx + vy * vy);
     }
-    sums.kinetic += lane_sum(kin);
-    sums.damping += lane_sum(damp);
+    for (s0, s1) in sh.spans.of(j) {
+        sums.kinetic += lane_sum(&kin[s0..s1]);
+        sums.damping += lane_sum(&damp[s0..s1]);
+    }
 }
 
 fn run_chunk(sh: &Shared, c: &mut ChunkMut) {
@@ -1239,6 +1265,7 @@ pub struct Stepper {
     /// Variational shear springs (`ShearForce::Variational`): the fused pipeline of
     /// `variational.rs` instead of `run_chunk`.
     variational: bool,
+    spans: RowSpans,
     #[cfg(feature = "parallel")]
     workers: Option<crate::workers::Workers>,
 }
@@ -1330,6 +1357,7 @@ impl Stepper {
                 .map(|_| Scratch::new(lat.nx, variational))
                 .collect(),
             variational,
+            spans: RowSpans::new(lat),
             chunks: bounds,
             ux2: vec![0.0; lat.sites()],
             uy2: vec![0.0; lat.sites()],
@@ -1354,6 +1382,11 @@ impl Stepper {
 
     pub fn chunks(&self) -> usize {
         self.chunks.len()
+    }
+
+    /// How many sites a step sweeps (the occupied windows of the rows, `spans.rs`).
+    pub fn swept_sites(&self) -> usize {
+        self.spans.swept_sites()
     }
 
     /// Bytes of scratch state this stepper holds besides the model and state.
@@ -1409,6 +1442,7 @@ impl Stepper {
             shear_damage: self.shear_damage,
             row_slot: &self.row_slot,
             simd: self.simd,
+            spans: &self.spans,
         };
         let bounds = &self.chunks;
         let slot_bounds: Vec<(usize, usize)> = bounds

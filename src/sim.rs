@@ -265,6 +265,11 @@ impl Simulation {
     pub fn threads_chunks(&self) -> usize {
         self.stepper.chunks()
     }
+
+    /// How many lattice sites a step sweeps (the rows' occupied windows).
+    pub fn swept_sites(&self) -> usize {
+        self.stepper.swept_sites()
+    }
     /// Fraction of the way to the nearest stop criterion, 0–1.
     pub fn progress(&self) -> f64 {
         if self.status == Status::Running {

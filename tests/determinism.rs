@@ -207,6 +207,27 @@ fn fast_kernel_matches_the_reference_step_on_a_lining_in_rock() {
     );
 }
 
+/// A ring fills a small part of its lattice's box: the step sweeps only the rows' windows that
+/// hold particles (`kernel/spans.rs`), and gives the reference's bits all the same, with the
+/// published shear force as with the variational one.
+#[test]
+fn fast_kernel_sweeping_only_the_ring_matches_the_reference_step_on_a_lining_load_test() {
+    for shear_force in ["variational", "published"] {
+        let spec = json!({"scenario": {"kind": "lining_test", "load_velocity_mm_s": 5.0},
+                          "material": {"grade": "C60"}, "particle_size_mm": 100,
+                          "heterogeneity": {"weibull_m": 4.0},
+                          "solver": {"shear_force": shear_force}});
+        let built = build(&common::spec(spec.clone()).filled()).unwrap();
+        let swept = Stepper::new(&built.model, 1).swept_sites();
+        let sites = built.model.lattice.sites();
+        assert!(
+            swept * 2 < sites,
+            "the sweep should skip the hole and the corners: {swept} of {sites} sites"
+        );
+        compare_with_reference(spec, 3000, 3);
+    }
+}
+
 /// The paper's published shear force and linear kinematics stay selectable, and their fast path
 /// (one fused sweep) matches the reference too.
 #[test]

@@ -33,6 +33,11 @@ pub struct BenchArgs {
     /// exit).
     #[arg(long, default_value_t = dlsm::spec::SolverSpec::default().cluster_fade_width)]
     cluster_fade_width: f64,
+    /// Time a spec's own run instead (`--steps` steps at most, with its probes, loading and
+    /// stops), e.g. a lining: `--spec validation/quick/9-linings/lining_test_C60.json --steps
+    /// 30000`.
+    #[arg(long, value_name = "SPEC.json", conflicts_with = "beam")]
+    spec: Option<std::path::PathBuf>,
     /// Time the C20 beam (D = 2 mm, ϑ = 1.5, ξ = 0.5) to CMOD = 0.3 mm end to end instead.
     #[arg(long)]
     beam: bool,
@@ -47,6 +52,9 @@ pub struct BenchArgs {
 pub fn bench(a: BenchArgs) -> Result<()> {
     if a.beam {
         return beam(&a);
+    }
+    if let Some(path) = &a.spec {
+        return spec_run(&a, path);
     }
     let shear_force = match a.shear_force.as_str() {
         "published" => dlsm::spec::ShearForce::Published,
@@ -125,6 +133,34 @@ fn beam(a: &BenchArgs) -> Result<()> {
         "bond_steps_per_s": s.bonds as f64 * s.steps as f64 / secs,
         "load_gap_max": s.load_gap_max, "energy_balance_error": s.energy_balance_error,
         "stop_reason": s.stop_reason,
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    }
+    Ok(())
+}
+
+fn spec_run(a: &BenchArgs, path: &std::path::Path) -> Result<()> {
+    let spec = crate::read_spec(path)?;
+    let mut sim = Simulation::new(&spec, &Limits::default(), a.threads)
+        .map_err(|e| anyhow::anyhow!("invalid spec {}:\n{e}", path.display()))?;
+    let t0 = Instant::now();
+    let mut steps = 0;
+    while sim.is_running() && steps < a.steps {
+        steps += sim.advance((a.steps - steps).min(20_000));
+        sim.take_frames();
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    let s = sim.summary();
+    let lat = &sim.built.model.lattice;
+    let out = serde_json::json!({
+        "spec": path.display().to_string(), "threads": a.threads, "steps": steps,
+        "seconds": secs, "bonds": s.bonds, "particles": s.particles, "sites": lat.sites(),
+        "swept_sites": sim.swept_sites(),
+        "bond_steps_per_s": s.bonds as f64 * steps as f64 / secs,
+        "steps_per_s": steps as f64 / secs,
     });
     if a.json {
         println!("{out}");

@@ -262,38 +262,42 @@ fn shear_row(
         let cls = &m.bond_class[b0..b0 + n_real];
         let dk = &mut dk[1..1 + n_real];
         let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);
-        let mut growing = 0;
-        for_runs(cls, |a, b, class| {
-            let c = &sh.classes[class as usize];
-            let r = run.slice(a, b);
-            let s = [&mut sxx[a..b], &mut syy[a..b], &mut sxy[a..b]];
-            let (e, fl) = (&mut energy[a..b], &mut flag[a..b]);
-            growing += wide!(
-                sh.simd,
-                shear_pass_wide(sh.shear_damage, c, &r, &dk[a..b], s, e, fl)
-            );
-        });
-        for_flagged(flag, growing, |i| {
-            let c = &sh.classes[cls[i] as usize];
-            let d_old = dk[i];
-            let (d_new, t, e) = bond_shear_response(
-                c,
-                run.zeta[i] as f64,
-                d_old,
-                run.n,
-                run.du(i),
-                run.bond_strain(i),
-                run.len,
-                sh.shear_damage,
-            );
-            dk[i] = d_new;
-            sxx[i] = t[0];
-            syy[i] = t[1];
-            sxy[i] = t[2];
-            energy[i] = 0.5 * (1.0 - d_new as f64) * e;
-            dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
-        });
-        se += lane_sum(energy);
+        for (s0, s1) in sh.spans.of(j) {
+            let mut growing = 0;
+            for_runs(&cls[s0..s1], |a, b, class| {
+                let (a, b) = (s0 + a, s0 + b);
+                let c = &sh.classes[class as usize];
+                let r = run.slice(a, b);
+                let s = [&mut sxx[a..b], &mut syy[a..b], &mut sxy[a..b]];
+                let (e, fl) = (&mut energy[a..b], &mut flag[a..b]);
+                growing += wide!(
+                    sh.simd,
+                    shear_pass_wide(sh.shear_damage, c, &r, &dk[a..b], s, e, fl)
+                );
+            });
+            for_flagged(&flag[s0..s1], growing, |i| {
+                let i = s0 + i;
+                let c = &sh.classes[cls[i] as usize];
+                let d_old = dk[i];
+                let (d_new, t, e) = bond_shear_response(
+                    c,
+                    run.zeta[i] as f64,
+                    d_old,
+                    run.n,
+                    run.du(i),
+                    run.bond_strain(i),
+                    run.len,
+                    sh.shear_damage,
+                );
+                dk[i] = d_new;
+                sxx[i] = t[0];
+                syy[i] = t[1];
+                sxy[i] = t[2];
+                energy[i] = 0.5 * (1.0 - d_new as f64) * e;
+                dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
+            });
+            se += lane_sum(&energy[s0..s1]);
+        }
     }
     if let Some((sums, ev)) = own {
         sums.strain += se;
@@ -321,10 +325,11 @@ fn tensor_row(sh: &Shared, j: usize, s_cur: &[f64], s_prev: &[f64], t: &mut [f64
         let nw = window(s_cur, (6 + c) * nx + 1, n);
         let pne = window(s_prev, (3 + c) * nx + sw, n);
         let pnw = window(s_prev, (6 + c) * nx + se, n);
-        wide!(
-            sh.simd,
-            tensor_sum_wide([e, w, ne, nw, pne, pnw], &mut tc[1..1 + n])
-        );
+        let tc = &mut tc[1..1 + n];
+        for (a, b) in sh.spans.of(j) {
+            let s = [e, w, ne, nw, pne, pnw].map(|v| &v[a..b]);
+            wide!(sh.simd, tensor_sum_wide(s, &mut tc[a..b]));
+        }
     }
 }
 
@@ -420,58 +425,61 @@ fn force_row(
         let dk = &dmg[k][1..1 + n_real];
         let cls = &m.bond_class[b0..b0 + n_real];
         let n = DIRS[k];
-        for_runs(cls, |a, b, class| {
-            let c = &sh.classes[class as usize];
-            let (fx, fy) = (&mut fx_out[a..b], &mut fy_out[a..b]);
-            wide!(
-                sh.simd,
-                force_pass_wide(
-                    c,
-                    n,
-                    full[k],
-                    full[k + 3],
-                    us.map(|s| &s[a..b]),
-                    ut.map(|s| &s[a..b]),
-                    &dk[a..b],
-                    ti.map(|s| &s[a..b]),
-                    tj.map(|s| &s[a..b]),
-                    fx,
-                    fy
-                )
-            );
-        });
-        // The bonds with another cluster at either end: faces, notch, cracks, missing bonds.
         let mi = &sh.mask[r0..r0 + n_real];
         let mj = &sh.mask[t0..t0 + n_real];
         let (mut ci, mut cj) = (sh.custom.cursor(r0), sh.custom.cursor(t0));
-        let mut i = 0;
-        while i < n_real {
-            if i + 8 <= n_real
-                && u64::from_ne_bytes(mi[i..i + 8].try_into().unwrap()) == all_full
-                && u64::from_ne_bytes(mj[i..i + 8].try_into().unwrap()) == all_full
-            {
-                i += 8;
-                continue;
+        for (s0, s1) in sh.spans.of(j) {
+            for_runs(&cls[s0..s1], |a, b, class| {
+                let (a, b) = (s0 + a, s0 + b);
+                let c = &sh.classes[class as usize];
+                let (fx, fy) = (&mut fx_out[a..b], &mut fy_out[a..b]);
+                wide!(
+                    sh.simd,
+                    force_pass_wide(
+                        c,
+                        n,
+                        full[k],
+                        full[k + 3],
+                        us.map(|s| &s[a..b]),
+                        ut.map(|s| &s[a..b]),
+                        &dk[a..b],
+                        ti.map(|s| &s[a..b]),
+                        tj.map(|s| &s[a..b]),
+                        fx,
+                        fy
+                    )
+                );
+            });
+            // The bonds with another cluster at either end: faces, notch, cracks, missing bonds.
+            let mut i = s0;
+            while i < s1 {
+                if i + 8 <= s1
+                    && u64::from_ne_bytes(mi[i..i + 8].try_into().unwrap()) == all_full
+                    && u64::from_ne_bytes(mj[i..i + 8].try_into().unwrap()) == all_full
+                {
+                    i += 8;
+                    continue;
+                }
+                i += 1;
+                let i = i - 1;
+                if mi[i] == FULL_CLUSTER && mj[i] == FULL_CLUSTER {
+                    continue;
+                }
+                let c = &sh.classes[cls[i] as usize];
+                let f = variational_force(
+                    c.kn,
+                    c.rot,
+                    1.0 - dk[i] as f64,
+                    n,
+                    [ut[0][i] - us[0][i], ut[1][i] - us[1][i]],
+                    [ti[0][i], ti[1][i], ti[2][i]],
+                    m.weights(&mut ci, r0 + i, mi[i])[k],
+                    [tj[0][i], tj[1][i], tj[2][i]],
+                    m.weights(&mut cj, t0 + i, mj[i])[k + 3],
+                );
+                fx_out[i] = f[0];
+                fy_out[i] = f[1];
             }
-            i += 1;
-            let i = i - 1;
-            if mi[i] == FULL_CLUSTER && mj[i] == FULL_CLUSTER {
-                continue;
-            }
-            let c = &sh.classes[cls[i] as usize];
-            let f = variational_force(
-                c.kn,
-                c.rot,
-                1.0 - dk[i] as f64,
-                n,
-                [ut[0][i] - us[0][i], ut[1][i] - us[1][i]],
-                [ti[0][i], ti[1][i], ti[2][i]],
-                m.weights(&mut ci, r0 + i, mi[i])[k],
-                [tj[0][i], tj[1][i], tj[2][i]],
-                m.weights(&mut cj, t0 + i, mj[i])[k + 3],
-            );
-            fx_out[i] = f[0];
-            fy_out[i] = f[1];
         }
     }
 }

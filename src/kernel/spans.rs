@@ -1,0 +1,100 @@
+//! The column windows of each row that the step sweeps.
+//!
+//! A lattice is the bounding box of its specimen, and a lining fills only ~15% of its box (the
+//! hole and the corners are empty sites). Sweeping whole rows made a lining step cost its box, not
+//! its bonds. Each row is swept over the windows that hold particles instead, widened by a halo
+//! so that everything a present particle's force reads is computed in the same step.
+//!
+//! Why this changes no bit: a site outside every window is absent, and so are its bonds (stored
+//! fully broken). What a present particle's motion reads is (a) the forces of its six bonds and
+//! (b) through them the cluster tensors, shear tensors and strains of present particles only. A
+//! missing bond's force must be computed (to a zero) rather than left stale, and it is owned by
+//! the particle itself or by a neighbour one row or column away: hence a halo of one site. Every
+//! other value computed for an absent site or a missing bond (a strain, a shear tensor, a cluster
+//! tensor) meets a present particle only multiplied by a zero (the bond's 1 − D, or the zero
+//! cluster weight of a missing member), so a stale but finite value left in a row buffer by another
+//! row is harmless. `tests/determinism.rs` checks the lining load test against the reference step
+//! bit for bit with this halo, and fails with none. A fully occupied row is one window over all
+//! its real sites, so a rectangular specimen is swept exactly as before.
+
+use crate::lattice::{Lattice, ABSENT};
+
+/// Sites around a particle that are swept with it, in rows and columns (see above).
+const HALO: usize = 1;
+/// Windows closer than this are merged: a short gap costs less than the loop set-up of another
+/// window and keeps the vector loops long.
+const MERGE_GAP: usize = 16;
+
+/// Per row, the windows `[a, b)` to sweep, as indices into the row's real sites (column − 1).
+#[derive(Clone, Debug, Default)]
+pub struct RowSpans {
+    start: Vec<u32>,
+    spans: Vec<(u32, u32)>,
+}
+
+impl RowSpans {
+    pub fn new(lat: &Lattice) -> RowSpans {
+        let (nx, ny) = (lat.nx, lat.ny);
+        // Occupied columns of each row, then widened over ±HALO rows and columns.
+        let occupied: Vec<Vec<bool>> = (0..ny)
+            .map(|j| {
+                (0..nx)
+                    .map(|i| lat.site_material[j * nx + i] != ABSENT)
+                    .collect()
+            })
+            .collect();
+        let mut start = Vec::with_capacity(ny + 1);
+        let mut spans = Vec::new();
+        for j in 0..ny {
+            start.push(spans.len() as u32);
+            if j == 0 || j + 1 >= ny || nx < 3 {
+                continue;
+            }
+            let rows = j.saturating_sub(HALO)..(j + HALO + 1).min(ny);
+            let mut near = vec![false; nx];
+            for row in &occupied[rows] {
+                for (i, &o) in row.iter().enumerate() {
+                    if o {
+                        let lo = i.saturating_sub(HALO);
+                        let hi = (i + HALO + 1).min(nx);
+                        near[lo..hi].iter_mut().for_each(|x| *x = true);
+                    }
+                }
+            }
+            // Runs of active real columns 1..nx-1, as indices i = column - 1.
+            let mut row_spans: Vec<(u32, u32)> = Vec::new();
+            let mut c = 1;
+            while c < nx - 1 {
+                if !near[c] {
+                    c += 1;
+                    continue;
+                }
+                let a = c;
+                while c < nx - 1 && near[c] {
+                    c += 1;
+                }
+                let (a, b) = ((a - 1) as u32, (c - 1) as u32);
+                match row_spans.last_mut() {
+                    Some(last) if (a - last.1) as usize <= MERGE_GAP => last.1 = b,
+                    _ => row_spans.push((a, b)),
+                }
+            }
+            spans.extend(row_spans);
+        }
+        start.push(spans.len() as u32);
+        RowSpans { start, spans }
+    }
+
+    /// The windows of row j (none for the padding rows).
+    #[inline(always)]
+    pub fn of(&self, j: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.spans[self.start[j] as usize..self.start[j + 1] as usize]
+            .iter()
+            .map(|&(a, b)| (a as usize, b as usize))
+    }
+
+    /// How many sites the sweep visits (for the benchmark and the tests).
+    pub fn swept_sites(&self) -> usize {
+        self.spans.iter().map(|&(a, b)| (b - a) as usize).sum()
+    }
+}
