@@ -1324,7 +1324,8 @@ impl Stepper {
             1
         };
         let real_rows = lat.ny - 2;
-        let by_size = (lat.sites() / MIN_SITES_PER_CHUNK).max(1);
+        // The sites a step sweeps, not the box: a ring in a large box is a small step.
+        let by_size = (RowSpans::new(lat).swept_sites() / MIN_SITES_PER_CHUNK).max(1);
         let n = threads.min(by_size).min((real_rows / 2).max(1)).max(1);
         Self::with_chunks(model, n, threads)
     }
@@ -1332,12 +1333,10 @@ impl Stepper {
     /// Explicit chunk count (tests use it to show the chunking does not change the answer).
     pub fn with_chunks(model: &Model, chunks: usize, threads: usize) -> Stepper {
         let lat = &model.lattice;
+        let spans = RowSpans::new(lat);
         let real_rows = lat.ny - 2;
         let n = chunks.clamp(1, real_rows.max(1));
-        let bounds: Vec<(usize, usize)> = (0..n)
-            .map(|c| (1 + c * real_rows / n, 1 + (c + 1) * real_rows / n))
-            .filter(|(a, b)| b > a)
-            .collect();
+        let bounds = spans.balanced_chunks(n);
         #[cfg(feature = "parallel")]
         let workers = if threads > 1 && bounds.len() > 1 {
             // The stepping thread runs chunks itself, so it needs one thread fewer. Without
@@ -1357,7 +1356,7 @@ impl Stepper {
                 .map(|_| Scratch::new(lat.nx, variational))
                 .collect(),
             variational,
-            spans: RowSpans::new(lat),
+            spans,
             chunks: bounds,
             ux2: vec![0.0; lat.sites()],
             uy2: vec![0.0; lat.sites()],

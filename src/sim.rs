@@ -178,6 +178,10 @@ pub struct Simulation {
     recent: VecDeque<(f64, f64, f64)>,
     last_snapshot_step: Option<u64>,
     progress: f64,
+    /// Simulated time before which a load drop is not a failure: ten P-wave transits of the
+    /// lattice's box, the start-up transient in which the reaction still rings around a small
+    /// value (a very weak bond, e.g. of a Weibull m = 1.5, can break in it).
+    settle_s: f64,
 }
 
 impl Simulation {
@@ -209,6 +213,12 @@ impl Simulation {
         };
         let columns = columns_for(&spec.scenario);
         let stop = spec.stop.clone();
+        let settle_s = {
+            let mat = spec.material.resolve();
+            let lat = &model.lattice;
+            let box_m = (lat.nx as f64).max(lat.ny as f64 * 3f64.sqrt() / 2.0) * lat.d;
+            10.0 * box_m / (mat.youngs_modulus_pa / mat.density_kg_m3).sqrt()
+        };
         let n_bc = model.bc_sites.len();
         Ok(Simulation {
             curve: Curve {
@@ -247,6 +257,7 @@ impl Simulation {
             recent: VecDeque::with_capacity(PEAK_WINDOW_CHECKS + 1),
             last_snapshot_step: None,
             progress: 0.0,
+            settle_s,
         })
     }
 
@@ -622,7 +633,11 @@ impl Simulation {
         }
         if let Some(f) = stop.load_drop_fraction {
             // The median, as the peak: a raw dip in a crack's ringing is not a failure.
-            if self.peak.0 > 0.0 && load_median < f * self.peak.0 && self.broken > 0 {
+            if self.peak.0 > 0.0
+                && load_median < f * self.peak.0
+                && self.broken > 0
+                && self.state.time_s >= self.settle_s
+            {
                 return self.finish(format!("load fell below {f} of its peak"));
             }
         }

@@ -71,3 +71,35 @@ fn brittle_peak_load_is_proportional_to_the_ultimate_deformation() {
     let ratio = peaks[1] / peaks[0];
     assert!((ratio - 2.0).abs() < 0.2, "{peaks:?}");
 }
+
+/// A Weibull m of 1.5 gives some bonds a tiny ultimate deformation; this seed breaks one in the
+/// first few hundred steps, while the support reaction still rings around almost nothing. A dip of
+/// that ringing once ended the run there ("load fell below 0.7 of its peak", peak 0.0000 kN):
+/// the load-drop stop now waits out the start-up transient (ten P-wave transits of the box).
+#[test]
+fn load_drop_stop_ignores_the_start_up_transient_of_a_beam_with_very_weak_bonds() {
+    let sim = common::run(json!({
+        "scenario": {"kind": "three_point_bending", "length_mm": 500, "depth_mm": 100,
+                     "span_mm": 400, "notch_depth_mm": 40, "thickness_mm": 100,
+                     "load_velocity_mm_s": 1.0},
+        "material": {"grade": "C20"}, "particle_size_mm": 5,
+        "law": {"kind": "brittle", "u_ultimate_mm": 6e-4},
+        "plane": "stress", "seed": 5, "loading": {"control": "constant"},
+        "stop": {"load_drop_fraction": 0.7},
+        "heterogeneity": {"weibull_m": 1.5}
+    }));
+    let s = sim.summary();
+    assert!(
+        s.stop_reason.contains("below 0.7 of its peak"),
+        "{}",
+        s.stop_reason
+    );
+    // The homogeneous beam peaks at 1.64 kN; a real failure of this one is of that order.
+    assert!(
+        s.peak_load_kN > 0.8,
+        "peak {} kN after {} steps: stopped in the start-up transient",
+        s.peak_load_kN,
+        s.steps
+    );
+    assert!(s.broken_bonds > 10, "{} broken bonds", s.broken_bonds);
+}

@@ -97,4 +97,80 @@ impl RowSpans {
     pub fn swept_sites(&self) -> usize {
         self.spans.iter().map(|&(a, b)| (b - a) as usize).sum()
     }
+
+    /// Row ranges of `n` chunks (at most one per real row) with about the same number of swept
+    /// sites each: a ring's rows through its hole are light, its crown and invert heavy.
+    pub fn balanced_chunks(&self, n: usize) -> Vec<(usize, usize)> {
+        let ny = self.start.len() - 1;
+        let real_rows = ny.saturating_sub(2);
+        let n = n.clamp(1, real_rows.max(1));
+        // One unit per row on top of its sites, so that empty rows are shared out too.
+        let weight = |j: usize| 1 + self.of(j).map(|(a, b)| b - a).sum::<usize>();
+        let total: usize = (1..ny - 1).map(weight).sum();
+        let mut bounds = Vec::with_capacity(n);
+        let (mut r0, mut acc) = (1, 0);
+        for j in 1..ny - 1 {
+            acc += weight(j);
+            let c = bounds.len();
+            // Close chunk c once it holds its share, leaving a row for each chunk still to come
+            // (and at the latest when only those rows are left).
+            let rows_left = ny - 1 - (j + 1);
+            let needed = n - c - 1;
+            let full = acc * n >= (c + 1) * total;
+            if c + 1 < n && ((full && rows_left >= needed) || rows_left == needed) {
+                bounds.push((r0, j + 1));
+                r0 = j + 1;
+            }
+        }
+        if r0 < ny - 1 {
+            bounds.push((r0, ny - 1));
+        }
+        bounds
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spans(rows: &[&[(u32, u32)]]) -> RowSpans {
+        // Padding rows first and last, as a lattice has them.
+        let mut start = vec![0, 0];
+        let mut all = Vec::new();
+        for r in rows {
+            all.extend_from_slice(r);
+            start.push(all.len() as u32);
+        }
+        start.push(all.len() as u32);
+        RowSpans { start, spans: all }
+    }
+
+    #[test]
+    fn chunks_cover_every_real_row_once_with_similar_swept_sites() {
+        // A ring-like profile: heavy rows at both ends, light ones between.
+        let heavy: &[(u32, u32)] = &[(0, 100)];
+        let light: &[(u32, u32)] = &[(0, 10), (90, 100)];
+        let rows: Vec<&[(u32, u32)]> = (0..40)
+            .map(|j| if !(8..32).contains(&j) { heavy } else { light })
+            .collect();
+        let s = spans(&rows);
+        for n in 1..=6 {
+            let b = s.balanced_chunks(n);
+            assert_eq!(b.len(), n);
+            assert_eq!(b[0].0, 1);
+            assert_eq!(b[n - 1].1, 41);
+            assert!(b.windows(2).all(|w| w[0].1 == w[1].0 && w[0].0 < w[0].1));
+            let load = |&(a, c): &(usize, usize)| -> usize {
+                (a..c)
+                    .map(|j| 1 + s.of(j).map(|(x, y)| y - x).sum::<usize>())
+                    .sum()
+            };
+            let loads: Vec<usize> = b.iter().map(load).collect();
+            let (lo, hi) = (loads.iter().min().unwrap(), loads.iter().max().unwrap());
+            // Rows are whole: a chunk is off its share by at most one heavy row.
+            assert!(hi - lo <= 2 * 101, "{n} chunks: {loads:?}");
+        }
+        // More chunks than rows: one row each.
+        assert_eq!(s.balanced_chunks(100).len(), 40);
+    }
 }
