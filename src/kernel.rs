@@ -1305,7 +1305,7 @@ impl Simd {
     }
 }
 
-/// Below this many sites a step is too short to share between threads.
+/// Below this many swept sites (`RowSpans`) a step is too short to share between threads.
 pub const MIN_SITES_PER_CHUNK: usize = 5_000;
 
 impl Stepper {
