@@ -1324,19 +1324,22 @@ impl Stepper {
             1
         };
         let real_rows = lat.ny - 2;
+        let spans = RowSpans::new(lat);
         // The sites a step sweeps, not the box: a ring in a large box is a small step.
-        let by_size = (RowSpans::new(lat).swept_sites() / MIN_SITES_PER_CHUNK).max(1);
+        let by_size = (spans.swept_sites() / MIN_SITES_PER_CHUNK).max(1);
         let n = threads.min(by_size).min((real_rows / 2).max(1)).max(1);
-        Self::with_chunks(model, n, threads)
+        Self::with_spans(model, spans, n, threads)
     }
 
     /// Explicit chunk count (tests use it to show the chunking does not change the answer).
     pub fn with_chunks(model: &Model, chunks: usize, threads: usize) -> Stepper {
+        Self::with_spans(model, RowSpans::new(&model.lattice), chunks, threads)
+    }
+
+    fn with_spans(model: &Model, spans: RowSpans, chunks: usize, threads: usize) -> Stepper {
         let lat = &model.lattice;
-        let spans = RowSpans::new(lat);
-        let real_rows = lat.ny - 2;
-        let n = chunks.clamp(1, real_rows.max(1));
-        let bounds = spans.balanced_chunks(n);
+        // At most one chunk per real row (`balanced_chunks` clamps).
+        let bounds = spans.balanced_chunks(chunks);
         #[cfg(feature = "parallel")]
         let workers = if threads > 1 && bounds.len() > 1 {
             // The stepping thread runs chunks itself, so it needs one thread fewer. Without
