@@ -130,7 +130,7 @@ pub fn f32_up(x: f64) -> f32 {
 /// −l θ²/2, and the force k_n u_n (n + (Δu·t / l) t) derives from ½ k_n u_n². With `rot` = 0 every
 /// added term is an exact zero: the linear bits.
 #[inline(always)]
-fn normal_part(n: [f64; 2], du: [f64; 2], rot: f64) -> (f64, [f64; 2]) {
+pub(crate) fn normal_part(n: [f64; 2], du: [f64; 2], rot: f64) -> (f64, [f64; 2]) {
     let dut = du[1] * n[0] - du[0] * n[1];
     let un = (du[0] * n[0] + du[1] * n[1]) + rot * (dut * dut);
     let q = (2.0 * rot) * dut;
@@ -140,7 +140,7 @@ fn normal_part(n: [f64; 2], du: [f64; 2], rot: f64) -> (f64, [f64; 2]) {
 /// Shear deformation u_s = l (ε n − (nᵀ ε n) n) from the bond strain (Eq. 21 with the length) and
 /// |u_s|².
 #[inline(always)]
-fn shear_part(n: [f64; 2], eb: [f64; 3], len: f64) -> ([f64; 2], f64) {
+pub(crate) fn shear_part(n: [f64; 2], eb: [f64; 3], len: f64) -> ([f64; 2], f64) {
     let tx = eb[0] * n[0] + eb[2] * n[1];
     let ty = eb[2] * n[0] + eb[1] * n[1];
     let tn = tx * n[0] + ty * n[1];
@@ -165,7 +165,14 @@ fn deformation(
 
 /// The bond's damage after this step's deformation (never below the stored one).
 #[inline(always)]
-fn grown_damage(c: &KClass, zeta: f64, d_old: f32, un: f64, us2: f64, shear_damage: bool) -> f32 {
+pub(crate) fn grown_damage(
+    c: &KClass,
+    zeta: f64,
+    d_old: f32,
+    un: f64,
+    us2: f64,
+    shear_damage: bool,
+) -> f32 {
     let mut dnew = damage(un, zeta * c.uu, c.d1, c.d2);
     if shear_damage {
         let ds = damage(us2.sqrt(), zeta * c.suu, c.sd1, c.sd2);

@@ -29,6 +29,7 @@ pub mod reference;
 pub mod scenario;
 pub mod sim;
 pub mod spec;
+pub mod statics;
 #[cfg(feature = "parallel")]
 pub mod workers;
 

@@ -8,6 +8,7 @@ use crate::model::State;
 use crate::probe::Location;
 use crate::scenario::{build, Built};
 use crate::spec::{Limits, LoadingControl, ScenarioSpec, Spec, SpecError, StopSpec};
+use crate::statics::{StaticSolver, StaticStats};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -98,6 +99,10 @@ pub struct Summary {
     /// the drawn one is depth − notch depth, and the peak load goes roughly with its square.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lattice_ligament_mm: Option<f64>,
+    /// `loading.control = "static"`: the solver's increments (the `steps` above), equilibrium
+    /// iterations, factorisations and CG iterations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub static_solver: Option<StaticStats>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub E_GPa: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -187,7 +192,12 @@ pub struct Simulation {
     /// lattice's box, the start-up transient in which the reaction still rings around a small
     /// value (a very weak bond, e.g. of a Weibull m = 1.5, can break in it).
     settle_s: f64,
+    /// The quasi-static solver of `loading.control = "static"` (None: explicit steps).
+    statics: Option<Box<StaticSolver>>,
 }
+
+/// Largest stiffness profile the static solver factors (8 bytes an entry: 1.6 GB).
+const MAX_PROFILE_ENTRIES: usize = 200_000_000;
 
 impl Simulation {
     /// Validate and build; `threads` = 0 uses every core (the answer does not depend on it).
@@ -225,6 +235,15 @@ impl Simulation {
             10.0 * box_m / (mat.youngs_modulus_pa / mat.density_kg_m3).sqrt()
         };
         let n_bc = model.bc_sites.len();
+        let statics = if spec.loading.control == LoadingControl::Static {
+            // The boundary displacement is the control, as the explicit run's velocity is: a
+            // curve that snaps back in it is followed by neither.
+            let solver = StaticSolver::new(model, MAX_PROFILE_ENTRIES)
+                .map_err(|e| SpecError::single("loading.control", e))?;
+            Some(Box::new(solver))
+        } else {
+            None
+        };
         Ok(Simulation {
             curve: Curve {
                 columns: columns.iter().map(|c| c.to_string()).collect(),
@@ -263,6 +282,7 @@ impl Simulation {
             last_snapshot_step: None,
             progress: 0.0,
             settle_s,
+            statics,
         })
     }
 
@@ -333,17 +353,25 @@ impl Simulation {
             self.record_point();
             self.push_snapshot();
         }
+        let quasi_static = self.statics.is_some();
         while taken < max_steps && self.status == Status::Running {
-            self.one_step();
+            if quasi_static {
+                self.one_increment();
+            } else {
+                self.one_step();
+            }
             taken += 1;
             if self.status != Status::Running {
                 break;
             }
             let step = self.state.step;
-            if step.is_multiple_of(CHECK_EVERY) {
+            // An increment is an equilibrium: every one is checked and recorded.
+            if quasi_static || step.is_multiple_of(CHECK_EVERY) {
                 self.check();
             }
-            if self.status == Status::Running && step.is_multiple_of(self.curve_every) {
+            if self.status == Status::Running
+                && (quasi_static || step.is_multiple_of(self.curve_every))
+            {
                 self.record_point();
                 if self
                     .points
@@ -401,6 +429,11 @@ impl Simulation {
             ));
             return;
         }
+        self.book_events();
+    }
+
+    /// Broken bonds of the last step or increment: counts, and the lining's crack record.
+    fn book_events(&mut self) {
         let mut broke_ring = false;
         for e in &self.report.events {
             if !e.broke {
@@ -437,6 +470,35 @@ impl Simulation {
                 }
             }
         }
+    }
+
+    /// One load increment of the static solver, in place of a step.
+    fn one_increment(&mut self) {
+        let Some(solver) = self.statics.as_mut() else {
+            return;
+        };
+        self.report.events.clear();
+        let res = solver.increment(
+            &mut self.state,
+            &mut self.report.bc_force,
+            &mut self.report.events,
+        );
+        self.state.step += 1;
+        self.state.time_s = solver.s;
+        self.energies.external = solver.external_work;
+        self.energies.damage = solver.damage_energy;
+        self.last_strain = solver.strain_energy();
+        self.last_kinetic = 0.0;
+        self.rate = 0.0;
+        if let Err(e) = res {
+            return self.fail(e);
+        }
+        self.book_events();
+    }
+
+    /// The static solver's work counters (None for an explicit run).
+    pub fn static_stats(&self) -> Option<StaticStats> {
+        self.statics.as_ref().map(|s| s.stats)
     }
 
     fn fail(&mut self, msg: String) {
@@ -598,6 +660,10 @@ impl Simulation {
         // so it does not lag. For the beam the abscissa is the CMOD, else the load-point travel.
         self.recent
             .push_back((load, cmod.unwrap_or(lpd), self.energies.external));
+        // Equilibria do not ring: the static solver's peak is the largest load itself.
+        if self.statics.is_some() && self.recent.len() > 1 {
+            self.recent.pop_front();
+        }
         if self.recent.len() > PEAK_WINDOW_CHECKS {
             self.recent.pop_front();
         }
@@ -759,6 +825,7 @@ impl Simulation {
                 .probes
                 .lattice_ligament
                 .map(|g| g.depth_m() * 1e3),
+            static_solver: self.static_stats(),
             E_GPa: None,
             nu: None,
             tensile_strength_MPa: None,

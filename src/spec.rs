@@ -410,6 +410,11 @@ pub enum LoadingControl {
     Adaptive,
     /// The paper's fixed loading rate.
     Constant,
+    /// No time stepping: each load increment solved to equilibrium (src/statics.rs). The beam is
+    /// driven by its CMOD, other scenarios by the boundary displacement; time in the curves is
+    /// the time the scenario's velocity would take to get there. Needs the variational shear
+    /// force (`solver.shear_force`), which has an energy.
+    Static,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -1022,6 +1027,13 @@ impl Spec {
         c.range("loading.min_speedup", l.min_speedup, 0.0, 1.0, false, "");
         if let Some(share) = l.max_dissipation_share {
             c.range("loading.max_dissipation_share", share, 0.0, 1.0, false, "");
+        }
+        if l.control == LoadingControl::Static && self.solver.shear_force != ShearForce::Variational
+        {
+            c.err(
+                "loading.control",
+                "\"static\" solves for the minimum of the bond energy and needs solver.shear_force \"variational\" (the paper's pair force has no energy): set it, or use \"adaptive\" or \"constant\"".to_string(),
+            );
         }
         if l.ramp_steps > 10_000_000 {
             c.err(

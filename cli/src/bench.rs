@@ -41,7 +41,7 @@ pub struct BenchArgs {
     /// Time the C20 beam (D = 2 mm, ϑ = 1.5, ξ = 0.5) to CMOD = 0.3 mm end to end instead.
     #[arg(long)]
     beam: bool,
-    /// Beam mode: loading control (adaptive or constant).
+    /// Beam mode: loading control (adaptive, constant or static).
     #[arg(long, default_value = "adaptive")]
     control: String,
     /// Beam mode: particle size (mm).
@@ -132,7 +132,7 @@ fn beam(a: &BenchArgs) -> Result<()> {
         "peak_load_kN": s.peak_load_kN, "cmod_at_peak_mm": s.cmod_at_peak_mm,
         "bond_steps_per_s": s.bonds as f64 * s.steps as f64 / secs,
         "load_gap_max": s.load_gap_max, "energy_balance_error": s.energy_balance_error,
-        "stop_reason": s.stop_reason,
+        "stop_reason": s.stop_reason, "static_solver": s.static_solver,
     });
     if a.json {
         println!("{out}");

@@ -17,6 +17,11 @@ const SPEC: &str = r#"{"scenario":{"kind":"three_point_bending"},"particle_size_
 const SPEC_DEFAULT_RAMP: &str = r#"{"scenario":{"kind":"three_point_bending"},"particle_size_mm":10,
     "law":{"kind":"brittle"},"seed":3,"stop":{"cmod_mm":0.06}}"#;
 
+/// The static solver (profile Cholesky, CG, Anderson mixing): its sums have a fixed order too.
+const SPEC_STATIC: &str = r#"{"scenario":{"kind":"three_point_bending"},"particle_size_mm":10,
+    "heterogeneity":{"weibull_m":6},"seed":5,"loading":{"control":"static"},
+    "stop":{"cmod_mm":0.12}}"#;
+
 fn web_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../web")
 }
@@ -31,6 +36,11 @@ fn wasm_and_native_agree() {
 #[test]
 fn default_ramp_agrees() {
     compare(SPEC_DEFAULT_RAMP);
+}
+
+#[test]
+fn static_loading_agrees() {
+    compare(SPEC_STATIC);
 }
 
 fn compare(spec: &str) {

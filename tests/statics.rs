@@ -1,0 +1,189 @@
+//! The quasi-static solver (`loading.control = "static"`): its energy gradient is the explicit
+//! step's force, and its answers are the explicit run's at a quasi-static rate.
+mod common;
+use dlsm::kernel::StepParams;
+use dlsm::reference::ReferenceSim;
+use dlsm::scenario::build;
+use dlsm::statics::StaticSolver;
+use serde_json::json;
+
+/// Forces of the reference step: from rest, without damping, one step gives v = f Δt / m.
+fn reference_forces(r: &mut ReferenceSim, u: &[[f64; 2]], damage: &[f32]) -> Vec<[f64; 2]> {
+    r.u = u.to_vec();
+    r.v = vec![[0.0; 2]; u.len()];
+    r.damage = damage.to_vec();
+    let dt = 1e-9;
+    r.step(StepParams {
+        dt,
+        rate: 0.0,
+        alpha: 0.0,
+    });
+    r.v.iter()
+        .zip(&r.mass)
+        .map(|(v, &m)| [v[0] * m / dt, v[1] * m / dt])
+        .collect()
+}
+
+#[test]
+fn the_static_energy_gradient_is_the_explicit_steps_force_with_fading_and_broken_bonds() {
+    let spec = common::spec(json!({
+        "scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 60, "notch_depth_mm": 20},
+        "particle_size_mm": 5,
+        "heterogeneity": {"weibull_m": 4.0},
+        "solver": {"cluster_fade_width": 0.3},
+        "seed": 3
+    }))
+    .filled();
+    let built = build(&spec).unwrap();
+    let m = &built.model;
+    let mut reference = ReferenceSim::from_model(m);
+    let mut solver = StaticSolver::new(m, usize::MAX).unwrap();
+    // Small displacements (no bond reaches its peak), a rotation-like field among them, and a
+    // damage pattern with bonds below, inside and past the fade band and broken.
+    let n = reference.pos.len();
+    let u: Vec<[f64; 2]> = (0..n)
+        .map(|p| {
+            let [x, y] = reference.pos[p];
+            [
+                1e-7 * (37.0 * x + 11.0 * y).sin() + 2e-6 * y,
+                1e-7 * (23.0 * y - 5.0 * x).cos() - 2e-6 * x,
+            ]
+        })
+        .collect();
+    let damage: Vec<f32> = (0..reference.bonds.len())
+        .map(|b| match b % 11 {
+            3 => 0.5,
+            5 => 0.62,
+            7 => 1.0,
+            9 => 0.2,
+            _ => 0.0,
+        })
+        .collect();
+    let f_ref = reference_forces(&mut reference, &u, &damage);
+    assert_eq!(
+        reference.damage, damage,
+        "the displacements must not grow damage"
+    );
+    solver.set_damage(&damage);
+    solver.set_grounding(0.0);
+    let grad = solver.gradient_at(&u);
+    let scale = f_ref
+        .iter()
+        .flat_map(|f| f.iter().map(|v| v.abs()))
+        .fold(0.0, f64::max);
+    let mut compared = 0;
+    for p in 0..n {
+        for a in 0..2 {
+            if !solver.is_free(p, a) {
+                continue;
+            }
+            compared += 1;
+            let (fs, fr) = (-grad[p][a], f_ref[p][a]);
+            assert!(
+                (fs - fr).abs() <= 1e-9 * scale,
+                "particle {p} axis {a}: static {fs:e}, step {fr:e} (scale {scale:e})"
+            );
+        }
+    }
+    assert!(compared > 1000);
+}
+
+fn c20_beam(particle_size_mm: f64, control: &str) -> serde_json::Value {
+    json!({
+        "scenario": {"kind": "three_point_bending", "load_velocity_mm_s": 1.0},
+        "material": {"grade": "C20"},
+        "particle_size_mm": particle_size_mm,
+        "law": {"kind": "quasi_brittle", "theta": 1.5, "xi": 0.5},
+        "loading": {"control": control},
+        "stop": {"cmod_mm": 0.3},
+        "seed": 1
+    })
+}
+
+fn run(spec: serde_json::Value) -> (dlsm::Summary, Vec<(f64, f64)>) {
+    let mut sim = dlsm::Simulation::new(&common::spec(spec), &dlsm::Limits::default(), 1).unwrap();
+    sim.run();
+    let c = sim.curve();
+    let curve = c
+        .column("cmod_mm")
+        .unwrap()
+        .into_iter()
+        .zip(c.column("load_kN").unwrap())
+        .collect();
+    (sim.summary(), curve)
+}
+
+/// The load at a CMOD, interpolated on a curve of (CMOD, load) rising in CMOD.
+fn load_at(curve: &[(f64, f64)], cmod: f64) -> f64 {
+    let i = curve
+        .iter()
+        .position(|p| p.0 >= cmod)
+        .expect("the curve reaches it");
+    let (a, b) = (curve[i - 1], curve[i]);
+    a.1 + (b.1 - a.1) * (cmod - a.0) / (b.0 - a.0)
+}
+
+#[test]
+fn static_loading_follows_the_constant_rate_beams_load_cmod_curve_and_peak() {
+    // The C20 beam at D = 10 mm: the explicit run at the paper's 1 mm/s (288 670 steps)
+    // against the equilibrium path (about a hundred increments).
+    let ((explicit, e_curve), (statics, s_curve)) = std::thread::scope(|s| {
+        let e = s.spawn(|| run(c20_beam(10.0, "constant")));
+        let q = s.spawn(|| run(c20_beam(10.0, "static")));
+        (e.join().unwrap(), q.join().unwrap())
+    });
+    let stats = statics
+        .static_solver
+        .expect("a static run reports its solver");
+    assert_eq!(stats.unconverged, 0, "{stats:?}");
+    assert!(stats.increments < 1000, "{stats:?}");
+    assert_eq!(statics.stop_reason, "CMOD reached 0.3 mm");
+    let peak = statics.peak_load_kN / explicit.peak_load_kN - 1.0;
+    assert!(
+        peak.abs() < 0.005,
+        "peak {:.4} kN static against {:.4} kN explicit",
+        statics.peak_load_kN,
+        explicit.peak_load_kN
+    );
+    // The peak is flat: the explicit load stays within 0.5% of it from CMOD 0.0757 to 0.0816
+    // mm, so where exactly it peaks is a matter of 0.1% of load. The static peak must lie on that
+    // plateau, and the two curves must agree before and after it.
+    let plateau: Vec<f64> = e_curve
+        .iter()
+        .filter(|p| p.1 >= 0.995 * explicit.peak_load_kN)
+        .map(|p| p.0)
+        .collect();
+    let (lo, hi) = (plateau[0], *plateau.last().unwrap());
+    let cmod_s = statics.cmod_at_peak_mm.unwrap();
+    assert!(
+        (lo..=hi).contains(&cmod_s),
+        "CMOD at the static peak {cmod_s:.5} mm, explicit plateau {lo:.5}–{hi:.5} mm"
+    );
+    for cmod in [0.02, 0.04, 0.06, 0.1, 0.15, 0.2, 0.28] {
+        let (ls, le) = (load_at(&s_curve, cmod), load_at(&e_curve, cmod));
+        assert!(
+            (ls / le - 1.0).abs() < 0.02,
+            "load at CMOD {cmod} mm: static {ls:.4} kN, explicit {le:.4} kN"
+        );
+    }
+    // No mass, no damping: the boundary's work is the bonds' energy and the damage's.
+    assert_eq!(statics.damping_energy_J, 0.0);
+    assert!(
+        statics.energy_balance_error < 0.005,
+        "energy balance {:.4}",
+        statics.energy_balance_error
+    );
+    assert!(statics.broken_bonds > 0);
+}
+
+#[test]
+fn static_loading_with_the_papers_pair_shear_force_is_refused_naming_loading_control() {
+    let mut spec = c20_beam(10.0, "static");
+    spec["solver"] = json!({"shear_force": "published"});
+    let err = match dlsm::Simulation::new(&common::spec(spec), &dlsm::Limits::default(), 1) {
+        Ok(_) => panic!("the published shear force has no energy to minimise"),
+        Err(e) => e,
+    };
+    assert_eq!(err.errors[0].field, "loading.control", "{err}");
+    assert!(err.errors[0].message.contains("variational"), "{err}");
+}
