@@ -483,6 +483,9 @@ impl Simulation {
             &mut self.report.bc_force,
             &mut self.report.events,
         );
+        if let Err(e) = res {
+            return self.fail(e);
+        }
         self.state.step += 1;
         self.state.time_s = solver.s;
         self.energies.external = solver.external_work;
@@ -490,9 +493,6 @@ impl Simulation {
         self.last_strain = solver.strain_energy();
         self.last_kinetic = 0.0;
         self.rate = 0.0;
-        if let Err(e) = res {
-            return self.fail(e);
-        }
         self.book_events();
     }
 
@@ -626,7 +626,7 @@ impl Simulation {
             // the half-step offsets of the first wave front (2% at step 100, 0.05% at step 2000
             // on the D = 5 mm beam): judge the balance after it.
             if e.external > 0.05 * self.peak_work_scale()
-                && self.state.step > self.spec.loading.ramp_steps
+                && (self.state.step > self.spec.loading.ramp_steps || self.statics.is_some())
             {
                 self.balance_max = self.balance_max.max(err);
             }

@@ -1028,6 +1028,17 @@ impl Spec {
         if let Some(share) = l.max_dissipation_share {
             c.range("loading.max_dissipation_share", share, 0.0, 1.0, false, "");
         }
+        if l.control == LoadingControl::Static
+            && matches!(
+                self.scenario,
+                ScenarioSpec::LiningTest(_) | ScenarioSpec::LiningInRock(_)
+            )
+        {
+            c.err(
+                "loading.control",
+                "\"static\" is for three_point_bending and uniaxial: a lining cracks in a sequence of snap-throughs that the equilibrium iteration settles only slowly (docs/performance.md, \"Static loading\"); use \"adaptive\" or \"constant\"".to_string(),
+            );
+        }
         if l.control == LoadingControl::Static && self.solver.shear_force != ShearForce::Variational
         {
             c.err(

@@ -51,6 +51,8 @@ const FORCE_TOL: f64 = 1e-3;
 const MAX_ITERATIONS: usize = 60;
 /// Halvings of an increment before it is accepted as it is (and counted as unconverged).
 const MAX_CUTS: u32 = 6;
+/// Iterations a running crack gets to arrest at a fixed boundary.
+const SNAP_ITERATIONS: usize = 2000;
 /// CG iterations on the stale factor beyond which the next solve refactors.
 const REFACTOR_AFTER: usize = 6;
 /// Largest increment, in multiples of the one planned at the first crack.
@@ -83,7 +85,10 @@ pub struct StaticStats {
     pub cg_iterations: u64,
     /// Increments retried at half the size.
     pub cut_backs: u64,
-    /// Increments accepted without settling (after every halving).
+    /// Increments at which a crack ran at a fixed boundary displacement (no smaller increment
+    /// settled), iterated until it arrested.
+    pub snap_throughs: u64,
+    /// Increments accepted without settling even then.
     pub unconverged: u64,
     /// Entries of the stiffness profile (its factor takes 8 bytes each).
     pub profile_entries: u64,
@@ -704,7 +709,7 @@ impl StaticSolver {
     }
 
     /// Equilibrium at load parameter `tau`, from the current state. Ok(true) if it settled.
-    fn equilibrate(&mut self, tau: f64) -> Result<bool, String> {
+    fn equilibrate(&mut self, tau: f64, max_iterations: usize) -> Result<bool, String> {
         // Move the boundary to the target, and the free particles as in the last increment (a
         // predictor: the first correction is then only the change of the response).
         let ds = tau - self.s;
@@ -722,7 +727,7 @@ impl StaticSolver {
         self.s = tau;
         let mut mix = Anderson::new(ANDERSON_DEPTH);
         let start = self.stats.iterations;
-        for it in 0..MAX_ITERATIONS {
+        for it in 0..max_iterations {
             self.stats.iterations += 1;
             let change = if it == 0 { 0.0 } else { self.grow_damage() };
             self.gradient();
@@ -768,17 +773,34 @@ impl StaticSolver {
             }
         }
         self.deform();
+        // Stretch decides where damage begins; a specimen that is only compressed (a uniaxial
+        // compression test) is planned on the same scale of |u_n|.
         let mut s_first = f64::INFINITY;
+        let mut s_scale = f64::INFINITY;
         for (b, bd) in self.bonds.iter().enumerate() {
             let c = &self.classes[bd.class as usize];
+            let limit = c.d1 * bd.zeta * c.uu;
             if self.un[b] > 0.0 {
-                s_first = s_first.min(c.d1 * bd.zeta * c.uu / self.un[b]);
+                s_first = s_first.min(limit / self.un[b]);
+            }
+            if self.un[b] != 0.0 {
+                s_scale = s_scale.min(limit / self.un[b].abs());
             }
             if self.shear_damage && self.us2[b] > 0.0 {
                 s_first = s_first.min(c.sd1 * bd.zeta * c.suu / self.us2[b].sqrt());
             }
         }
+        if !s_first.is_finite() {
+            s_first = s_scale;
+        }
+        if !s_first.is_finite() {
+            // An elastic material has no peak: plan on a bond strain of 1e-4, concrete's
+            // cracking strain.
+            let largest = self.un.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+            s_first = 1e-4 * self.len / largest;
+        }
         self.u = saved;
+        self.deform();
         if !s_first.is_finite() {
             return Err("the static solver found nothing that the load stretches".into());
         }
@@ -803,16 +825,32 @@ impl StaticSolver {
         let (u0, s0, trial0, ver0) = (self.u.clone(), self.s, self.trial.clone(), self.version);
         let g0 = self.grad.clone();
         let mut cuts = 0;
+        let mut snap = false;
+        let floor = self.dtau_base / 64.0;
         loop {
-            let tau = self.tau + self.dtau;
-            if self.equilibrate(tau)? {
+            let tau = if snap { self.s } else { self.tau + self.dtau };
+            let cap = if snap {
+                SNAP_ITERATIONS
+            } else {
+                MAX_ITERATIONS
+            };
+            if self.equilibrate(tau, cap)? {
                 self.tau = tau;
                 break;
             }
-            if cuts >= MAX_CUTS {
+            if snap {
+                // Even a running crack did not settle: go on from where it got to.
                 self.stats.unconverged += 1;
                 self.tau = tau;
                 break;
+            }
+            if cuts >= MAX_CUTS || self.dtau <= floor {
+                // Smaller increments do not help: at this boundary displacement the crack runs
+                // (a snap-through, which the explicit run crosses dynamically). Let it run at
+                // the boundary reached until it arrests.
+                snap = true;
+                self.stats.snap_throughs += 1;
+                continue;
             }
             cuts += 1;
             self.stats.cut_backs += 1;
@@ -828,13 +866,18 @@ impl StaticSolver {
                     self.shear_map(b);
                 }
             }
-            self.dtau *= 0.5;
+            self.dtau = (self.dtau * 0.5).max(floor);
         }
         self.stats.increments += 1;
         if self.trace {
+            // The force along the prescribed velocities (the applied load, per unit velocity).
+            let vmax = self.v_presc.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let applied: f64 = (self.grad.iter().zip(&self.v_presc))
+                .map(|(g, v)| g * v / vmax)
+                .sum();
             eprintln!(
-                "inc {} tau {:.6e} s {:.6e} dtau {:.3e} cuts {} stats {:?}",
-                self.stats.increments, self.tau, self.s, self.dtau, cuts, self.stats
+                "inc {} s {:.6e} applied {:.6e} dtau {:.3e} cuts {} stats {:?}",
+                self.stats.increments, self.s, applied, self.dtau, cuts, self.stats
             );
         }
         // Plan the next one.

@@ -187,3 +187,43 @@ fn static_loading_with_the_papers_pair_shear_force_is_refused_naming_loading_con
     assert_eq!(err.errors[0].field, "loading.control", "{err}");
     assert!(err.errors[0].message.contains("variational"), "{err}");
 }
+
+#[test]
+fn static_loading_of_a_lining_is_refused_naming_loading_control() {
+    let spec = json!({"scenario": {"kind": "lining_test"}, "particle_size_mm": 100,
+        "loading": {"control": "static"}});
+    let err = match dlsm::Simulation::new(&common::spec(spec), &dlsm::Limits::default(), 1) {
+        Ok(_) => panic!("a lining under static loading should be refused"),
+        Err(e) => e,
+    };
+    assert_eq!(err.errors[0].field, "loading.control", "{err}");
+    assert!(err.errors[0].message.contains("adaptive"), "{err}");
+}
+
+#[test]
+fn static_loading_recovers_the_elastic_constants_of_a_uniaxial_block() {
+    // The elasticity check of the validation (C20, ν = 0.2, plane stress, elastic bonds) in a
+    // few increments instead of ~10⁴ steps.
+    let spec = json!({
+        "scenario": {"kind": "uniaxial", "width_mm": 100, "height_mm": 200, "mode": "tension", "load_velocity_mm_s": 5},
+        "material": {"grade": "C20", "elastic": true, "nu": 0.2},
+        "particle_size_mm": 2.5, "plane": "stress",
+        "loading": {"control": "static"}
+    });
+    let s = run_plain(spec);
+    let e_target = dlsm::material::Grade::C20.properties().youngs_modulus_pa / 1e9;
+    let (e, nu) = (s.E_GPa.unwrap(), s.nu.unwrap());
+    assert!(
+        (e / e_target - 1.0).abs() < 0.01,
+        "E {e:.3} GPa, target {e_target}"
+    );
+    assert!((nu - 0.2).abs() < 0.005, "ν {nu:.4}");
+    assert!(s.energy_balance_error < 1e-4, "{}", s.energy_balance_error);
+    assert!(s.static_solver.unwrap().increments < 50);
+}
+
+fn run_plain(spec: serde_json::Value) -> dlsm::Summary {
+    let mut sim = dlsm::Simulation::new(&common::spec(spec), &dlsm::Limits::default(), 1).unwrap();
+    sim.run();
+    sim.summary()
+}
