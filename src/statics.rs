@@ -645,8 +645,10 @@ impl StaticSolver {
         self.solve(&rhs)
     }
 
-    /// Grows the trial damage from the current deformation; returns the largest change.
-    fn grow_damage(&mut self) -> f64 {
+    /// Grows the trial damage from the current deformation; returns the largest change. From
+    /// the last converged damage (the law's return mapping), or with `ratchet` from the trial
+    /// damage itself, so that it can only grow.
+    fn grow_damage(&mut self, ratchet: bool) -> f64 {
         self.deform();
         let mut largest = 0.0f64;
         let mut refit: Vec<u32> = Vec::new();
@@ -655,7 +657,11 @@ impl StaticSolver {
             let d = grown_damage(
                 c,
                 bd.zeta,
-                self.committed[b],
+                if ratchet {
+                    self.trial[b]
+                } else {
+                    self.committed[b]
+                },
                 self.un[b],
                 self.us2[b],
                 self.shear_damage,
@@ -709,7 +715,12 @@ impl StaticSolver {
     }
 
     /// Equilibrium at load parameter `tau`, from the current state. Ok(true) if it settled.
-    fn equilibrate(&mut self, tau: f64, max_iterations: usize) -> Result<bool, String> {
+    fn equilibrate(
+        &mut self,
+        tau: f64,
+        max_iterations: usize,
+        ratchet: bool,
+    ) -> Result<bool, String> {
         // Move the boundary to the target, and the free particles as in the last increment (a
         // predictor: the first correction is then only the change of the response).
         let ds = tau - self.s;
@@ -729,7 +740,11 @@ impl StaticSolver {
         let start = self.stats.iterations;
         for it in 0..max_iterations {
             self.stats.iterations += 1;
-            let change = if it == 0 { 0.0 } else { self.grow_damage() };
+            let change = if it == 0 {
+                0.0
+            } else {
+                self.grow_damage(ratchet)
+            };
             self.gradient();
             let (r_free, r_presc) = self.residuals();
             if self.trace {
@@ -834,7 +849,7 @@ impl StaticSolver {
             } else {
                 MAX_ITERATIONS
             };
-            if self.equilibrate(tau, cap)? {
+            if self.equilibrate(tau, cap, snap)? {
                 self.tau = tau;
                 break;
             }
@@ -846,8 +861,10 @@ impl StaticSolver {
             }
             if cuts >= MAX_CUTS || self.dtau <= floor {
                 // Smaller increments do not help: at this boundary displacement the crack runs
-                // (a snap-through, which the explicit run crosses dynamically). Let it run at
-                // the boundary reached until it arrests.
+                // (a snap-through, which the explicit run crosses dynamically) and the damage
+                // iteration chatters between states. Let it run at the boundary reached, the
+                // damage only growing (as in the dynamic run, from the states it passes), until
+                // it arrests.
                 snap = true;
                 self.stats.snap_throughs += 1;
                 continue;
@@ -920,7 +937,13 @@ impl StaticSolver {
             let (d_old, d_new) = (self.committed[b], self.trial[b]);
             if d_new > d_old {
                 let c = &self.classes[bd.class as usize];
-                let e = c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b];
+                let mut e = c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b];
+                // A bond that broke within the increment broke at its ultimate stretch, not at
+                // the stretch it reached after it (which carries no force): its energy there.
+                let ultimate = bd.zeta * c.uu;
+                if d_new >= 1.0 && self.un[b] > ultimate {
+                    e *= (ultimate / self.un[b]).powi(2);
+                }
                 // ½ e dD integrated by the trapezoid over the increment, as the work is.
                 let e_mid = 0.5 * (self.e_committed[b] + e);
                 self.damage_energy += 0.5 * (d_new as f64 - d_old as f64) * e_mid;

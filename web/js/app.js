@@ -27,6 +27,7 @@ const ui = {
   uult: 6,
   d: 10,
   weibull: 0,
+  statics: false,
   seed: 1,
   lambda: 1,
   rate: 1,
@@ -55,6 +56,11 @@ function buildSpec() {
   if (ui.weibull > 0) s.heterogeneity.weibull_m = ui.weibull; else delete s.heterogeneity.weibull_m;
   if (!Object.keys(s.heterogeneity).length) delete s.heterogeneity;
   s.seed = ui.seed;
+  // Static loading (no time steps, each increment solved to equilibrium): beams and blocks only.
+  const loading = { ...(s.loading || {}) };
+  if (ui.statics && staticAllowed()) loading.control = 'static';
+  else if (loading.control === 'static') delete loading.control;
+  if (Object.keys(loading).length) s.loading = loading; else delete s.loading;
   void c;
   return s;
 }
@@ -81,7 +87,11 @@ function specToUi(s) {
   ui.seed = s.seed ?? 1;
   ui.lambda = (s.scenario && s.scenario.lambda) || 1;
   ui.rate = (s.scenario && s.scenario.load_velocity_mm_s) || c.rate;
+  ui.statics = !!(s.loading && s.loading.control === 'static');
 }
+
+/** The core refuses static loading for the linings (their snap-throughs do not settle). */
+const staticAllowed = () => ui.kind === 'three_point_bending' || ui.kind === 'uniaxial';
 
 function writeUrl() {
   const spec = buildSpec();
@@ -119,6 +129,7 @@ function syncControls() {
   $('lambda').value = ui.lambda;
   $('rate').value = Math.log10(ui.rate / SCN[ui.kind].rate);
   for (const r of document.querySelectorAll('input[name=where]')) r.checked = r.value === ui.where;
+  $('statics').checked = ui.statics && staticAllowed();
   showValues();
 }
 
@@ -142,6 +153,8 @@ function showValues() {
   $('lambda-info').textContent = rock
     ? `σh/σv = ${ui.lambda.toFixed(2)}: horizontal boundaries at ${fmt(ui.lambda * ui.rate)} mm/s, vertical at ${fmt(ui.rate)} mm/s`
     : 'only for the lining in rock';
+  $('statics').disabled = !staticAllowed();
+  $('s-statics').classList.toggle('disabled', !staticAllowed());
   $('mag-out').textContent = `×${magValue()}`;
   updateParams();
   updateEstimate();
@@ -570,6 +583,7 @@ function wire() {
   $('dsize').addEventListener('input', () => { ui.d = sliderToD(Number($('dsize').value)); changed(); });
   $('rate').addEventListener('input', () => { ui.rate = round(SCN[ui.kind].rate * 10 ** Number($('rate').value), 3); changed(); });
   for (const r of document.querySelectorAll('input[name=law]')) r.onchange = () => { ui.law = r.value; changed(); };
+  $('statics').onchange = () => { ui.statics = $('statics').checked; changed(); };
   for (const r of document.querySelectorAll('input[name=where]')) r.onchange = () => { ui.where = r.value; showValues(); writeUrl(); forceReload(); };
   $('dice').onclick = () => { ui.seed = Math.floor(Math.random() * 1e6); syncControls(); changed(); };
   $('play').onclick = () => (playing ? pause() : play());

@@ -156,6 +156,24 @@ try {
   check('the Canvas2D fallback shows broken bonds', c2.r === 'Canvas2D' && c2.px > 5 && c2.b === res.summary.broken_bonds, `${c2.px} pixels, ${c2.b} broken bonds`);
   await p2.close();
 
+  // Static loading: the switch puts it in the spec, and the beam runs as equilibrium increments.
+  const p3 = await context.newPage();
+  p3.on('pageerror', (e) => errors.push(String(e)));
+  await p3.goto(`${base}#spec=${encodeURIComponent(JSON.stringify(BEAM))}`);
+  await p3.waitForFunction(() => window.dlsmLab && window.dlsmLab.current && window.dlsmLab.current.lattice, null, { timeout: 30000 });
+  await p3.click('#statics');
+  await p3.waitForFunction(() => decodeURIComponent(location.hash).includes('"control":"static"'), null, { timeout: 10000 });
+  await p3.waitForFunction(() => {
+    const r = window.dlsmLab.current;
+    return r && r.request.loading && r.request.loading.control === 'static' && r.lattice;
+  }, null, { timeout: 30000 });
+  await p3.click('#play');
+  await p3.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
+  const st = await p3.evaluate(() => { const r = window.dlsmLab.current; return { s: r.summary, n: (r.data.load_kN || []).length }; });
+  check('static increments run the beam in the browser', st.s.status === 'done' && st.s.static_solver && st.s.static_solver.increments === st.s.steps && st.s.broken_bonds > 0 && st.n > 10,
+    `${st.s.stop_reason}: ${st.s.steps} increments, ${st.s.static_solver && st.s.static_solver.iterations} iterations, peak ${st.s.peak_load_kN.toFixed(3)} kN (explicit ${res.summary.peak_load_kN.toFixed(3)} kN)`);
+  await p3.close();
+
   // 4. On the server: a lining job watched over the websocket.
   if (withServer) {
     const avail = await page.evaluate(() => document.getElementById('server-state').textContent);
