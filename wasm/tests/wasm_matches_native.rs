@@ -20,7 +20,7 @@ const SPEC_DEFAULT_RAMP: &str = r#"{"scenario":{"kind":"three_point_bending"},"p
 /// The static solver (profile Cholesky, CG, Anderson mixing): its sums have a fixed order too.
 const SPEC_STATIC: &str = r#"{"scenario":{"kind":"three_point_bending"},"particle_size_mm":10,
     "heterogeneity":{"weibull_m":6},"seed":5,"loading":{"control":"static"},
-    "stop":{"cmod_mm":0.12}}"#;
+    "stop":{"cmod_mm":0.3}}"#;
 
 fn web_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../web")
