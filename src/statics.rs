@@ -324,11 +324,6 @@ impl StaticSolver {
         Ok(s)
     }
 
-    /// Particle index of a lattice site, if it holds one.
-    pub fn particle_of_site(&self, site: usize) -> Option<usize> {
-        self.site.binary_search(&site).ok()
-    }
-
     fn refit(&mut self, p: usize) {
         let c: [f64; 6] = std::array::from_fn(|k| {
             let b = self.bond_of[p][k];

@@ -130,7 +130,8 @@ fn beam(a: &BenchArgs) -> Result<()> {
         "control": a.control, "particle_size_mm": a.particle_size_mm, "threads": a.threads,
         "wall_seconds": secs, "steps": s.steps, "bonds": s.bonds,
         "peak_load_kN": s.peak_load_kN, "cmod_at_peak_mm": s.cmod_at_peak_mm,
-        "bond_steps_per_s": s.bonds as f64 * s.steps as f64 / secs,
+        // Increments are not steps: a static run has no step rate.
+        "bond_steps_per_s": s.static_solver.is_none().then(|| s.bonds as f64 * s.steps as f64 / secs),
         "load_gap_max": s.load_gap_max, "energy_balance_error": s.energy_balance_error,
         "stop_reason": s.stop_reason, "static_solver": s.static_solver,
     });

@@ -56,11 +56,6 @@ impl Skyline {
         }
     }
 
-    /// Stored entries (the factor's memory is 8 bytes each).
-    pub fn entries(&self) -> usize {
-        self.val.len()
-    }
-
     pub fn dim(&self) -> usize {
         self.first.len()
     }
