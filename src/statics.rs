@@ -148,6 +148,8 @@ pub struct StaticSolver {
     /// Boundary force change work, for the energy balance: Σ ½(f₀ + f₁)·Δu over prescribed dofs.
     pub external_work: f64,
     pub damage_energy: f64,
+    /// Dissipation booked along a snap-through's iterations (None outside one).
+    snap_dissipation: Option<f64>,
     /// `DLSM_STATIC_TRACE` set: every iteration's damage change and residuals on stderr.
     trace: bool,
 }
@@ -312,6 +314,7 @@ impl StaticSolver {
             },
             external_work: 0.0,
             damage_energy: 0.0,
+            snap_dissipation: None,
             trace: cfg!(not(target_arch = "wasm32"))
                 && std::env::var_os("DLSM_STATIC_TRACE").is_some(),
         };
@@ -662,6 +665,11 @@ impl StaticSolver {
                 self.shear_damage,
             );
             if d != self.trial[b] {
+                if let Some(path) = self.snap_dissipation.as_mut() {
+                    // A running crack's damage grows along the states it passes: ½ e dD there.
+                    let e = c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b];
+                    *path += 0.5 * (d as f64 - self.trial[b] as f64) * e;
+                }
                 largest = largest.max((d as f64 - self.trial[b] as f64).abs());
                 if self.fade.weight(d) != self.fade.weight(self.trial[b]) {
                     refit.push(bd.i);
@@ -862,6 +870,19 @@ impl StaticSolver {
                 // it arrests.
                 snap = true;
                 self.stats.snap_throughs += 1;
+                // The damage grown so far in this increment, by the trapezoid; the rest along
+                // the crack's run.
+                self.deform();
+                let mut path = 0.0;
+                for (b, bd) in self.bonds.iter().enumerate() {
+                    let dd = self.trial[b] as f64 - self.committed[b] as f64;
+                    if dd > 0.0 {
+                        let c = &self.classes[bd.class as usize];
+                        let e = c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b];
+                        path += 0.5 * dd * 0.5 * (self.e_committed[b] + e);
+                    }
+                }
+                self.snap_dissipation = Some(path);
                 continue;
             }
             cuts += 1;
@@ -928,6 +949,10 @@ impl StaticSolver {
                 self.external_work += 0.5 * (g0[d] + self.grad[d]) * (self.u[d] - u0[d]);
             }
         }
+        let snap_path = self.snap_dissipation.take();
+        if let Some(path) = snap_path {
+            self.damage_energy += path;
+        }
         for (b, bd) in self.bonds.iter().enumerate() {
             let (d_old, d_new) = (self.committed[b], self.trial[b]);
             if d_new > d_old {
@@ -941,7 +966,9 @@ impl StaticSolver {
                 }
                 // ½ e dD integrated by the trapezoid over the increment, as the work is.
                 let e_mid = 0.5 * (self.e_committed[b] + e);
-                self.damage_energy += 0.5 * (d_new as f64 - d_old as f64) * e_mid;
+                if snap_path.is_none() {
+                    self.damage_energy += 0.5 * (d_new as f64 - d_old as f64) * e_mid;
+                }
                 events.push(BondEvent {
                     bond: bd.index,
                     broke: d_new >= 1.0 && d_old < 1.0,
