@@ -119,7 +119,7 @@ pub struct StaticSolver {
     /// Row-major 2 × 2 block G_bq per entry of `g_part`.
     g_blk: Vec<[f64; 4]>,
     sky: Skyline,
-    /// Damage version the factor was made at (None: never).
+    /// Damage version the factor was made at (None: none yet, or too stale: refactor next).
     factored_at: Option<u64>,
     version: u64,
     // The state.
@@ -148,8 +148,6 @@ pub struct StaticSolver {
     /// Boundary force change work, for the energy balance: Σ ½(f₀ + f₁)·Δu over prescribed dofs.
     pub external_work: f64,
     pub damage_energy: f64,
-    /// Dissipation booked along a snap-through's iterations (None outside one).
-    snap_dissipation: Option<f64>,
     /// `DLSM_STATIC_TRACE` set: every iteration's damage change and residuals on stderr.
     trace: bool,
 }
@@ -314,7 +312,6 @@ impl StaticSolver {
             },
             external_work: 0.0,
             damage_energy: 0.0,
-            snap_dissipation: None,
             trace: cfg!(not(target_arch = "wasm32"))
                 && std::env::var_os("DLSM_STATIC_TRACE").is_some(),
         };
@@ -665,11 +662,6 @@ impl StaticSolver {
                 self.shear_damage,
             );
             if d != self.trial[b] {
-                if let Some(path) = self.snap_dissipation.as_mut() {
-                    // A running crack's damage grows along the states it passes: ½ e dD there.
-                    let e = c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b];
-                    *path += 0.5 * (d as f64 - self.trial[b] as f64) * e;
-                }
                 largest = largest.max((d as f64 - self.trial[b] as f64).abs());
                 if self.fade.weight(d) != self.fade.weight(self.trial[b]) {
                     refit.push(bd.i);
@@ -842,6 +834,7 @@ impl StaticSolver {
         }
         let (u0, s0, trial0, ver0) = (self.u.clone(), self.s, self.trial.clone(), self.version);
         let g0 = self.grad.clone();
+        let (w0, e0) = (self.external_work, self.strain_energy());
         let mut cuts = 0;
         let mut snap = false;
         let floor = self.dtau_base / 64.0;
@@ -870,19 +863,6 @@ impl StaticSolver {
                 // it arrests.
                 snap = true;
                 self.stats.snap_throughs += 1;
-                // The damage grown so far in this increment, by the trapezoid; the rest along
-                // the crack's run.
-                self.deform();
-                let mut path = 0.0;
-                for (b, bd) in self.bonds.iter().enumerate() {
-                    let dd = self.trial[b] as f64 - self.committed[b] as f64;
-                    if dd > 0.0 {
-                        let c = &self.classes[bd.class as usize];
-                        let e = c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b];
-                        path += 0.5 * dd * 0.5 * (self.e_committed[b] + e);
-                    }
-                }
-                self.snap_dissipation = Some(path);
                 continue;
             }
             cuts += 1;
@@ -949,10 +929,6 @@ impl StaticSolver {
                 self.external_work += 0.5 * (g0[d] + self.grad[d]) * (self.u[d] - u0[d]);
             }
         }
-        let snap_path = self.snap_dissipation.take();
-        if let Some(path) = snap_path {
-            self.damage_energy += path;
-        }
         for (b, bd) in self.bonds.iter().enumerate() {
             let (d_old, d_new) = (self.committed[b], self.trial[b]);
             if d_new > d_old {
@@ -966,7 +942,7 @@ impl StaticSolver {
                 }
                 // ½ e dD integrated by the trapezoid over the increment, as the work is.
                 let e_mid = 0.5 * (self.e_committed[b] + e);
-                if snap_path.is_none() {
+                if !snap {
                     self.damage_energy += 0.5 * (d_new as f64 - d_old as f64) * e_mid;
                 }
                 events.push(BondEvent {
@@ -981,6 +957,13 @@ impl StaticSolver {
         for (b, bd) in self.bonds.iter().enumerate() {
             let c = &self.classes[bd.class as usize];
             self.e_committed[b] = c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b];
+        }
+        if snap {
+            // Along a snap-through there is no equilibrium path to integrate ½ e dD on (the
+            // iterates are not states the specimen passes; booking at them gave 98% too much on
+            // the D = 2 mm beam): the energy the snap releases is booked as its dissipation, as
+            // the explicit run's damage and damping together would take it.
+            self.damage_energy += (self.external_work - w0) - (self.strain_energy() - e0);
         }
         for (p, &s) in self.site.iter().enumerate() {
             state.ux[s] = self.u[2 * p];

@@ -187,7 +187,9 @@ function updateEstimate() {
   const bonds = 3 * particles;
   const learnt = Number(localStorage.getItem(`dlsm.steps.${ui.kind}`));
   const steps = (learnt || c.stepsRef) * (c.dRef / ui.d);
-  const secs = (steps * bonds) / measuredRate;
+  // Static increments: measured 0.9 s for the 1 667-bond beam natively and ~bonds^2.15 beyond
+  // (docs/performance.md), about twice that here.
+  const secs = ui.statics && staticAllowed() ? 2 * (bonds / 1667) ** 2.15 : (steps * bonds) / measuredRate;
   const t = secs < 90 ? `${Math.max(1, Math.round(secs))} s` : `${Math.round(secs / 60)} min`;
   const over = chk.sites > chk.max_sites;
   $('dsize-info').innerHTML = `≈ ${particles.toLocaleString()} particles, ${bonds.toLocaleString()} bonds · run ≈ ${t} in this browser` +
@@ -235,7 +237,8 @@ function newRun(spec, source) {
   const lawName = spec.law.kind === 'brittle' ? 'brittle' : 'quasi-brittle';
   const label = `${spec.material.grade} · ${lawName} · D ${spec.particle_size_mm}` +
     (spec.scenario.kind === 'lining_in_rock' ? ` · λ ${spec.scenario.lambda}` : '') +
-    (spec.heterogeneity && spec.heterogeneity.weibull_m ? ` · m ${spec.heterogeneity.weibull_m}` : '');
+    (spec.heterogeneity && spec.heterogeneity.weibull_m ? ` · m ${spec.heterogeneity.weibull_m}` : '') +
+    (spec.loading && spec.loading.control === 'static' ? ' · static' : '');
   return {
     id: ++runSeq, spec, request: spec, kind: spec.scenario.kind, label, source, scenarioName: c.name,
     colour: RUN_COLOURS[(runSeq - 1) % RUN_COLOURS.length],
@@ -308,7 +311,8 @@ worker.onmessage = (e) => {
     if (!run || run.source !== 'browser') return;
     run.summary = m.summary;
     run.running = false;
-    if (run.rate) { measuredRate = run.rate; localStorage.setItem('dlsm.rate', String(Math.round(run.rate))); }
+    // A static run's "steps" are increments: no step rate to learn from it.
+    if (run.rate && !m.summary.static_solver) { measuredRate = run.rate; localStorage.setItem('dlsm.rate', String(Math.round(run.rate))); }
     finishRun(run);
   }
 };
@@ -380,12 +384,13 @@ function showHud(run) {
   const counts = f ? damageCounts(f.damage) : { intact: 0, soft: 0, broken: 0 };
   const s = run.summary || {};
   const peak = s.peak_load_kN != null ? `${fmt(s.peak_load_kN)} kN` : '–';
-  $('hud').innerHTML = `${run.scenarioName} · ${view.renderer}<br>step ${Math.round(f ? f.step : run.steps).toLocaleString()}` +
+  const inc = !!s.static_solver || !!(run.request.loading && run.request.loading.control === 'static');
+  $('hud').innerHTML = `${run.scenarioName} · ${view.renderer}<br>${inc ? 'increment' : 'step'} ${Math.round(f ? f.step : run.steps).toLocaleString()}` +
     ` · t ${f ? fmt(f.timeS) : 0} s<br>broken <b style="color:var(--broken)">${counts.broken}</b> · softening ${counts.soft}` +
     `<br>peak load ${peak}` +
     // The notch can only be cut at the lattice's bond levels: say what ligament the particles carry.
     (s.lattice_ligament_mm != null ? `<br>ligament ${fmt(s.lattice_ligament_mm)} mm on the lattice` : '') +
-    (run.rate ? `<br>${fmt(run.rate)} bond-steps/s` : '');
+    (run.rate && !inc ? `<br>${fmt(run.rate)} bond-steps/s` : '');
   $('progress-bar').style.width = `${Math.round(100 * (run.running ? run.progress : 1))}%`;
   if (run.running && playing) setStatus(`running… ${Math.round(run.progress * 100)} %`);
 }
@@ -417,7 +422,7 @@ function finishRun(run) {
   refreshCharts();
   showHud(run);
   if (!runs.includes(run)) runs.unshift(run);
-  if (s0(run).status === 'done' && run.source === 'browser' && run.request.stop == null) {
+  if (s0(run).status === 'done' && run.source === 'browser' && run.request.stop == null && !s0(run).static_solver) {
     // Learn how many steps this scenario takes, for the run-time estimate.
     const c = SCN[run.kind];
     localStorage.setItem(`dlsm.steps.${run.kind}`, String(Math.round(run.summary.steps * run.spec.particle_size_mm / c.dRef)));

@@ -170,7 +170,8 @@ try {
   await p3.click('#play');
   await p3.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
   const st = await p3.evaluate(() => { const r = window.dlsmLab.current; return { s: r.summary, n: (r.data.load_kN || []).length }; });
-  check('static increments run the beam in the browser', st.s.status === 'done' && st.s.static_solver && st.s.static_solver.increments === st.s.steps && st.s.broken_bonds > 0 && st.n > 10,
+  const hud3 = await p3.textContent('#hud');
+  check('static increments run the beam in the browser', st.s.status === 'done' && st.s.static_solver && st.s.static_solver.increments === st.s.steps && st.s.broken_bonds > 0 && st.n > 10 && hud3.includes('increment') && !hud3.includes('bond-steps/s'),
     `${st.s.stop_reason}: ${st.s.steps} increments, ${st.s.static_solver && st.s.static_solver.iterations} iterations, peak ${st.s.peak_load_kN.toFixed(3)} kN (explicit ${res.summary.peak_load_kN.toFixed(3)} kN)`);
   await p3.close();
 
