@@ -176,28 +176,29 @@ fn static_loading_follows_the_constant_rate_beams_load_cmod_curve_and_peak() {
     assert!(statics.broken_bonds > 0);
 }
 
-#[test]
-fn static_loading_with_the_papers_pair_shear_force_is_refused_naming_loading_control() {
-    let mut spec = c20_beam(10.0, "static");
-    spec["solver"] = json!({"shear_force": "published"});
+/// The one refused field of a spec that must not build, with `hint` in its message.
+fn assert_refused(spec: serde_json::Value, field: &str, hint: &str) {
     let err = match dlsm::Simulation::new(&common::spec(spec), &dlsm::Limits::default(), 1) {
-        Ok(_) => panic!("the published shear force has no energy to minimise"),
+        Ok(_) => panic!("the spec should be refused at {field}"),
         Err(e) => e,
     };
-    assert_eq!(err.errors[0].field, "loading.control", "{err}");
-    assert!(err.errors[0].message.contains("variational"), "{err}");
+    assert_eq!(err.errors[0].field, field, "{err}");
+    assert!(err.errors[0].message.contains(hint), "{err}");
+}
+
+#[test]
+fn static_loading_with_the_papers_pair_shear_force_is_refused_naming_loading_control() {
+    // The paper's pair force has no energy to minimise.
+    let mut spec = c20_beam(10.0, "static");
+    spec["solver"] = json!({"shear_force": "published"});
+    assert_refused(spec, "loading.control", "variational");
 }
 
 #[test]
 fn static_loading_of_a_lining_is_refused_naming_loading_control() {
     let spec = json!({"scenario": {"kind": "lining_test"}, "particle_size_mm": 100,
         "loading": {"control": "static"}});
-    let err = match dlsm::Simulation::new(&common::spec(spec), &dlsm::Limits::default(), 1) {
-        Ok(_) => panic!("a lining under static loading should be refused"),
-        Err(e) => e,
-    };
-    assert_eq!(err.errors[0].field, "loading.control", "{err}");
-    assert!(err.errors[0].message.contains("adaptive"), "{err}");
+    assert_refused(spec, "loading.control", "adaptive");
 }
 
 #[test]
