@@ -30,12 +30,14 @@
 //! and moved the peak by 0.05%; three times looser moved the CMOD at the (flat) peak by 10%.
 
 pub mod skyline;
+mod zone;
 
 use crate::cluster::{cluster_weights, Fade, Weights};
 use crate::kernel::{grown_damage, kernel_classes, normal_part, BondEvent, KClass};
 use crate::lattice::DIRS;
 use crate::model::{Dof, Model, State, NO_BC};
 use skyline::{lane_dot, Skyline};
+use zone::Zone;
 
 const NONE: u32 = u32::MAX;
 
@@ -92,6 +94,18 @@ pub struct StaticStats {
     pub unconverged: u64,
     /// Entries of the stiffness profile (its factor takes 8 bytes each).
     pub profile_entries: u64,
+    /// Free dofs in the damage zone at the end (0: every dof was iterated).
+    #[serde(default)]
+    pub zone_dofs: u64,
+    /// Times the zone was widened over a bond that changed outside it.
+    #[serde(default)]
+    pub zone_widenings: u64,
+    /// Evaluations of every bond once the zone had settled, and solves of everything they
+    /// needed (for the outside's residual).
+    #[serde(default)]
+    pub full_checks: u64,
+    #[serde(default)]
+    pub outside_solves: u64,
 }
 
 pub struct StaticSolver {
@@ -150,6 +164,16 @@ pub struct StaticSolver {
     pub damage_energy: f64,
     /// `DLSM_STATIC_TRACE` set: every iteration's damage change and residuals on stderr.
     trace: bool,
+    /// Each particle's coordinate along the long axis, along which the dofs are numbered.
+    xpos: Vec<f64>,
+    /// The damage zone (src/statics/zone.rs): None where every dof is iterated.
+    zone: Option<Box<Zone>>,
+    /// The bonds of the zone, kept apart from it so that loops over them can borrow the solver.
+    zone_bonds: Vec<u32>,
+    /// The undamaged stiffness factored in the reversed order (the zone's far side).
+    rev: Option<Skyline>,
+    /// The largest boundary force at the last evaluation of every bond.
+    r_presc_last: f64,
 }
 
 #[inline]
@@ -270,6 +294,7 @@ impl StaticSolver {
             ));
         }
         let nbonds = bonds.len();
+        let xpos: Vec<f64> = r.pos.iter().map(|p| p[long]).collect();
         let kn_max = r.class.iter().map(|c| c.kn).fold(0.0, f64::max);
         let mut s = StaticSolver {
             site: r.site.clone(),
@@ -314,6 +339,11 @@ impl StaticSolver {
             damage_energy: 0.0,
             trace: cfg!(not(target_arch = "wasm32"))
                 && std::env::var_os("DLSM_STATIC_TRACE").is_some(),
+            xpos,
+            zone: None,
+            zone_bonds: Vec::new(),
+            rev: None,
+            r_presc_last: 0.0,
         };
         for p in 0..n {
             s.refit(p);
@@ -419,23 +449,8 @@ impl StaticSolver {
     /// dofs).
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         y.iter_mut().for_each(|v| *v = 0.0);
-        for (b, bd) in self.bonds.iter().enumerate() {
-            let keep = 1.0 - self.trial[b] as f64;
-            if keep == 0.0 {
-                continue;
-            }
-            let c = &self.classes[bd.class as usize];
-            let n = DIRS[bd.k as usize];
-            let (i, j) = (bd.i as usize, bd.j as usize);
-            let dn = n[0] * (x[2 * j] - x[2 * i]) + n[1] * (x[2 * j + 1] - x[2 * i + 1]);
-            let f = keep * c.kn * dn;
-            y[2 * j] += f * n[0];
-            y[2 * j + 1] += f * n[1];
-            y[2 * i] -= f * n[0];
-            y[2 * i + 1] -= f * n[1];
-            let us = self.us_of(b, x);
-            let a = keep * c.ks;
-            self.scatter_shear(b, [a * us[0], a * us[1]], y);
+        for b in 0..self.bonds.len() {
+            self.apply_bond(b, x, y);
         }
         for (d, &fi) in self.free_of.iter().enumerate() {
             if fi != NONE {
@@ -444,20 +459,78 @@ impl StaticSolver {
         }
     }
 
+    /// y += K_b(D) x for bond b (first-order normal term).
+    #[inline]
+    fn apply_bond(&self, b: usize, x: &[f64], y: &mut [f64]) {
+        let bd = &self.bonds[b];
+        let keep = 1.0 - self.trial[b] as f64;
+        if keep == 0.0 {
+            return;
+        }
+        let c = &self.classes[bd.class as usize];
+        let n = DIRS[bd.k as usize];
+        let (i, j) = (bd.i as usize, bd.j as usize);
+        let dn = n[0] * (x[2 * j] - x[2 * i]) + n[1] * (x[2 * j + 1] - x[2 * i + 1]);
+        let f = keep * c.kn * dn;
+        y[2 * j] += f * n[0];
+        y[2 * j + 1] += f * n[1];
+        y[2 * i] -= f * n[0];
+        y[2 * i + 1] -= f * n[1];
+        let us = self.us_of(b, x);
+        let a = keep * c.ks;
+        self.scatter_shear(b, [a * us[0], a * us[1]], y);
+    }
+
+    /// Bond b's deformation (u_n, |u_s|²) at the current displacements.
+    #[inline]
+    fn deform_bond(&mut self, b: usize) {
+        let bd = &self.bonds[b];
+        let c = &self.classes[bd.class as usize];
+        let (i, j) = (bd.i as usize, bd.j as usize);
+        let du = [
+            self.u[2 * j] - self.u[2 * i],
+            self.u[2 * j + 1] - self.u[2 * i + 1],
+        ];
+        let (un, _) = normal_part(DIRS[bd.k as usize], du, c.rot);
+        let us = self.us_of(b, &self.u);
+        self.un[b] = un;
+        self.us2[b] = us[0] * us[0] + us[1] * us[1];
+    }
+
     /// Bond deformations (u_n, |u_s|²) at the current displacements.
     fn deform(&mut self) {
-        for (b, bd) in self.bonds.iter().enumerate() {
-            let c = &self.classes[bd.class as usize];
-            let (i, j) = (bd.i as usize, bd.j as usize);
-            let du = [
-                self.u[2 * j] - self.u[2 * i],
-                self.u[2 * j + 1] - self.u[2 * i + 1],
-            ];
-            let (un, _) = normal_part(DIRS[bd.k as usize], du, c.rot);
-            let us = self.us_of(b, &self.u);
-            self.un[b] = un;
-            self.us2[b] = us[0] * us[0] + us[1] * us[1];
+        for b in 0..self.bonds.len() {
+            self.deform_bond(b);
         }
+    }
+
+    /// Bond b's part of ∂Φ/∂u into g (its deformation stored on the way); returns its energy.
+    #[inline]
+    fn gradient_bond(&mut self, b: usize, g: &mut [f64]) -> f64 {
+        let bd = self.bonds[b];
+        let keep = 1.0 - self.trial[b] as f64;
+        let c = &self.classes[bd.class as usize];
+        let (i, j) = (bd.i as usize, bd.j as usize);
+        let du = [
+            self.u[2 * j] - self.u[2 * i],
+            self.u[2 * j + 1] - self.u[2 * i + 1],
+        ];
+        let (un, dir) = normal_part(DIRS[bd.k as usize], du, c.rot);
+        let us = self.us_of(b, &self.u);
+        let us2 = us[0] * us[0] + us[1] * us[1];
+        self.un[b] = un;
+        self.us2[b] = us2;
+        if keep == 0.0 {
+            return 0.0;
+        }
+        let f = keep * c.kn * un;
+        g[2 * j] += f * dir[0];
+        g[2 * j + 1] += f * dir[1];
+        g[2 * i] -= f * dir[0];
+        g[2 * i + 1] -= f * dir[1];
+        let a = keep * c.ks;
+        self.scatter_shear(b, [a * us[0], a * us[1]], g);
+        0.5 * keep * (c.kn * un * un + c.ks * us2)
     }
 
     /// ∂Φ/∂u at the current displacements and trial damage (exact second-order normal term);
@@ -466,30 +539,8 @@ impl StaticSolver {
         let mut g = std::mem::take(&mut self.grad);
         g.iter_mut().for_each(|v| *v = 0.0);
         let mut energy = 0.0;
-        for (b, bd) in self.bonds.iter().enumerate() {
-            let keep = 1.0 - self.trial[b] as f64;
-            let c = &self.classes[bd.class as usize];
-            let (i, j) = (bd.i as usize, bd.j as usize);
-            let du = [
-                self.u[2 * j] - self.u[2 * i],
-                self.u[2 * j + 1] - self.u[2 * i + 1],
-            ];
-            let (un, dir) = normal_part(DIRS[bd.k as usize], du, c.rot);
-            let us = self.us_of(b, &self.u);
-            let us2 = us[0] * us[0] + us[1] * us[1];
-            self.un[b] = un;
-            self.us2[b] = us2;
-            if keep == 0.0 {
-                continue;
-            }
-            energy += 0.5 * keep * (c.kn * un * un + c.ks * us2);
-            let f = keep * c.kn * un;
-            g[2 * j] += f * dir[0];
-            g[2 * j + 1] += f * dir[1];
-            g[2 * i] -= f * dir[0];
-            g[2 * i + 1] -= f * dir[1];
-            let a = keep * c.ks;
-            self.scatter_shear(b, [a * us[0], a * us[1]], &mut g);
+        for b in 0..self.bonds.len() {
+            energy += self.gradient_bond(b, &mut g);
         }
         for (d, &fi) in self.free_of.iter().enumerate() {
             if fi != NONE {
@@ -500,52 +551,74 @@ impl StaticSolver {
         energy
     }
 
+    /// Bond b's secant stiffness K_b(D) by free-dof index: `add(row, column, value)` for every
+    /// entry of its lower triangle (row ≥ column).
+    fn bond_stiffness(
+        &self,
+        b: usize,
+        dofs: &mut Vec<u32>,
+        gcol: &mut Vec<[f64; 2]>,
+        mut add: impl FnMut(usize, usize, f64),
+    ) {
+        let bd = &self.bonds[b];
+        let keep = 1.0 - self.trial[b] as f64;
+        if keep == 0.0 {
+            return;
+        }
+        let c = &self.classes[bd.class as usize];
+        let (s0, s1) = (self.g_start[b] as usize, self.g_start[b + 1] as usize);
+        dofs.clear();
+        gcol.clear();
+        // Column of G per dof: (G_q[0][a], G_q[1][a]).
+        for e in s0..s1 {
+            let q = self.g_part[e] as usize;
+            let g = &self.g_blk[e];
+            for a in 0..2 {
+                dofs.push(self.free_of[2 * q + a]);
+                gcol.push([g[a], g[2 + a]]);
+            }
+        }
+        // The normal spring on the ends, which are the set's first two particles.
+        let n = DIRS[bd.k as usize];
+        let nvec = [-n[0], -n[1], n[0], n[1]];
+        let kn = keep * c.kn;
+        let ks = keep * c.ks;
+        for x in 0..dofs.len() {
+            let rx = dofs[x];
+            if rx == NONE {
+                continue;
+            }
+            for y in 0..dofs.len() {
+                let ry = dofs[y];
+                if ry == NONE || ry > rx {
+                    continue;
+                }
+                let mut v = ks * (gcol[x][0] * gcol[y][0] + gcol[x][1] * gcol[y][1]);
+                if x < 4 && y < 4 {
+                    v += kn * nvec[x] * nvec[y];
+                }
+                add(rx as usize, ry as usize, v);
+            }
+        }
+    }
+
+    /// The message for a stiffness that is singular at free dof `row`.
+    fn singular(&self, row: usize) -> String {
+        let p = self.free_dofs[row] as usize / 2;
+        format!(
+            "the static solver found no equilibrium: the stiffness is singular at the particle of site {} (is part of the specimen held by nothing?)",
+            self.site[p]
+        )
+    }
+
     /// The lower triangle of K_ff(D) into the profile, then its factor.
     fn refactor(&mut self) -> Result<(), String> {
         let mut sky = std::mem::replace(&mut self.sky, Skyline::new(Vec::new()));
         sky.clear();
-        let mut dofs: Vec<u32> = Vec::with_capacity(24);
-        let mut gcol: Vec<[f64; 2]> = Vec::with_capacity(24);
-        for (b, bd) in self.bonds.iter().enumerate() {
-            let keep = 1.0 - self.trial[b] as f64;
-            if keep == 0.0 {
-                continue;
-            }
-            let c = &self.classes[bd.class as usize];
-            let (s0, s1) = (self.g_start[b] as usize, self.g_start[b + 1] as usize);
-            dofs.clear();
-            gcol.clear();
-            // Column of G per dof: (G_q[0][a], G_q[1][a]).
-            for e in s0..s1 {
-                let q = self.g_part[e] as usize;
-                let g = &self.g_blk[e];
-                for a in 0..2 {
-                    dofs.push(self.free_of[2 * q + a]);
-                    gcol.push([g[a], g[2 + a]]);
-                }
-            }
-            // The normal spring on the ends, which are the set's first two particles.
-            let n = DIRS[bd.k as usize];
-            let nvec = [-n[0], -n[1], n[0], n[1]];
-            let kn = keep * c.kn;
-            let ks = keep * c.ks;
-            for x in 0..dofs.len() {
-                let rx = dofs[x];
-                if rx == NONE {
-                    continue;
-                }
-                for y in 0..dofs.len() {
-                    let ry = dofs[y];
-                    if ry == NONE || ry > rx {
-                        continue;
-                    }
-                    let mut v = ks * (gcol[x][0] * gcol[y][0] + gcol[x][1] * gcol[y][1]);
-                    if x < 4 && y < 4 {
-                        v += kn * nvec[x] * nvec[y];
-                    }
-                    sky.add(rx as usize, ry as usize, v);
-                }
-            }
+        let mut dofs: Vec<u32> = Vec::with_capacity(28);
+        let mut gcol: Vec<[f64; 2]> = Vec::with_capacity(28);
+        for b in 0..self.bonds.len() {
+            self.bond_stiffness(b, &mut dofs, &mut gcol, |r, c, v| sky.add(r, c, v));
         }
         for fi in 0..self.free_dofs.len() {
             sky.add(fi, fi, self.ground);
@@ -554,13 +627,7 @@ impl StaticSolver {
         self.sky = sky;
         self.stats.factorizations += 1;
         self.factored_at = Some(self.version);
-        res.map_err(|row| {
-            let p = self.free_dofs[row] as usize / 2;
-            format!(
-                "the static solver found no equilibrium: the stiffness is singular at the particle of site {} (is part of the specimen held by nothing?)",
-                self.site[p]
-            )
-        })
+        res.map_err(|row| self.singular(row))
     }
 
     fn k_ff(&self, x_f: &[f64], full: &mut [f64], out: &mut [f64]) {
@@ -645,9 +712,23 @@ impl StaticSolver {
     /// damage itself, so that it can only grow.
     fn grow_damage(&mut self, ratchet: bool) -> f64 {
         self.deform();
+        self.grow_damage_of(None, ratchet, &mut Vec::new())
+    }
+
+    /// [`Self::grow_damage`] over the bonds `only` (all if None) from the deformations stored
+    /// for them; the bonds that changed but lie partly outside the damage zone into `escaped`.
+    fn grow_damage_of(
+        &mut self,
+        only: Option<&[u32]>,
+        ratchet: bool,
+        escaped: &mut Vec<u32>,
+    ) -> f64 {
         let mut largest = 0.0f64;
         let mut refit: Vec<u32> = Vec::new();
-        for (b, bd) in self.bonds.iter().enumerate() {
+        let count = only.map_or(self.bonds.len(), |l| l.len());
+        for idx in 0..count {
+            let b = only.map_or(idx, |l| l[idx] as usize);
+            let bd = &self.bonds[b];
             let c = &self.classes[bd.class as usize];
             let d = grown_damage(
                 c,
@@ -662,6 +743,11 @@ impl StaticSolver {
                 self.shear_damage,
             );
             if d != self.trial[b] {
+                if let Some(z) = &self.zone {
+                    if !z.inside[b] {
+                        escaped.push(b as u32);
+                    }
+                }
                 largest = largest.max((d as f64 - self.trial[b] as f64).abs());
                 if self.fade.weight(d) != self.fade.weight(self.trial[b]) {
                     refit.push(bd.i);
@@ -716,6 +802,9 @@ impl StaticSolver {
         max_iterations: usize,
         ratchet: bool,
     ) -> Result<bool, String> {
+        if self.zone.is_some() {
+            return self.equilibrate_zone(tau, max_iterations, ratchet);
+        }
         // Move the boundary to the target, and the free particles as in the last increment (a
         // predictor: the first correction is then only the change of the response).
         let ds = tau - self.s;
@@ -731,9 +820,19 @@ impl StaticSolver {
             }
         }
         self.s = tau;
+        self.iterate_all(0, max_iterations, ratchet)
+    }
+
+    /// The damage iteration over every dof, from iteration `first` on (the boundary moved).
+    fn iterate_all(
+        &mut self,
+        first: usize,
+        max_iterations: usize,
+        ratchet: bool,
+    ) -> Result<bool, String> {
         let mut mix = Anderson::new(ANDERSON_DEPTH);
         let start = self.stats.iterations;
-        for it in 0..max_iterations {
+        for it in first..max_iterations {
             self.stats.iterations += 1;
             let change = if it == 0 {
                 0.0
@@ -800,6 +899,12 @@ impl StaticSolver {
                 s_first = s_first.min(c.sd1 * bd.zeta * c.suu / self.us2[b].sqrt());
             }
         }
+        // Where the first cracks will be, while the unit response is at hand.
+        let zone_range = if s_first.is_finite() {
+            self.first_zone(s_first)
+        } else {
+            None
+        };
         if !s_first.is_finite() {
             s_first = s_scale;
         }
@@ -813,6 +918,11 @@ impl StaticSolver {
         self.deform();
         if !s_first.is_finite() {
             return Err("the static solver found nothing that the load stretches".into());
+        }
+        if let Some((lo, hi)) = zone_range {
+            if std::env::var_os("DLSM_STATIC_NO_ZONE").is_none() || cfg!(target_arch = "wasm32") {
+                self.make_zone(lo, hi)?;
+            }
         }
         let tau_first = s_first;
         self.dtau_base = tau_first / 40.0;
@@ -868,6 +978,7 @@ impl StaticSolver {
             cuts += 1;
             self.stats.cut_backs += 1;
             self.u.clone_from(&u0);
+            self.zone_reset();
             self.s = s0;
             if self.trial != trial0 {
                 self.trial.clone_from(&trial0);

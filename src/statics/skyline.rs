@@ -83,11 +83,23 @@ impl Skyline {
     /// In place L Lᵀ = A, row by row. Returns the row of a pivot that is not positive (the
     /// matrix is singular there: a part of the specimen that nothing holds).
     pub fn factor(&mut self) -> Result<(), usize> {
+        self.factor_leading(self.dim())
+    }
+
+    /// The factor of the leading block (rows and columns `< end`) in place, and of every later
+    /// row its border: L[r][c] for c < end, i.e. the rows of A[r][..end] L⁻ᵀ. Rows and columns
+    /// from `end` on are left as they are. Because row r of the factor depends only on rows ≤ r,
+    /// the leading part is the same whatever `end` is, and a later call with a smaller `end`
+    /// needs no work.
+    pub fn factor_leading(&mut self, end: usize) -> Result<(), usize> {
         let n = self.dim();
         for r in 0..n {
             let fr = self.first[r];
+            if r >= end && fr >= end {
+                continue;
+            }
             let (sr, er) = (self.start[r], self.start[r + 1]);
-            for c in fr..r {
+            for c in fr..r.min(end) {
                 let fc = self.first[c];
                 let k0 = fr.max(fc);
                 // L[r][k] for k in k0..c and L[c][k] for the same k.
@@ -96,6 +108,9 @@ impl Skyline {
                 let dot = lane_dot(&row_r[k0 - fr..c - fr], &lc[k0 - fc..c - fc]);
                 let diag = lc[c - fc];
                 row_r[c - fr] = (row_r[c - fr] - dot) / diag;
+            }
+            if r >= end {
+                continue;
             }
             let row_r = &mut self.val[sr..er];
             let dot = lane_dot(&row_r[..r - fr], &row_r[..r - fr]);
@@ -106,6 +121,70 @@ impl Skyline {
             row_r[r - fr] = d.sqrt();
         }
         Ok(())
+    }
+
+    /// b ← L⁻¹ b over the leading rows `< end` (a factor from [`Skyline::factor_leading`]).
+    pub fn forward_leading(&self, b: &mut [f64], end: usize) {
+        for r in 0..end {
+            let fr = self.first[r];
+            let row = self.row(r);
+            let dot = lane_dot(&row[..r - fr], &b[fr..r]);
+            b[r] = (b[r] - dot) / row[r - fr];
+        }
+    }
+
+    /// b ← L⁻ᵀ b over the leading rows `< end`, but only rows `stop..end` are finished: the
+    /// rows below `stop` are left with partial sums (a caller that needs only the last rows of
+    /// the solution stops early).
+    pub fn backward_leading(&self, b: &mut [f64], end: usize, stop: usize) {
+        for r in (stop..end).rev() {
+            let fr = self.first[r];
+            let row = self.row(r);
+            let x = b[r] / row[r - fr];
+            b[r] = x;
+            for (bk, &l) in b[fr..r].iter_mut().zip(&row[..r - fr]) {
+                *bk -= l * x;
+            }
+        }
+    }
+
+    /// Row r's border below column `end`: its first column and L[r][first..end] (empty where
+    /// the row does not reach below `end`).
+    pub fn border(&self, r: usize, end: usize) -> (usize, &[f64]) {
+        let fr = self.first[r];
+        if fr >= end {
+            return (end, &[]);
+        }
+        (fr, &self.row(r)[..end.min(r + 1) - fr])
+    }
+
+    /// The lowest column row r reaches.
+    pub fn first_of(&self, r: usize) -> usize {
+        self.first[r]
+    }
+
+    /// y = A x for the symmetric matrix stored (not factored): lower triangle and its mirror.
+    pub fn mul_sym(&self, x: &[f64], y: &mut [f64]) {
+        let n = self.dim();
+        y[..n].iter_mut().for_each(|v| *v = 0.0);
+        for r in 0..n {
+            let fr = self.first[r];
+            let row = self.row(r);
+            y[r] += lane_dot(&row[..r - fr], &x[fr..r]) + row[r - fr] * x[r];
+            let xr = x[r];
+            for (yk, &a) in y[fr..r].iter_mut().zip(&row[..r - fr]) {
+                *yk += a * xr;
+            }
+        }
+    }
+
+    /// The stored values, for a matrix of the same profile to start from.
+    pub fn values(&self) -> &[f64] {
+        &self.val
+    }
+
+    pub fn set_values(&mut self, v: &[f64]) {
+        self.val.copy_from_slice(v);
     }
 
     /// x = (L Lᵀ)⁻¹ b in place, with the factor from [`Skyline::factor`].
@@ -161,6 +240,93 @@ mod tests {
         a.solve(&mut b);
         for (x, t) in b.iter().zip(&x_true) {
             assert!((x - t).abs() < 1e-12, "{x} vs {t}");
+        }
+    }
+
+    /// The block elimination the static solver's damage zone relies on: the leading factor and
+    /// the borders of a partial factorisation, with the trailing Schur complement factored on
+    /// its own, solve the whole system as the full factor does.
+    #[test]
+    #[allow(clippy::needless_range_loop)]
+    fn a_partial_factor_and_its_schur_complement_solve_the_whole_system() {
+        let n = 40;
+        let end = 23;
+        let first: Vec<usize> = (0..n).map(|r: usize| r.saturating_sub(4)).collect();
+        let value = |r: usize, c: usize| {
+            if r == c {
+                9.0 + (r as f64 * 0.3).cos()
+            } else {
+                -1.0 / (1 + r - c) as f64
+            }
+        };
+        let mut full = Skyline::new(first.clone());
+        let mut part = Skyline::new(first.clone());
+        for r in 0..n {
+            for c in first[r]..=r {
+                full.add(r, c, value(r, c));
+                part.add(r, c, value(r, c));
+            }
+        }
+        full.factor().unwrap();
+        part.factor_leading(end).unwrap();
+        // The leading rows are the full factor's, bit for bit.
+        assert_eq!(full.val[..part.start[end]], part.val[..part.start[end]]);
+        // S = A_tt − B Bᵀ with B the borders.
+        let sfirst: Vec<usize> = (end..n).map(|r| first[r].max(end) - end).collect();
+        let mut s = Skyline::new(sfirst.clone());
+        for r in end..n {
+            let (fr, br) = part.border(r, end);
+            for c in end + sfirst[r - end]..=r {
+                let (fc, bc) = part.border(c, end);
+                let k0 = fr.max(fc);
+                let mut dot = 0.0;
+                for k in k0..end {
+                    dot += br[k - fr] * bc[k - fc];
+                }
+                s.add(r - end, c - end, value(r, c) - dot);
+            }
+        }
+        s.factor().unwrap();
+        let b0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.71).sin()).collect();
+        let mut x_full = b0.clone();
+        full.solve(&mut x_full);
+        // Forward on the leading block, the trailing right-hand side reduced by the borders,
+        // the Schur solve, then back through the leading block.
+        let mut y = b0.clone();
+        part.forward_leading(&mut y, end);
+        let mut t: Vec<f64> = (end..n)
+            .map(|r| {
+                let (fr, br) = part.border(r, end);
+                b0[r] - (fr..end).map(|k| br[k - fr] * y[k]).sum::<f64>()
+            })
+            .collect();
+        s.solve(&mut t);
+        for r in end..n {
+            let (fr, br) = part.border(r, end);
+            for k in fr..end {
+                y[k] -= br[k - fr] * t[r - end];
+            }
+        }
+        part.backward_leading(&mut y, end, 0);
+        for i in 0..n {
+            let x = if i < end { y[i] } else { t[i - end] };
+            assert!((x - x_full[i]).abs() < 1e-12, "{i}: {x} vs {}", x_full[i]);
+        }
+        // mul_sym is the matrix.
+        let mut a = Skyline::new(first.clone());
+        for r in 0..n {
+            for c in first[r]..=r {
+                a.add(r, c, value(r, c));
+            }
+        }
+        let mut y = vec![0.0; n];
+        a.mul_sym(&b0, &mut y);
+        for r in 0..n {
+            let want: f64 = (0..n)
+                .filter(|&c| c.max(r) - c.min(r) <= 4)
+                .map(|c| value(r.max(c), r.min(c)) * b0[c])
+                .sum();
+            assert!((y[r] - want).abs() < 1e-12);
         }
     }
 
