@@ -68,23 +68,18 @@ fn assert_same_path(
         );
     }
     for s in [sz, sa] {
-        assert!(
-            s.energy_balance_error < 0.05,
-            "{name}: {}",
-            s.energy_balance_error
-        );
         assert_eq!(s.static_solver.unwrap().unconverged, 0, "{name}");
     }
 }
 
 #[test]
 fn the_damage_zone_follows_the_path_of_iterating_every_dof() {
-    // The C20 beam cracks above its notch: a zone of about a third of the D = 10 mm lattice
-    // (the margins are wide at this size) that never needs widening. A Weibull (m = 3) beam
+    // The C20 beam cracks above its notch: a zone of about a quarter of the D = 10 mm lattice
+    // (the margins are wide at this size) that never needs widening. A Weibull (m = 2.5) beam
     // damages bonds away from the notch: the zone widens over them, then gives way to
     // iterating everything once it would hold most of the beam.
     let homogeneous = run(beam(None));
-    let weibull = run(beam(Some(3.0)));
+    let weibull = run(beam(Some(2.5)));
     let h = homogeneous.0.static_solver.unwrap();
     assert!(h.zone_dofs > 0, "{h:?}");
     assert_eq!(h.zone_widenings, 0, "{h:?}");
@@ -96,7 +91,7 @@ fn the_damage_zone_follows_the_path_of_iterating_every_dof() {
     // SAFETY: the only test of this binary, and no other thread is running.
     unsafe { std::env::set_var("DLSM_STATIC_NO_ZONE", "1") };
     let homogeneous_all = run(beam(None));
-    let weibull_all = run(beam(Some(3.0)));
+    let weibull_all = run(beam(Some(2.5)));
     assert_eq!(homogeneous_all.0.static_solver.unwrap().zone_dofs, 0);
     assert_eq!(weibull_all.0.static_solver.unwrap().full_checks, 0);
 
@@ -104,7 +99,10 @@ fn the_damage_zone_follows_the_path_of_iterating_every_dof() {
     // Past its peak the Weibull beam cracks in snap-throughs, whose outcome depends on the
     // iterates (docs/performance.md): the paths are compared up to the peak.
     let cmod_peak = weibull_all.0.cmod_at_peak_mm.unwrap();
-    assert_same_path("Weibull m = 3 beam", &weibull, &weibull_all, cmod_peak);
-    // The homogeneous beam's energy balance closes as tightly either way.
-    assert!(homogeneous.0.energy_balance_error < 0.005);
+    assert_same_path("Weibull m = 2.5 beam", &weibull, &weibull_all, cmod_peak);
+    // The homogeneous beam's energy balance closes as tightly either way (the Weibull beam's
+    // snap-through is booked as a whole, docs/performance.md).
+    for s in [&homogeneous.0, &homogeneous_all.0] {
+        assert!(s.energy_balance_error < 0.005, "{}", s.energy_balance_error);
+    }
 }

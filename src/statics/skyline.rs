@@ -16,26 +16,143 @@ pub struct Skyline {
     val: Vec<f64>,
 }
 
-/// Σ a_k b_k in four interleaved lanes combined as (l0 + l1) + (l2 + l3), then the tail: a fixed
-/// order on every target.
-#[inline]
-pub fn lane_dot(a: &[f64], b: &[f64]) -> f64 {
+/// The body of [`lane_dot`], inlined into the kernels below so that it takes their SIMD width.
+/// Each lane is its own chain of adds, so a wider vector (one AVX2 register for the four lanes
+/// instead of two SSE2 ones) computes the same sums in the same order: the same bits.
+#[inline(always)]
+fn dot4(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
+    let (ca, cb) = (a[..n].chunks_exact(4), b[..n].chunks_exact(4));
+    let (ta, tb) = (ca.remainder(), cb.remainder());
     let mut l = [0.0f64; 4];
-    let chunks = n / 4;
-    for c in 0..chunks {
-        let i = 4 * c;
-        l[0] += a[i] * b[i];
-        l[1] += a[i + 1] * b[i + 1];
-        l[2] += a[i + 2] * b[i + 2];
-        l[3] += a[i + 3] * b[i + 3];
+    for (x, y) in ca.zip(cb) {
+        l[0] += x[0] * y[0];
+        l[1] += x[1] * y[1];
+        l[2] += x[2] * y[2];
+        l[3] += x[3] * y[3];
     }
     let mut s = (l[0] + l[1]) + (l[2] + l[3]);
-    for i in 4 * chunks..n {
-        s += a[i] * b[i];
+    for (x, y) in ta.iter().zip(tb) {
+        s += x * y;
     }
     s
+}
+
+/// Whether this CPU has AVX2 (the kernels below then run a copy compiled for it; no FMA, which
+/// would change the bits). Detected once, cached by the standard library.
+#[inline]
+fn wide() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// `fn $name(args)` calling `$body(args)`, compiled twice: as written and for AVX2, the second
+/// chosen at run time where the CPU has it.
+macro_rules! wide_kernel {
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($a:ident: $t:ty),*) $(-> $r:ty)? = $body:ident) => {
+        $(#[$m])*
+        $vis fn $name($($a: $t),*) $(-> $r)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                unsafe fn avx2($($a: $t),*) $(-> $r)? {
+                    $body($($a),*)
+                }
+                if wide() {
+                    // SAFETY: the CPU has AVX2 (checked just now).
+                    return unsafe { avx2($($a),*) };
+                }
+            }
+            $body($($a),*)
+        }
+    };
+}
+
+wide_kernel!(
+    /// Σ a_k b_k in four interleaved lanes combined as (l0 + l1) + (l2 + l3), then the tail: a
+    /// fixed order on every target.
+    pub fn lane_dot(a: &[f64], b: &[f64]) -> f64 = dot4
+);
+wide_kernel!(fn factor_wide(s: &mut Skyline, end: usize) -> Result<(), usize> = factor_body);
+wide_kernel!(fn forward_wide(s: &Skyline, b: &mut [f64], end: usize) = forward_body);
+wide_kernel!(fn backward_wide(s: &Skyline, b: &mut [f64], end: usize, stop: usize) = backward_body);
+wide_kernel!(fn mul_sym_wide(s: &Skyline, x: &[f64], y: &mut [f64]) = mul_sym_body);
+
+#[inline(always)]
+fn factor_body(s: &mut Skyline, end: usize) -> Result<(), usize> {
+    let n = s.dim();
+    for r in 0..n {
+        let fr = s.first[r];
+        if r >= end && fr >= end {
+            continue;
+        }
+        let (sr, er) = (s.start[r], s.start[r + 1]);
+        for c in fr..r.min(end) {
+            let fc = s.first[c];
+            let k0 = fr.max(fc);
+            // L[r][k] for k in k0..c and L[c][k] for the same k.
+            let (before, row_r) = s.val.split_at_mut(sr);
+            let lc = &before[s.start[c]..s.start[c + 1]];
+            let dot = dot4(&row_r[k0 - fr..c - fr], &lc[k0 - fc..c - fc]);
+            let diag = lc[c - fc];
+            row_r[c - fr] = (row_r[c - fr] - dot) / diag;
+        }
+        if r >= end {
+            continue;
+        }
+        let row_r = &mut s.val[sr..er];
+        let dot = dot4(&row_r[..r - fr], &row_r[..r - fr]);
+        let d = row_r[r - fr] - dot;
+        if d <= 0.0 || d.is_nan() {
+            return Err(r);
+        }
+        row_r[r - fr] = d.sqrt();
+    }
+    Ok(())
+}
+
+#[inline(always)]
+fn forward_body(s: &Skyline, b: &mut [f64], end: usize) {
+    for r in 0..end {
+        let fr = s.first[r];
+        let row = s.row(r);
+        let dot = dot4(&row[..r - fr], &b[fr..r]);
+        b[r] = (b[r] - dot) / row[r - fr];
+    }
+}
+
+#[inline(always)]
+fn backward_body(s: &Skyline, b: &mut [f64], end: usize, stop: usize) {
+    for r in (stop..end).rev() {
+        let fr = s.first[r];
+        let row = s.row(r);
+        let x = b[r] / row[r - fr];
+        b[r] = x;
+        for (bk, &l) in b[fr..r].iter_mut().zip(&row[..r - fr]) {
+            *bk -= l * x;
+        }
+    }
+}
+
+#[inline(always)]
+fn mul_sym_body(s: &Skyline, x: &[f64], y: &mut [f64]) {
+    let n = s.dim();
+    y[..n].iter_mut().for_each(|v| *v = 0.0);
+    for r in 0..n {
+        let fr = s.first[r];
+        let row = s.row(r);
+        y[r] += dot4(&row[..r - fr], &x[fr..r]) + row[r - fr] * x[r];
+        let xr = x[r];
+        for (yk, &a) in y[fr..r].iter_mut().zip(&row[..r - fr]) {
+            *yk += a * xr;
+        }
+    }
 }
 
 impl Skyline {
@@ -92,60 +209,19 @@ impl Skyline {
     /// the leading part is the same whatever `end` is, and a later call with a smaller `end`
     /// needs no work.
     pub fn factor_leading(&mut self, end: usize) -> Result<(), usize> {
-        let n = self.dim();
-        for r in 0..n {
-            let fr = self.first[r];
-            if r >= end && fr >= end {
-                continue;
-            }
-            let (sr, er) = (self.start[r], self.start[r + 1]);
-            for c in fr..r.min(end) {
-                let fc = self.first[c];
-                let k0 = fr.max(fc);
-                // L[r][k] for k in k0..c and L[c][k] for the same k.
-                let (before, row_r) = self.val.split_at_mut(sr);
-                let lc = &before[self.start[c]..self.start[c + 1]];
-                let dot = lane_dot(&row_r[k0 - fr..c - fr], &lc[k0 - fc..c - fc]);
-                let diag = lc[c - fc];
-                row_r[c - fr] = (row_r[c - fr] - dot) / diag;
-            }
-            if r >= end {
-                continue;
-            }
-            let row_r = &mut self.val[sr..er];
-            let dot = lane_dot(&row_r[..r - fr], &row_r[..r - fr]);
-            let d = row_r[r - fr] - dot;
-            if d <= 0.0 || d.is_nan() {
-                return Err(r);
-            }
-            row_r[r - fr] = d.sqrt();
-        }
-        Ok(())
+        factor_wide(self, end)
     }
 
     /// b ← L⁻¹ b over the leading rows `< end` (a factor from [`Skyline::factor_leading`]).
     pub fn forward_leading(&self, b: &mut [f64], end: usize) {
-        for r in 0..end {
-            let fr = self.first[r];
-            let row = self.row(r);
-            let dot = lane_dot(&row[..r - fr], &b[fr..r]);
-            b[r] = (b[r] - dot) / row[r - fr];
-        }
+        forward_wide(self, b, end)
     }
 
     /// b ← L⁻ᵀ b over the leading rows `< end`, but only rows `stop..end` are finished: the
     /// rows below `stop` are left with partial sums (a caller that needs only the last rows of
     /// the solution stops early).
     pub fn backward_leading(&self, b: &mut [f64], end: usize, stop: usize) {
-        for r in (stop..end).rev() {
-            let fr = self.first[r];
-            let row = self.row(r);
-            let x = b[r] / row[r - fr];
-            b[r] = x;
-            for (bk, &l) in b[fr..r].iter_mut().zip(&row[..r - fr]) {
-                *bk -= l * x;
-            }
-        }
+        backward_wide(self, b, end, stop)
     }
 
     /// Row r's border below column `end`: its first column and L[r][first..end] (empty where
@@ -165,17 +241,7 @@ impl Skyline {
 
     /// y = A x for the symmetric matrix stored (not factored): lower triangle and its mirror.
     pub fn mul_sym(&self, x: &[f64], y: &mut [f64]) {
-        let n = self.dim();
-        y[..n].iter_mut().for_each(|v| *v = 0.0);
-        for r in 0..n {
-            let fr = self.first[r];
-            let row = self.row(r);
-            y[r] += lane_dot(&row[..r - fr], &x[fr..r]) + row[r - fr] * x[r];
-            let xr = x[r];
-            for (yk, &a) in y[fr..r].iter_mut().zip(&row[..r - fr]) {
-                *yk += a * xr;
-            }
-        }
+        mul_sym_wide(self, x, y)
     }
 
     /// The stored values, for a matrix of the same profile to start from.
@@ -190,21 +256,8 @@ impl Skyline {
     /// x = (L Lᵀ)⁻¹ b in place, with the factor from [`Skyline::factor`].
     pub fn solve(&self, b: &mut [f64]) {
         let n = self.dim();
-        for r in 0..n {
-            let fr = self.first[r];
-            let row = self.row(r);
-            let dot = lane_dot(&row[..r - fr], &b[fr..r]);
-            b[r] = (b[r] - dot) / row[r - fr];
-        }
-        for r in (0..n).rev() {
-            let fr = self.first[r];
-            let row = self.row(r);
-            let x = b[r] / row[r - fr];
-            b[r] = x;
-            for (bk, &l) in b[fr..r].iter_mut().zip(&row[..r - fr]) {
-                *bk -= l * x;
-            }
-        }
+        forward_wide(self, b, n);
+        backward_wide(self, b, n, 0);
     }
 }
 

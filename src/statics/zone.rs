@@ -27,14 +27,23 @@
 //! the solver iterates every dof with one factor, as before.
 
 use super::{lane_dot, Anderson, Skyline, StaticSolver, NONE};
-use super::{ANDERSON_DEPTH, CG_TOL, DAMAGE_TOL, FORCE_TOL, REFACTOR_AFTER};
+use super::{ANDERSON_DEPTH, DAMAGE_TOL, FORCE_TOL};
 
 /// Bonds (by their elastic load at peak) taken into the first zone: those that reach their peak
 /// before this multiple of the load at which the first one does.
 const ZONE_RISK: f64 = 2.0;
 /// Spare width, in bond lengths, beyond what a changed bond needs when the zone is drawn or
-/// widened (each widening costs a solve of the outside).
-const ZONE_MARGIN: f64 = 4.0;
+/// widened. A widening costs a solve of the outside and a new factor of the zone, a wider zone
+/// costs every iteration: on the D = 2 mm beam 1 (one widening, 1 805 zone dofs) took 35 s
+/// where 4 (none, 2 327 dofs) took 42 s.
+const ZONE_MARGIN: f64 = 1.0;
+/// CG tolerance and refactor threshold of the zone's solves. Looser than the whole-specimen
+/// solver's (`CG_TOL`, `REFACTOR_AFTER`) because the zone's factor is cheap to renew and the
+/// damage iteration re-evaluates the forces after every correction anyway (an inexact Newton
+/// step): on the D = 2 mm beam 1e-2 and 4 took 35 s, 1e-4 and 6 took 59 s, for the same peak
+/// within 0.01%.
+const ZONE_CG_TOL: f64 = 1e-2;
+const ZONE_REFACTOR_AFTER: usize = 4;
 /// Largest force left outside the zone, as a fraction of the largest boundary force. The
 /// elimination of the outside is linear and leaves its second-order normal term (~1e-3 of the
 /// boundary force on a bent beam) to a solve of everything: with `FORCE_TOL` there, that residual
@@ -68,6 +77,14 @@ pub(super) struct Zone {
     win_r: usize,
     scratch_l: Vec<f64>,
     scratch_r: Vec<f64>,
+    /// Zone rows with a border on the left / right outside.
+    l_rows: Vec<u32>,
+    r_rows: Vec<u32>,
+    /// Full-length scratch for the zone's bonds' product (zero but where the zone writes), and
+    /// the dofs that product touches.
+    fx: Vec<f64>,
+    fy: Vec<f64>,
+    touched: Vec<u32>,
 }
 
 impl Zone {
@@ -209,6 +226,8 @@ impl StaticSolver {
             }
         }
         let sky = Skyline::new(first);
+        let l_rows: Vec<u32> = (0..nz).filter(|&z| has_l(z)).map(|z| z as u32).collect();
+        let r_rows: Vec<u32> = (0..nz).filter(|&z| has_r(z)).map(|z| z as u32).collect();
         // The outside's response to the boundary at a fixed zone: K_OO φ = −K_OB v.
         let mut y = vec![0.0; self.u.len()];
         self.apply(&self.v_presc, &mut y);
@@ -236,6 +255,18 @@ impl StaticSolver {
                 r_end - win_r
             );
         }
+        let mut touched: Vec<u32> = bonds
+            .iter()
+            .flat_map(|&b| {
+                let (s0, s1) = (
+                    self.g_start[b as usize] as usize,
+                    self.g_start[b as usize + 1] as usize,
+                );
+                self.g_part[s0..s1].iter().flat_map(|&q| [2 * q, 2 * q + 1])
+            })
+            .collect();
+        touched.sort_unstable();
+        touched.dedup();
         self.zone_bonds = bonds;
         self.stats.zone_dofs = nz as u64;
         self.zone = Some(Box::new(Zone {
@@ -254,6 +285,11 @@ impl StaticSolver {
             win_r,
             scratch_l: vec![0.0; a0],
             scratch_r: vec![0.0; r_end],
+            l_rows,
+            r_rows,
+            fx: vec![0.0; self.u.len()],
+            fy: vec![0.0; self.u.len()],
+            touched,
         }));
         Ok(())
     }
@@ -306,8 +342,7 @@ impl StaticSolver {
     }
 
     /// S(D) from the base and the zone's bonds at the current damage, factored.
-    fn zone_refactor(&mut self) -> Result<(), String> {
-        let mut zone = self.zone.take().expect("zone");
+    fn zone_refactor(&mut self, zone: &mut Zone) -> Result<(), String> {
         let a0 = zone.a0;
         let nz = zone.len();
         zone.sky.set_values(zone.base.values());
@@ -326,39 +361,73 @@ impl StaticSolver {
         }
         let res = zone.sky.factor();
         zone.factored_at = Some(self.version);
-        self.zone = Some(zone);
         self.stats.factorizations += 1;
         res.map_err(|z| self.singular(a0 + z))
     }
 
-    /// out = S(D) x over the zone's dofs.
-    fn zone_apply(&self, x: &[f64], out: &mut [f64], full_x: &mut [f64], full_y: &mut [f64]) {
-        let zone = self.zone.as_ref().expect("zone");
-        let a0 = zone.a0;
-        full_x.iter_mut().for_each(|v| *v = 0.0);
-        full_y.iter_mut().for_each(|v| *v = 0.0);
+    /// out = S(D) x over the zone's dofs: its bonds' K_ZZ(D) x, less the outside's B Bᵀ x
+    /// through the borders (a few hundred rows on either side).
+    fn zone_apply(&self, zone: &mut Zone, x: &[f64], out: &mut [f64]) {
+        let nf = self.free_dofs.len();
+        let (a0, a1) = (zone.a0, zone.a1);
+        let r_end = nf - a1;
         for (z, &v) in x.iter().enumerate() {
-            full_x[self.free_dofs[a0 + z] as usize] = v;
+            zone.fx[self.free_dofs[a0 + z] as usize] = v;
+        }
+        for &d in &zone.touched {
+            zone.fy[d as usize] = 0.0;
         }
         for &b in &self.zone_bonds {
-            self.apply_bond(b as usize, full_x, full_y);
+            self.apply_bond(b as usize, &zone.fx, &mut zone.fy);
         }
-        zone.base.mul_sym(x, out);
-        for z in 0..x.len() {
-            out[z] += full_y[self.free_dofs[a0 + z] as usize] + self.ground * x[z];
+        for (z, o) in out.iter_mut().enumerate() {
+            *o = zone.fy[self.free_dofs[a0 + z] as usize] + self.ground * x[z];
+        }
+        let rev = self.rev.as_ref().expect("zone");
+        let t = &mut zone.scratch_l;
+        t.iter_mut().for_each(|v| *v = 0.0);
+        for &z in &zone.l_rows {
+            let (fr, br) = self.sky.border(a0 + z as usize, a0);
+            let xz = x[z as usize];
+            for (tk, &l) in t[fr..a0].iter_mut().zip(br) {
+                *tk += l * xz;
+            }
+        }
+        for &z in &zone.l_rows {
+            let (fr, br) = self.sky.border(a0 + z as usize, a0);
+            out[z as usize] -= lane_dot(br, &t[fr..a0]);
+        }
+        let t = &mut zone.scratch_r;
+        t.iter_mut().for_each(|v| *v = 0.0);
+        for &z in &zone.r_rows {
+            let (fr, br) = rev.border(nf - 1 - (a0 + z as usize), r_end);
+            let xz = x[z as usize];
+            for (tk, &l) in t[fr..r_end].iter_mut().zip(br) {
+                *tk += l * xz;
+            }
+        }
+        for &z in &zone.r_rows {
+            let (fr, br) = rev.border(nf - 1 - (a0 + z as usize), r_end);
+            out[z as usize] -= lane_dot(br, &t[fr..r_end]);
         }
     }
 
     /// S(D) x = rhs over the zone: direct with a current factor, else CG preconditioned by the
     /// last one (as [`StaticSolver::solve`] does for the whole).
     fn zone_solve(&mut self, rhs: &[f64]) -> Result<Vec<f64>, String> {
-        let fresh = |s: &StaticSolver| s.zone.as_ref().expect("zone").factored_at;
-        if fresh(self).is_none() {
-            self.zone_refactor()?;
+        let mut zone = self.zone.take().expect("zone");
+        let res = self.zone_solve_in(&mut zone, rhs);
+        self.zone = Some(zone);
+        res
+    }
+
+    fn zone_solve_in(&mut self, zone: &mut Zone, rhs: &[f64]) -> Result<Vec<f64>, String> {
+        if zone.factored_at.is_none() {
+            self.zone_refactor(zone)?;
         }
         let mut x = rhs.to_vec();
-        self.zone.as_ref().expect("zone").sky.solve(&mut x);
-        if fresh(self) == Some(self.version) {
+        zone.sky.solve(&mut x);
+        if zone.factored_at == Some(self.version) {
             return Ok(x);
         }
         let nz = rhs.len();
@@ -366,32 +435,30 @@ impl StaticSolver {
         if bnorm == 0.0 {
             return Ok(vec![0.0; nz]);
         }
-        let mut fx = vec![0.0; self.u.len()];
-        let mut fy = vec![0.0; self.u.len()];
         let mut q = vec![0.0; nz];
-        self.zone_apply(&x, &mut q, &mut fx, &mut fy);
+        self.zone_apply(zone, &x, &mut q);
         let mut r: Vec<f64> = rhs.iter().zip(&q).map(|(b, q)| b - q).collect();
         let mut z = r.clone();
-        self.zone.as_ref().expect("zone").sky.solve(&mut z);
+        zone.sky.solve(&mut z);
         let mut p = z.clone();
         let mut rz = lane_dot(&r, &z);
         let mut it = 0;
-        while lane_dot(&r, &r).sqrt() > CG_TOL * bnorm {
-            if it >= 4 * REFACTOR_AFTER {
-                self.zone_refactor()?;
+        while lane_dot(&r, &r).sqrt() > ZONE_CG_TOL * bnorm {
+            if it >= 4 * ZONE_REFACTOR_AFTER {
+                self.zone_refactor(zone)?;
                 let mut x = rhs.to_vec();
-                self.zone.as_ref().expect("zone").sky.solve(&mut x);
+                zone.sky.solve(&mut x);
                 self.stats.cg_iterations += it as u64;
                 return Ok(x);
             }
-            self.zone_apply(&p, &mut q, &mut fx, &mut fy);
+            self.zone_apply(zone, &p, &mut q);
             let alpha = rz / lane_dot(&p, &q);
             for i in 0..nz {
                 x[i] += alpha * p[i];
                 r[i] -= alpha * q[i];
             }
             z.copy_from_slice(&r);
-            self.zone.as_ref().expect("zone").sky.solve(&mut z);
+            zone.sky.solve(&mut z);
             let rz1 = lane_dot(&r, &z);
             let beta = rz1 / rz;
             rz = rz1;
@@ -401,8 +468,8 @@ impl StaticSolver {
             it += 1;
         }
         self.stats.cg_iterations += it as u64;
-        if it > REFACTOR_AFTER {
-            self.zone.as_mut().expect("zone").factored_at = None;
+        if it > ZONE_REFACTOR_AFTER {
+            zone.factored_at = None;
         }
         Ok(x)
     }
@@ -563,7 +630,9 @@ impl StaticSolver {
                 // Not a damage iteration (the stride plan counts those): a check.
                 self.stats.full_checks += 1;
                 self.follow_outside(true);
-                self.deform();
+                // The gradient stores every bond's deformation on the way, which the damage
+                // check below reads; it is redone only if some damage moves.
+                self.gradient();
             } else {
                 self.stats.iterations += 1;
                 if it > 0 {
@@ -598,7 +667,9 @@ impl StaticSolver {
                 (z.a0, z.a1)
             };
             if check_all {
-                self.gradient();
+                if change > 0.0 {
+                    self.gradient();
+                }
                 let (r_free, r_presc) = self.residuals();
                 self.r_presc_last = r_presc;
                 let r_out = (0..a0)
