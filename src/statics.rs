@@ -25,6 +25,13 @@
 //! ones stride longer while few iterations are needed; an increment that does not settle is
 //! retried at half the size.
 //!
+//! A beam cracks in a narrow band: once the first increment is planned, only a slab across the
+//! long axis around the bonds that will crack first is iterated (src/statics/zone.rs, "the
+//! damage zone"), the elastic rest eliminated exactly through factors of the undamaged
+//! stiffness, and the slab widened whenever a bond outside it would change. On a specimen that
+//! would damage most of its bonds (a uniform block, a very heterogeneous beam) every dof is
+//! iterated with one factor.
+//!
 //! Tolerances (`FORCE_TOL`, `DAMAGE_TOL`) were chosen on the C20 beam against the explicit run
 //! at 1 mm/s (docs/performance.md, "Static loading"): ten times tighter cost 4× the iterations
 //! and moved the peak by 0.05%; three times looser moved the CMOD at the (flat) peak by 10%.
@@ -652,51 +659,34 @@ impl StaticSolver {
         if self.factored_at == Some(self.version) {
             return Ok(x);
         }
-        let nf = rhs.len();
-        let bnorm = lane_dot(rhs, rhs).sqrt();
-        if bnorm == 0.0 {
-            return Ok(vec![0.0; nf]);
-        }
         let mut full = vec![0.0; self.u.len()];
-        let mut q = vec![0.0; nf];
-        self.k_ff(&x, &mut full, &mut q);
-        let mut r: Vec<f64> = rhs.iter().zip(&q).map(|(b, q)| b - q).collect();
-        let mut z = r.clone();
-        self.sky.solve(&mut z);
-        let mut p = z.clone();
-        let mut rz = lane_dot(&r, &z);
-        let mut it = 0;
-        while lane_dot(&r, &r).sqrt() > CG_TOL * bnorm {
-            if it >= 4 * REFACTOR_AFTER {
+        let this = &*self;
+        let cg = pcg(
+            rhs,
+            &mut x,
+            CG_TOL,
+            4 * REFACTOR_AFTER,
+            |v, out| this.k_ff(v, &mut full, out),
+            |z| this.sky.solve(z),
+        );
+        match cg {
+            Ok(it) => {
+                self.stats.cg_iterations += it as u64;
+                if it > REFACTOR_AFTER {
+                    // Next solve refactors.
+                    self.factored_at = None;
+                }
+                Ok(x)
+            }
+            Err(it) => {
                 // The factor is too stale to precondition: refresh it and solve directly.
+                self.stats.cg_iterations += it as u64;
                 self.refactor()?;
                 let mut x = rhs.to_vec();
                 self.sky.solve(&mut x);
-                self.stats.cg_iterations += it as u64;
-                return Ok(x);
+                Ok(x)
             }
-            self.k_ff(&p, &mut full, &mut q);
-            let alpha = rz / lane_dot(&p, &q);
-            for i in 0..nf {
-                x[i] += alpha * p[i];
-                r[i] -= alpha * q[i];
-            }
-            z.copy_from_slice(&r);
-            self.sky.solve(&mut z);
-            let rz1 = lane_dot(&r, &z);
-            let beta = rz1 / rz;
-            rz = rz1;
-            for i in 0..nf {
-                p[i] = z[i] + beta * p[i];
-            }
-            it += 1;
         }
-        self.stats.cg_iterations += it as u64;
-        if it > REFACTOR_AFTER {
-            // Next solve refactors.
-            self.factored_at = None;
-        }
-        Ok(x)
     }
 
     /// The free displacements' response to a unit load parameter at the current damage.
@@ -1139,6 +1129,55 @@ impl StaticSolver {
     pub fn is_free(&self, p: usize, axis: usize) -> bool {
         self.free_of[2 * p + axis] != NONE
     }
+}
+
+/// CG for A x = rhs preconditioned by M, from x = M⁻¹ rhs, until the residual is below `tol` of
+/// the right-hand side: Ok(iterations), or Err(iterations) once `max_iterations` did not do (the
+/// preconditioner is too stale: the caller renews it). Sums in the fixed lane order of
+/// [`lane_dot`].
+fn pcg(
+    rhs: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iterations: usize,
+    mut apply: impl FnMut(&[f64], &mut [f64]),
+    precondition: impl Fn(&mut [f64]),
+) -> Result<usize, usize> {
+    let n = rhs.len();
+    let bnorm = lane_dot(rhs, rhs).sqrt();
+    if bnorm == 0.0 {
+        x.iter_mut().for_each(|v| *v = 0.0);
+        return Ok(0);
+    }
+    let mut q = vec![0.0; n];
+    apply(x, &mut q);
+    let mut r: Vec<f64> = rhs.iter().zip(&q).map(|(b, q)| b - q).collect();
+    let mut z = r.clone();
+    precondition(&mut z);
+    let mut p = z.clone();
+    let mut rz = lane_dot(&r, &z);
+    let mut it = 0;
+    while lane_dot(&r, &r).sqrt() > tol * bnorm {
+        if it >= max_iterations {
+            return Err(it);
+        }
+        apply(&p, &mut q);
+        let alpha = rz / lane_dot(&p, &q);
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * q[i];
+        }
+        z.copy_from_slice(&r);
+        precondition(&mut z);
+        let rz1 = lane_dot(&r, &z);
+        let beta = rz1 / rz;
+        rz = rz1;
+        for i in 0..n {
+            p[i] = z[i] + beta * p[i];
+        }
+        it += 1;
+    }
+    Ok(it)
 }
 
 /// Anderson acceleration (type II) of a fixed-point iteration x ← x + f(x): the next iterate

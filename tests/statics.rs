@@ -101,26 +101,8 @@ fn c20_beam(particle_size_mm: f64, control: &str) -> serde_json::Value {
 }
 
 fn run(spec: serde_json::Value) -> (dlsm::Summary, Vec<(f64, f64)>) {
-    let mut sim = dlsm::Simulation::new(&common::spec(spec), &dlsm::Limits::default(), 1).unwrap();
-    sim.run();
-    let c = sim.curve();
-    let curve = c
-        .column("cmod_mm")
-        .unwrap()
-        .into_iter()
-        .zip(c.column("load_kN").unwrap())
-        .collect();
-    (sim.summary(), curve)
-}
-
-/// The load at a CMOD, interpolated on a curve of (CMOD, load) rising in CMOD.
-fn load_at(curve: &[(f64, f64)], cmod: f64) -> f64 {
-    let i = curve
-        .iter()
-        .position(|p| p.0 >= cmod)
-        .expect("the curve reaches it");
-    let (a, b) = (curve[i - 1], curve[i]);
-    a.1 + (b.1 - a.1) * (cmod - a.0) / (b.0 - a.0)
+    let sim = common::run(spec);
+    (sim.summary(), common::cmod_load(&sim))
 }
 
 #[test]
@@ -160,7 +142,10 @@ fn static_loading_follows_the_constant_rate_beams_load_cmod_curve_and_peak() {
         "CMOD at the static peak {cmod_s:.5} mm, explicit plateau {lo:.5}–{hi:.5} mm"
     );
     for cmod in [0.02, 0.04, 0.06, 0.1, 0.15, 0.2, 0.28] {
-        let (ls, le) = (load_at(&s_curve, cmod), load_at(&e_curve, cmod));
+        let (ls, le) = (
+            common::load_at(&s_curve, cmod),
+            common::load_at(&e_curve, cmod),
+        );
         assert!(
             (ls / le - 1.0).abs() < 0.02,
             "load at CMOD {cmod} mm: static {ls:.4} kN, explicit {le:.4} kN"

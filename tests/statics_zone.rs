@@ -8,23 +8,7 @@ use serde_json::json;
 
 fn run(spec: serde_json::Value) -> (dlsm::Summary, Vec<(f64, f64)>) {
     let sim = common::run(spec);
-    let c = sim.curve();
-    let curve = c
-        .column("cmod_mm")
-        .unwrap()
-        .into_iter()
-        .zip(c.column("load_kN").unwrap())
-        .collect();
-    (sim.summary(), curve)
-}
-
-fn load_at(curve: &[(f64, f64)], cmod: f64) -> f64 {
-    let i = curve
-        .iter()
-        .position(|p| p.0 >= cmod)
-        .expect("the curve reaches it");
-    let (a, b) = (curve[i - 1], curve[i]);
-    a.1 + (b.1 - a.1) * (cmod - a.0) / (b.0 - a.0)
+    (sim.summary(), common::cmod_load(&sim))
 }
 
 fn beam(weibull_m: Option<f64>) -> serde_json::Value {
@@ -61,7 +45,7 @@ fn assert_same_path(
     );
     for k in 2..=(cmod_max * 100.0).round() as usize {
         let cmod = 0.01 * k as f64;
-        let (lz, la) = (load_at(cz, cmod), load_at(ca, cmod));
+        let (lz, la) = (common::load_at(cz, cmod), common::load_at(ca, cmod));
         assert!(
             (lz / la - 1.0).abs() < 0.005,
             "{name}: at CMOD {cmod:.2} mm the load is {lz} kN with the zone, {la} kN without"

@@ -26,7 +26,7 @@
 //! Where the zone would hold most of the specimen (a uniformly loaded block), there is none and
 //! the solver iterates every dof with one factor, as before.
 
-use super::{lane_dot, Anderson, Skyline, StaticSolver, NONE};
+use super::{lane_dot, pcg, Anderson, Skyline, StaticSolver, NONE};
 use super::{ANDERSON_DEPTH, DAMAGE_TOL, FORCE_TOL};
 
 /// Bonds (by their elastic load at peak) taken into the first zone: those that reach their peak
@@ -80,11 +80,19 @@ pub(super) struct Zone {
     /// Zone rows with a border on the left / right outside.
     l_rows: Vec<u32>,
     r_rows: Vec<u32>,
-    /// Full-length scratch for the zone's bonds' product (zero but where the zone writes), and
-    /// the dofs that product touches.
+    /// The dofs the zone's bonds' product touches, and its scratch.
+    touched: Vec<u32>,
+    scratch: ZoneScratch,
+}
+
+/// Scratch of [`StaticSolver::zone_apply`]: full-length vectors (zero but where the zone writes)
+/// and one per side of the outside for the border products.
+#[derive(Default)]
+struct ZoneScratch {
     fx: Vec<f64>,
     fy: Vec<f64>,
-    touched: Vec<u32>,
+    t_l: Vec<f64>,
+    t_r: Vec<f64>,
 }
 
 impl Zone {
@@ -287,9 +295,13 @@ impl StaticSolver {
             scratch_r: vec![0.0; r_end],
             l_rows,
             r_rows,
-            fx: vec![0.0; self.u.len()],
-            fy: vec![0.0; self.u.len()],
             touched,
+            scratch: ZoneScratch {
+                fx: vec![0.0; self.u.len()],
+                fy: vec![0.0; self.u.len()],
+                t_l: vec![0.0; a0],
+                t_r: vec![0.0; r_end],
+            },
         }));
         Ok(())
     }
@@ -367,24 +379,25 @@ impl StaticSolver {
 
     /// out = S(D) x over the zone's dofs: its bonds' K_ZZ(D) x, less the outside's B Bᵀ x
     /// through the borders (a few hundred rows on either side).
-    fn zone_apply(&self, zone: &mut Zone, x: &[f64], out: &mut [f64]) {
+    fn zone_apply(&self, zone: &Zone, scratch: &mut ZoneScratch, x: &[f64], out: &mut [f64]) {
         let nf = self.free_dofs.len();
         let (a0, a1) = (zone.a0, zone.a1);
         let r_end = nf - a1;
+        let ZoneScratch { fx, fy, t_l, t_r } = scratch;
         for (z, &v) in x.iter().enumerate() {
-            zone.fx[self.free_dofs[a0 + z] as usize] = v;
+            fx[self.free_dofs[a0 + z] as usize] = v;
         }
         for &d in &zone.touched {
-            zone.fy[d as usize] = 0.0;
+            fy[d as usize] = 0.0;
         }
         for &b in &self.zone_bonds {
-            self.apply_bond(b as usize, &zone.fx, &mut zone.fy);
+            self.apply_bond(b as usize, fx, fy);
         }
         for (z, o) in out.iter_mut().enumerate() {
-            *o = zone.fy[self.free_dofs[a0 + z] as usize] + self.ground * x[z];
+            *o = fy[self.free_dofs[a0 + z] as usize] + self.ground * x[z];
         }
         let rev = self.rev.as_ref().expect("zone");
-        let t = &mut zone.scratch_l;
+        let t = t_l;
         t.iter_mut().for_each(|v| *v = 0.0);
         for &z in &zone.l_rows {
             let (fr, br) = self.sky.border(a0 + z as usize, a0);
@@ -397,7 +410,7 @@ impl StaticSolver {
             let (fr, br) = self.sky.border(a0 + z as usize, a0);
             out[z as usize] -= lane_dot(br, &t[fr..a0]);
         }
-        let t = &mut zone.scratch_r;
+        let t = t_r;
         t.iter_mut().for_each(|v| *v = 0.0);
         for &z in &zone.r_rows {
             let (fr, br) = rev.border(nf - 1 - (a0 + z as usize), r_end);
@@ -430,48 +443,35 @@ impl StaticSolver {
         if zone.factored_at == Some(self.version) {
             return Ok(x);
         }
-        let nz = rhs.len();
-        let bnorm = lane_dot(rhs, rhs).sqrt();
-        if bnorm == 0.0 {
-            return Ok(vec![0.0; nz]);
-        }
-        let mut q = vec![0.0; nz];
-        self.zone_apply(zone, &x, &mut q);
-        let mut r: Vec<f64> = rhs.iter().zip(&q).map(|(b, q)| b - q).collect();
-        let mut z = r.clone();
-        zone.sky.solve(&mut z);
-        let mut p = z.clone();
-        let mut rz = lane_dot(&r, &z);
-        let mut it = 0;
-        while lane_dot(&r, &r).sqrt() > ZONE_CG_TOL * bnorm {
-            if it >= 4 * ZONE_REFACTOR_AFTER {
+        let mut scratch = std::mem::take(&mut zone.scratch);
+        let cg = {
+            let zone = &*zone;
+            pcg(
+                rhs,
+                &mut x,
+                ZONE_CG_TOL,
+                4 * ZONE_REFACTOR_AFTER,
+                |v, out| self.zone_apply(zone, &mut scratch, v, out),
+                |z| zone.sky.solve(z),
+            )
+        };
+        zone.scratch = scratch;
+        match cg {
+            Ok(it) => {
+                self.stats.cg_iterations += it as u64;
+                if it > ZONE_REFACTOR_AFTER {
+                    zone.factored_at = None;
+                }
+                Ok(x)
+            }
+            Err(it) => {
+                self.stats.cg_iterations += it as u64;
                 self.zone_refactor(zone)?;
                 let mut x = rhs.to_vec();
                 zone.sky.solve(&mut x);
-                self.stats.cg_iterations += it as u64;
-                return Ok(x);
+                Ok(x)
             }
-            self.zone_apply(zone, &p, &mut q);
-            let alpha = rz / lane_dot(&p, &q);
-            for i in 0..nz {
-                x[i] += alpha * p[i];
-                r[i] -= alpha * q[i];
-            }
-            z.copy_from_slice(&r);
-            zone.sky.solve(&mut z);
-            let rz1 = lane_dot(&r, &z);
-            let beta = rz1 / rz;
-            rz = rz1;
-            for i in 0..nz {
-                p[i] = z[i] + beta * p[i];
-            }
-            it += 1;
         }
-        self.stats.cg_iterations += it as u64;
-        if it > ZONE_REFACTOR_AFTER {
-            zone.factored_at = None;
-        }
-        Ok(x)
     }
 
     /// The outside's displacements from the zone's change since the last update: the rows the

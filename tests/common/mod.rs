@@ -15,3 +15,23 @@ pub fn run(v: serde_json::Value) -> Simulation {
     );
     sim
 }
+
+/// A run's load–CMOD curve as (CMOD mm, load kN).
+pub fn cmod_load(sim: &Simulation) -> Vec<(f64, f64)> {
+    let c = sim.curve();
+    c.column("cmod_mm")
+        .expect("the curve has a CMOD")
+        .into_iter()
+        .zip(c.column("load_kN").expect("the curve has a load"))
+        .collect()
+}
+
+/// The load at a CMOD, interpolated on a curve of (CMOD, load) rising in CMOD.
+pub fn load_at(curve: &[(f64, f64)], cmod: f64) -> f64 {
+    let i = curve
+        .iter()
+        .position(|p| p.0 >= cmod)
+        .expect("the curve reaches it");
+    let (a, b) = (curve[i - 1], curve[i]);
+    a.1 + (b.1 - a.1) * (cmod - a.0) / (b.0 - a.0)
+}
