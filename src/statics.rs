@@ -181,6 +181,8 @@ pub struct StaticSolver {
     rev: Option<Skyline>,
     /// The largest boundary force at the last evaluation of every bond.
     r_presc_last: f64,
+    /// Profile entries allowed in all (the damage zone's reversed factor takes as many again).
+    max_profile_entries: usize,
 }
 
 #[inline]
@@ -351,6 +353,7 @@ impl StaticSolver {
             zone_bonds: Vec::new(),
             rev: None,
             r_presc_last: 0.0,
+            max_profile_entries,
         };
         for p in 0..n {
             s.refit(p);

@@ -157,6 +157,11 @@ impl StaticSolver {
             return Ok(());
         }
         let r_end = nf - a1;
+        if self.rev.is_none() && 2 * self.stats.profile_entries as usize > self.max_profile_entries
+        {
+            // No room for the reversed factor: iterate everything, as without a zone.
+            return Ok(());
+        }
         if self.rev.is_none() {
             self.rev = Some(self.reversed_factor(r_end)?);
         }
