@@ -488,8 +488,10 @@ impl StaticSolver {
         if a0 > 0 {
             let y = &mut zone.scratch_l;
             y.iter_mut().for_each(|v| *v = 0.0);
-            for (z, &s) in zone.sigma.iter().enumerate() {
-                let (fr, br) = self.sky.border(a0 + z, a0);
+            // Only the rows with a border reach the outside (the same sums as over every row).
+            for &z in &zone.l_rows {
+                let s = zone.sigma[z as usize];
+                let (fr, br) = self.sky.border(a0 + z as usize, a0);
                 for (yk, &l) in y[fr..a0].iter_mut().zip(br) {
                     *yk += l * s;
                 }
@@ -506,8 +508,9 @@ impl StaticSolver {
             let rev = self.rev.as_ref().expect("zone");
             let y = &mut zone.scratch_r;
             y.iter_mut().for_each(|v| *v = 0.0);
-            for (z, &s) in zone.sigma.iter().enumerate() {
-                let (fr, br) = rev.border(nf - 1 - (a0 + z), r_end);
+            for &z in &zone.r_rows {
+                let s = zone.sigma[z as usize];
+                let (fr, br) = rev.border(nf - 1 - (a0 + z as usize), r_end);
                 for (yk, &l) in y[fr..r_end].iter_mut().zip(br) {
                     *yk += l * s;
                 }
