@@ -239,7 +239,8 @@ impl Simulation {
             // The boundary displacement is the control, as the explicit run's velocity is: a
             // curve that snaps back in it is followed by neither.
             let solver = StaticSolver::new(model, MAX_PROFILE_ENTRIES)
-                .map_err(|e| SpecError::single("loading.control", e))?;
+                .map_err(|e| SpecError::single("loading.control", e))?
+                .with_threads(threads);
             Some(Box::new(solver))
         } else {
             None

@@ -68,6 +68,8 @@ const REFACTOR_AFTER: usize = 6;
 const MAX_STRIDE: f64 = 8.0;
 /// Largest damage change of a bond in one increment before the next one is halved.
 const MAX_DAMAGE_JUMP: f64 = 0.2;
+/// The stride grows after an increment that settled in at most this many iterations.
+const GROW_ITERATIONS: u64 = 8;
 /// Steps the damage iteration mixes.
 const ANDERSON_DEPTH: usize = 2;
 /// Relative residual at which CG stops: the outer iteration re-evaluates the forces anyway, so a
@@ -183,6 +185,52 @@ pub struct StaticSolver {
     r_presc_last: f64,
     /// Profile entries allowed in all (the damage zone's reversed factor takes as many again).
     max_profile_entries: usize,
+    /// A second thread for the two sides of the damage zone (none: one after the other).
+    side_worker: SideWorker,
+}
+
+/// Smallest profile for which the zone's two sides are worth a second thread: on the D = 10 mm
+/// beam (84 k entries) the hand-over per iteration took more than it saved (0.27 s on one thread,
+/// 0.32 s on two); on the D = 5 mm beam (626 k) two took 0.61 s against 0.75 s.
+#[cfg(feature = "parallel")]
+const SIDE_THREAD_ENTRIES: u64 = 250_000;
+
+#[cfg(feature = "parallel")]
+type SideWorker = Option<crate::workers::Workers>;
+#[cfg(not(feature = "parallel"))]
+type SideWorker = Option<()>;
+
+/// Runs `left` and `right`, which share nothing they write, on the calling thread and the side
+/// worker where there is one, else one after the other: the same arithmetic either way, so the
+/// results do not depend on the thread count.
+fn both<A: Send, B: Send>(
+    worker: &SideWorker,
+    left: impl FnOnce() -> A + Send,
+    right: impl FnOnce() -> B + Send,
+) -> (A, B) {
+    #[cfg(feature = "parallel")]
+    if let Some(w) = worker {
+        use std::sync::{Mutex, MutexGuard};
+        // Each lock is taken once, by one thread: it only makes the hand-over safe to write.
+        fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+            m.lock().unwrap_or_else(|e| e.into_inner())
+        }
+        let (left, right) = (Mutex::new(Some(left)), Mutex::new(Some(right)));
+        let (a, b) = (Mutex::new(None), Mutex::new(None));
+        w.run(|t| {
+            if t == 0 {
+                let f = lock(&left).take();
+                *lock(&a) = f.map(|f| f());
+            } else {
+                let f = lock(&right).take();
+                *lock(&b) = f.map(|f| f());
+            }
+        });
+        let (a, b) = (lock(&a).take(), lock(&b).take());
+        return (a.expect("left ran"), b.expect("right ran"));
+    }
+    let _ = worker;
+    (left(), right())
 }
 
 #[inline]
@@ -354,6 +402,7 @@ impl StaticSolver {
             rev: None,
             r_presc_last: 0.0,
             max_profile_entries,
+            side_worker: None,
         };
         for p in 0..n {
             s.refit(p);
@@ -362,6 +411,32 @@ impl StaticSolver {
             s.shear_map(b);
         }
         Ok(s)
+    }
+
+    /// Lets the solver use up to `threads` threads (0: every core; it uses two at most, for the
+    /// two sides of the damage zone). The results do not depend on it.
+    pub fn with_threads(self, threads: usize) -> StaticSolver {
+        #[cfg(feature = "parallel")]
+        {
+            let threads = if threads == 0 {
+                std::thread::available_parallelism().map_or(1, |n| n.get())
+            } else {
+                threads
+            };
+            let mut s = self;
+            // Without a thread (none could be started) both sides run on the calling thread.
+            s.side_worker = if threads > 1 && s.stats.profile_entries >= SIDE_THREAD_ENTRIES {
+                crate::workers::Workers::new(1).ok()
+            } else {
+                None
+            };
+            s
+        }
+        #[cfg(not(feature = "parallel"))]
+        {
+            let _ = threads;
+            self
+        }
     }
 
     fn refit(&mut self, p: usize) {
@@ -1004,6 +1079,11 @@ impl StaticSolver {
                 self.dtau = self.dtau_base;
             }
         } else if cuts == 0 {
+            let grow_iterations = if self.zone.is_some() {
+                zone::ZONE_GROW_ITERATIONS
+            } else {
+                GROW_ITERATIONS
+            };
             // A bond whose damage jumped within one increment is integrated coarsely (the
             // dissipation ½ e dD by the trapezoid): resolve it more finely. Few iterations:
             // nothing is cracking, take longer strides; many: a crack is growing.
@@ -1015,7 +1095,7 @@ impl StaticSolver {
                 .fold(0.0f32, f32::max);
             if jump as f64 > MAX_DAMAGE_JUMP {
                 self.dtau = (self.dtau * 0.5).max(self.dtau_base / 64.0);
-            } else if self.last_iterations <= 8 {
+            } else if self.last_iterations <= grow_iterations {
                 self.dtau = (self.dtau * 1.5).min(MAX_STRIDE * self.dtau_base);
             } else if self.last_iterations > 30 {
                 self.dtau = (self.dtau * 0.7).max(self.dtau_base / 64.0);

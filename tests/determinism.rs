@@ -65,6 +65,35 @@ fn one_and_two_threads_give_bit_identical_curves_and_damage() {
 }
 
 #[test]
+fn static_loading_gives_bit_identical_results_on_one_and_two_threads() {
+    // The static solver runs the two sides of its damage zone on two threads.
+    let mut spec = beam();
+    spec["loading"] = json!({"control": "static"});
+    let run = |threads| {
+        let mut sim =
+            Simulation::new(&common::spec(spec.clone()), &Limits::default(), threads).unwrap();
+        sim.run();
+        sim
+    };
+    let (a, b) = (run(1), run(2));
+    let stats = a.summary().static_solver.expect("a static run");
+    assert!(stats.zone_dofs > 0, "the run must iterate a damage zone");
+    assert!(stats.full_checks > 0 && stats.increments > 20);
+    assert_eq!(stats, b.summary().static_solver.unwrap());
+    assert!(
+        a.curve().rows.iter().flatten().map(|x| x.to_bits()).eq(b
+            .curve()
+            .rows
+            .iter()
+            .flatten()
+            .map(|x| x.to_bits())),
+        "curves differ"
+    );
+    assert!(a.state.damage == b.state.damage, "damage differs");
+    assert!(a.state.ux == b.state.ux && a.state.uy == b.state.uy);
+}
+
+#[test]
 fn the_same_seed_repeats_and_another_seed_differs() {
     let a = common::run(beam());
     let b = common::run(beam());

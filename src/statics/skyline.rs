@@ -40,16 +40,10 @@ fn dot4(a: &[f64], b: &[f64]) -> f64 {
 
 /// Whether this CPU has AVX2 (the kernels below then run a copy compiled for it; no FMA, which
 /// would change the bits). Detected once, cached by the standard library.
+#[cfg(target_arch = "x86_64")]
 #[inline]
 fn wide() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    std::is_x86_feature_detected!("avx2")
 }
 
 /// `fn $name(args)` calling `$body(args)`, compiled twice: as written and for AVX2, the second

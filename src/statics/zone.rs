@@ -26,7 +26,7 @@
 //! Where the zone would hold most of the specimen (a uniformly loaded block), there is none and
 //! the solver iterates every dof with one factor, as before.
 
-use super::{lane_dot, pcg, Anderson, Skyline, StaticSolver, NONE};
+use super::{both, lane_dot, Anderson, Skyline, StaticSolver, NONE};
 use super::{ANDERSON_DEPTH, DAMAGE_TOL, FORCE_TOL};
 
 /// Bonds (by their elastic load at peak) taken into the first zone: those that reach their peak
@@ -37,13 +37,11 @@ const ZONE_RISK: f64 = 2.0;
 /// costs every iteration: on the D = 2 mm beam 1 (one widening, 1 805 zone dofs) took 35 s
 /// where 4 (none, 2 327 dofs) took 42 s.
 const ZONE_MARGIN: f64 = 1.0;
-/// CG tolerance and refactor threshold of the zone's solves. Looser than the whole-specimen
-/// solver's (`CG_TOL`, `REFACTOR_AFTER`) because the zone's factor is cheap to renew and the
-/// damage iteration re-evaluates the forces after every correction anyway (an inexact Newton
-/// step): on the D = 2 mm beam 1e-2 and 4 took 35 s, 1e-4 and 6 took 59 s, for the same peak
-/// within 0.01%.
-const ZONE_CG_TOL: f64 = 1e-2;
-const ZONE_REFACTOR_AFTER: usize = 4;
+/// The stride grows after an increment that settled in at most this many damage iterations
+/// (the whole-specimen solver's `GROW_ITERATIONS` is 8): the zone's steps use the factor of its
+/// stiffness when it was drawn, and take more but cheaper iterations per increment. On the
+/// D = 2 mm beam 8 took 368 increments and 6 435 iterations, 15 took 248 and 5 797.
+pub(super) const ZONE_GROW_ITERATIONS: u64 = 15;
 /// Largest force left outside the zone, as a fraction of the largest boundary force. The
 /// elimination of the outside is linear and leaves its second-order normal term (~1e-3 of the
 /// boundary force on a bent beam) to a solve of everything: with `FORCE_TOL` there, that residual
@@ -63,9 +61,9 @@ pub(super) struct Zone {
     pub(super) inside: Vec<bool>,
     /// −B_L B_Lᵀ − B_R B_Rᵀ in the profile of S.
     base: Skyline,
-    /// S(D) and its factor.
+    /// S(D) at the damage when the zone was drawn, factored (once).
     sky: Skyline,
-    factored_at: Option<u64>,
+    factored: bool,
     /// Per dof: the outside free dofs' displacement per unit load parameter at a fixed zone.
     phi: Vec<f64>,
     /// Displacements when the outside was last brought up to date (per dof), and the zone's
@@ -80,19 +78,6 @@ pub(super) struct Zone {
     /// Zone rows with a border on the left / right outside.
     l_rows: Vec<u32>,
     r_rows: Vec<u32>,
-    /// The dofs the zone's bonds' product touches, and its scratch.
-    touched: Vec<u32>,
-    scratch: ZoneScratch,
-}
-
-/// Scratch of [`StaticSolver::zone_apply`]: full-length vectors (zero but where the zone writes)
-/// and one per side of the outside for the border products.
-#[derive(Default)]
-struct ZoneScratch {
-    fx: Vec<f64>,
-    fy: Vec<f64>,
-    t_l: Vec<f64>,
-    t_r: Vec<f64>,
 }
 
 impl Zone {
@@ -244,15 +229,23 @@ impl StaticSolver {
         // The outside's response to the boundary at a fixed zone: K_OO φ = −K_OB v.
         let mut y = vec![0.0; self.u.len()];
         self.apply(&self.v_presc, &mut y);
-        let mut rl: Vec<f64> = (0..a0).map(|fi| -y[self.free_dofs[fi] as usize]).collect();
-        self.sky.forward_leading(&mut rl, a0);
-        self.sky.backward_leading(&mut rl, a0, 0);
-        let mut rr: Vec<f64> = (0..r_end)
-            .map(|c| -y[self.free_dofs[nf - 1 - c] as usize])
-            .collect();
-        let rev = self.rev.as_ref().expect("made above");
-        rev.forward_leading(&mut rr, r_end);
-        rev.backward_leading(&mut rr, r_end, 0);
+        let (fwd, rev) = (&self.sky, self.rev.as_ref().expect("made above"));
+        let free = &self.free_dofs;
+        let (rl, rr) = both(
+            &self.side_worker,
+            || {
+                let mut r: Vec<f64> = (0..a0).map(|fi| -y[free[fi] as usize]).collect();
+                fwd.forward_leading(&mut r, a0);
+                fwd.backward_leading(&mut r, a0, 0);
+                r
+            },
+            || {
+                let mut r: Vec<f64> = (0..r_end).map(|c| -y[free[nf - 1 - c] as usize]).collect();
+                rev.forward_leading(&mut r, r_end);
+                rev.backward_leading(&mut r, r_end, 0);
+                r
+            },
+        );
         let mut phi = vec![0.0; self.u.len()];
         for (fi, v) in rl.into_iter().enumerate() {
             phi[self.free_dofs[fi] as usize] = v;
@@ -268,18 +261,6 @@ impl StaticSolver {
                 r_end - win_r
             );
         }
-        let mut touched: Vec<u32> = bonds
-            .iter()
-            .flat_map(|&b| {
-                let (s0, s1) = (
-                    self.g_start[b as usize] as usize,
-                    self.g_start[b as usize + 1] as usize,
-                );
-                self.g_part[s0..s1].iter().flat_map(|&q| [2 * q, 2 * q + 1])
-            })
-            .collect();
-        touched.sort_unstable();
-        touched.dedup();
         self.zone_bonds = bonds;
         self.stats.zone_dofs = nz as u64;
         self.zone = Some(Box::new(Zone {
@@ -290,7 +271,7 @@ impl StaticSolver {
             inside,
             base,
             sky,
-            factored_at: None,
+            factored: false,
             phi,
             u_out: self.u.clone(),
             sigma: vec![0.0; nz],
@@ -300,13 +281,6 @@ impl StaticSolver {
             scratch_r: vec![0.0; r_end],
             l_rows,
             r_rows,
-            touched,
-            scratch: ZoneScratch {
-                fx: vec![0.0; self.u.len()],
-                fy: vec![0.0; self.u.len()],
-                t_l: vec![0.0; a0],
-                t_r: vec![0.0; r_end],
-            },
         }));
         Ok(())
     }
@@ -377,150 +351,73 @@ impl StaticSolver {
             zone.sky.add(z, z, self.ground);
         }
         let res = zone.sky.factor();
-        zone.factored_at = Some(self.version);
+        zone.factored = true;
         self.stats.factorizations += 1;
         res.map_err(|z| self.singular(a0 + z))
     }
 
-    /// out = S(D) x over the zone's dofs: its bonds' K_ZZ(D) x, less the outside's B Bᵀ x
-    /// through the borders (a few hundred rows on either side).
-    fn zone_apply(&self, zone: &Zone, scratch: &mut ZoneScratch, x: &[f64], out: &mut [f64]) {
-        let nf = self.free_dofs.len();
-        let (a0, a1) = (zone.a0, zone.a1);
-        let r_end = nf - a1;
-        let ZoneScratch { fx, fy, t_l, t_r } = scratch;
-        for (z, &v) in x.iter().enumerate() {
-            fx[self.free_dofs[a0 + z] as usize] = v;
-        }
-        for &d in &zone.touched {
-            fy[d as usize] = 0.0;
-        }
-        for &b in &self.zone_bonds {
-            self.apply_bond(b as usize, fx, fy);
-        }
-        for (z, o) in out.iter_mut().enumerate() {
-            *o = fy[self.free_dofs[a0 + z] as usize] + self.ground * x[z];
-        }
-        let rev = self.rev.as_ref().expect("zone");
-        let t = t_l;
-        t.iter_mut().for_each(|v| *v = 0.0);
-        for &z in &zone.l_rows {
-            let (fr, br) = self.sky.border(a0 + z as usize, a0);
-            let xz = x[z as usize];
-            for (tk, &l) in t[fr..a0].iter_mut().zip(br) {
-                *tk += l * xz;
-            }
-        }
-        for &z in &zone.l_rows {
-            let (fr, br) = self.sky.border(a0 + z as usize, a0);
-            out[z as usize] -= lane_dot(br, &t[fr..a0]);
-        }
-        let t = t_r;
-        t.iter_mut().for_each(|v| *v = 0.0);
-        for &z in &zone.r_rows {
-            let (fr, br) = rev.border(nf - 1 - (a0 + z as usize), r_end);
-            let xz = x[z as usize];
-            for (tk, &l) in t[fr..r_end].iter_mut().zip(br) {
-                *tk += l * xz;
-            }
-        }
-        for &z in &zone.r_rows {
-            let (fr, br) = rev.border(nf - 1 - (a0 + z as usize), r_end);
-            out[z as usize] -= lane_dot(br, &t[fr..r_end]);
-        }
-    }
-
-    /// S(D) x = rhs over the zone: direct with a current factor, else CG preconditioned by the
-    /// last one (as [`StaticSolver::solve`] does for the whole).
+    /// The damage iteration's step over the zone: S(D₀)⁻¹ rhs with the factor of the zone's
+    /// stiffness at the damage D₀ it had when it was drawn (the initial-stiffness method), not
+    /// the secant S(D) at the current damage. The iteration's rate is set by the damage's
+    /// response to the step, not by the step's accuracy: on the D = 2 mm beam the stale factor
+    /// took 6 435 iterations where CG on S(D) to 1e-2 (refactored after 4 CG iterations) took
+    /// 5 649 with 12 303 CG iterations and 16 factors, and refactoring after every cut-back took
+    /// more (6 702 against 5 797); each step is one pair of triangular solves.
     fn zone_solve(&mut self, rhs: &[f64]) -> Result<Vec<f64>, String> {
         let mut zone = self.zone.take().expect("zone");
-        let res = self.zone_solve_in(&mut zone, rhs);
-        self.zone = Some(zone);
-        res
-    }
-
-    fn zone_solve_in(&mut self, zone: &mut Zone, rhs: &[f64]) -> Result<Vec<f64>, String> {
-        if zone.factored_at.is_none() {
-            self.zone_refactor(zone)?;
-        }
-        let mut x = rhs.to_vec();
-        zone.sky.solve(&mut x);
-        if zone.factored_at == Some(self.version) {
-            return Ok(x);
-        }
-        let mut scratch = std::mem::take(&mut zone.scratch);
-        let cg = {
-            let zone = &*zone;
-            pcg(
-                rhs,
-                &mut x,
-                ZONE_CG_TOL,
-                4 * ZONE_REFACTOR_AFTER,
-                |v, out| self.zone_apply(zone, &mut scratch, v, out),
-                |z| zone.sky.solve(z),
-            )
+        let res = if zone.factored {
+            Ok(())
+        } else {
+            self.zone_refactor(&mut zone)
         };
-        zone.scratch = scratch;
-        match cg {
-            Ok(it) => {
-                self.stats.cg_iterations += it as u64;
-                if it > ZONE_REFACTOR_AFTER {
-                    zone.factored_at = None;
-                }
-                Ok(x)
-            }
-            Err(it) => {
-                self.stats.cg_iterations += it as u64;
-                self.zone_refactor(zone)?;
-                let mut x = rhs.to_vec();
-                zone.sky.solve(&mut x);
-                Ok(x)
-            }
+        let mut x = rhs.to_vec();
+        if res.is_ok() {
+            zone.sky.solve(&mut x);
         }
+        self.zone = Some(zone);
+        res.map(|()| x)
     }
 
     /// The outside's displacements from the zone's change since the last update: the rows the
-    /// zone's bonds read, or with `whole` every row (and then that is the new reference).
+    /// zone's bonds read, or with `whole` every row (and then that is the new reference). The
+    /// two sides on two threads where the solver has a second.
     fn follow_outside(&mut self, whole: bool) {
         let mut zone = self.zone.take().expect("zone");
         let nf = self.free_dofs.len();
         let (a0, a1) = (zone.a0, zone.a1);
-        if a0 > 0 {
-            let y = &mut zone.scratch_l;
-            y.iter_mut().for_each(|v| *v = 0.0);
-            // Only the rows with a border reach the outside (the same sums as over every row).
-            for &z in &zone.l_rows {
-                let s = zone.sigma[z as usize];
-                let (fr, br) = self.sky.border(a0 + z as usize, a0);
-                for (yk, &l) in y[fr..a0].iter_mut().zip(br) {
-                    *yk += l * s;
-                }
-            }
-            let stop = if whole { 0 } else { zone.win_l };
-            self.sky.backward_leading(y, a0, stop);
-            for (fi, &v) in y.iter().enumerate().skip(stop) {
-                let d = self.free_dofs[fi] as usize;
-                self.u[d] = zone.u_out[d] - v;
-            }
-        }
         let r_end = nf - a1;
-        if r_end > 0 {
-            let rev = self.rev.as_ref().expect("zone");
-            let y = &mut zone.scratch_r;
-            y.iter_mut().for_each(|v| *v = 0.0);
-            for &z in &zone.r_rows {
-                let s = zone.sigma[z as usize];
-                let (fr, br) = rev.border(nf - 1 - (a0 + z as usize), r_end);
-                for (yk, &l) in y[fr..r_end].iter_mut().zip(br) {
-                    *yk += l * s;
-                }
-            }
-            let stop = if whole { 0 } else { zone.win_r };
-            rev.backward_leading(y, r_end, stop);
-            for (c, &v) in y.iter().enumerate().skip(stop) {
-                let d = self.free_dofs[nf - 1 - c] as usize;
-                self.u[d] = zone.u_out[d] - v;
-            }
+        let (stop_l, stop_r) = if whole {
+            (0, 0)
+        } else {
+            (zone.win_l, zone.win_r)
+        };
+        {
+            let Zone {
+                scratch_l,
+                scratch_r,
+                l_rows,
+                r_rows,
+                sigma,
+                ..
+            } = &mut *zone;
+            let (fwd, rev) = (&self.sky, self.rev.as_ref().expect("zone"));
+            let sigma = &*sigma;
+            both(
+                &self.side_worker,
+                || outside_change(fwd, a0, l_rows, |z| a0 + z, sigma, scratch_l, stop_l),
+                || {
+                    let row = |z| nf - 1 - (a0 + z);
+                    outside_change(rev, r_end, r_rows, row, sigma, scratch_r, stop_r)
+                },
+            );
+        }
+        for (fi, &v) in zone.scratch_l.iter().enumerate().skip(stop_l) {
+            let d = self.free_dofs[fi] as usize;
+            self.u[d] = zone.u_out[d] + v;
+        }
+        for (c, &v) in zone.scratch_r.iter().enumerate().skip(stop_r) {
+            let d = self.free_dofs[nf - 1 - c] as usize;
+            self.u[d] = zone.u_out[d] + v;
         }
         if whole {
             zone.u_out.clone_from(&self.u);
@@ -538,8 +435,8 @@ impl StaticSolver {
         }
     }
 
-    /// K δ = rhs over every free dof by block elimination: the outside's factors, the zone's
-    /// Schur complement at the current damage (CG as in [`Self::zone_solve`]).
+    /// K δ = rhs over every free dof by block elimination: the outside's factors (exact), the
+    /// zone's Schur complement by its factor (as in [`Self::zone_solve`]).
     fn block_solve(&mut self, rhs: &[f64]) -> Result<Vec<f64>, String> {
         let nf = self.free_dofs.len();
         let (a0, a1) = {
@@ -547,32 +444,43 @@ impl StaticSolver {
             (z.a0, z.a1)
         };
         let r_end = nf - a1;
-        let mut yl = rhs[..a0].to_vec();
-        self.sky.forward_leading(&mut yl, a0);
-        let mut yr: Vec<f64> = (0..r_end).map(|c| rhs[nf - 1 - c]).collect();
-        let rev = self.rev.as_ref().expect("zone");
-        rev.forward_leading(&mut yr, r_end);
+        let (fwd, rev) = (&self.sky, self.rev.as_ref().expect("zone"));
+        let (yl, yr) = both(
+            &self.side_worker,
+            || {
+                let mut y = rhs[..a0].to_vec();
+                fwd.forward_leading(&mut y, a0);
+                y
+            },
+            || {
+                let mut y: Vec<f64> = (0..r_end).map(|c| rhs[nf - 1 - c]).collect();
+                rev.forward_leading(&mut y, r_end);
+                y
+            },
+        );
         let t: Vec<f64> = (a0..a1)
             .map(|fi| {
-                let (fr, br) = self.sky.border(fi, a0);
+                let (fr, br) = fwd.border(fi, a0);
                 let (fc, bc) = rev.border(nf - 1 - fi, r_end);
                 rhs[fi] - lane_dot(br, &yl[fr..a0]) - lane_dot(bc, &yr[fc..r_end])
             })
             .collect();
         let xz = self.zone_solve(&t)?;
-        let rev = self.rev.as_ref().expect("zone");
-        for (z, &x) in xz.iter().enumerate() {
-            let (fr, br) = self.sky.border(a0 + z, a0);
-            for (yk, &l) in yl[fr..a0].iter_mut().zip(br) {
-                *yk -= l * x;
-            }
-            let (fc, bc) = rev.border(nf - 1 - (a0 + z), r_end);
-            for (yk, &l) in yr[fc..r_end].iter_mut().zip(bc) {
-                *yk -= l * x;
-            }
-        }
-        self.sky.backward_leading(&mut yl, a0, 0);
-        rev.backward_leading(&mut yr, r_end, 0);
+        let zone = self.zone.as_ref().expect("zone");
+        let (fwd, rev) = (&self.sky, self.rev.as_ref().expect("zone"));
+        let (mut yl, mut yr) = (yl, yr);
+        both(
+            &self.side_worker,
+            || {
+                sub_border_product(fwd, a0, &zone.l_rows, |z| a0 + z, &xz, &mut yl);
+                fwd.backward_leading(&mut yl, a0, 0);
+            },
+            || {
+                let row = |z| nf - 1 - (a0 + z);
+                sub_border_product(rev, r_end, &zone.r_rows, row, &xz, &mut yr);
+                rev.backward_leading(&mut yr, r_end, 0);
+            },
+        );
         let mut out = yl;
         out.extend_from_slice(&xz);
         out.extend(yr.iter().rev());
@@ -770,4 +678,42 @@ impl StaticSolver {
         self.gradient();
         Ok(false)
     }
+}
+
+/// y −= Σ_z B_zᵀ x_z over the zone rows `rows` that have a border on this side of the outside
+/// (the factor's leading `end` rows; `row_of` gives a zone row's row in it).
+fn sub_border_product(
+    f: &Skyline,
+    end: usize,
+    rows: &[u32],
+    row_of: impl Fn(usize) -> usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
+    for &z in rows {
+        let (fr, br) = f.border(row_of(z as usize), end);
+        let xz = x[z as usize];
+        for (yk, &l) in y[fr..end].iter_mut().zip(br) {
+            *yk -= l * xz;
+        }
+    }
+}
+
+/// y = −K_OO⁻¹ K_OZ σ on one side of the outside, from its last row down to row `stop` (the
+/// rows below are not computed): −L_O⁻ᵀ B_Oᵀ σ, the back-substitution stopped early.
+fn outside_change(
+    f: &Skyline,
+    end: usize,
+    rows: &[u32],
+    row_of: impl Fn(usize) -> usize,
+    sigma: &[f64],
+    y: &mut [f64],
+    stop: usize,
+) {
+    if end == 0 {
+        return;
+    }
+    y.iter_mut().for_each(|v| *v = 0.0);
+    sub_border_product(f, end, rows, row_of, sigma, y);
+    f.backward_leading(y, end, stop);
 }
