@@ -68,7 +68,11 @@ const REFACTOR_AFTER: usize = 6;
 const MAX_STRIDE: f64 = 8.0;
 /// Largest damage change of a bond in one increment before the next one is halved.
 const MAX_DAMAGE_JUMP: f64 = 0.2;
-/// The stride grows after an increment that settled in at most this many iterations.
+/// The stride grows after an increment that settled in at most this many iterations. The same
+/// for the damage zone, whose steps take more iterations: on the D = 2 mm beam 8 gave it the
+/// whole-specimen solver's resolution (368 increments against 364), 15 took 248 increments and
+/// 20% less time but moved the Weibull (m = 2.5) D = 10 mm beam's curve by 0.5% before its
+/// peak (tests/statics_zone.rs).
 const GROW_ITERATIONS: u64 = 8;
 /// Steps the damage iteration mixes.
 const ANDERSON_DEPTH: usize = 2;
@@ -1079,11 +1083,6 @@ impl StaticSolver {
                 self.dtau = self.dtau_base;
             }
         } else if cuts == 0 {
-            let grow_iterations = if self.zone.is_some() {
-                zone::ZONE_GROW_ITERATIONS
-            } else {
-                GROW_ITERATIONS
-            };
             // A bond whose damage jumped within one increment is integrated coarsely (the
             // dissipation ½ e dD by the trapezoid): resolve it more finely. Few iterations:
             // nothing is cracking, take longer strides; many: a crack is growing.
@@ -1095,7 +1094,7 @@ impl StaticSolver {
                 .fold(0.0f32, f32::max);
             if jump as f64 > MAX_DAMAGE_JUMP {
                 self.dtau = (self.dtau * 0.5).max(self.dtau_base / 64.0);
-            } else if self.last_iterations <= grow_iterations {
+            } else if self.last_iterations <= GROW_ITERATIONS {
                 self.dtau = (self.dtau * 1.5).min(MAX_STRIDE * self.dtau_base);
             } else if self.last_iterations > 30 {
                 self.dtau = (self.dtau * 0.7).max(self.dtau_base / 64.0);

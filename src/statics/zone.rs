@@ -37,11 +37,6 @@ const ZONE_RISK: f64 = 2.0;
 /// costs every iteration: on the D = 2 mm beam 1 (one widening, 1 805 zone dofs) took 35 s
 /// where 4 (none, 2 327 dofs) took 42 s.
 const ZONE_MARGIN: f64 = 1.0;
-/// The stride grows after an increment that settled in at most this many damage iterations
-/// (the whole-specimen solver's `GROW_ITERATIONS` is 8): the zone's steps use the factor of its
-/// stiffness when it was drawn, and take more but cheaper iterations per increment. On the
-/// D = 2 mm beam 8 took 368 increments and 6 435 iterations, 15 took 248 and 5 797.
-pub(super) const ZONE_GROW_ITERATIONS: u64 = 15;
 /// Largest force left outside the zone, as a fraction of the largest boundary force. The
 /// elimination of the outside is linear and leaves its second-order normal term (~1e-3 of the
 /// boundary force on a bent beam) to a solve of everything: with `FORCE_TOL` there, that residual
@@ -622,6 +617,15 @@ impl StaticSolver {
                     continue;
                 }
             } else {
+                if self.r_presc_last == 0.0 {
+                    // No bond outside evaluated yet (the first increments): the zone's bonds
+                    // reach the boundary only where the zone holds it (a Weibull beam's weakest
+                    // bonds may lie away from the load point), so the boundary force, the scale
+                    // of the force tolerance, is taken from every bond. It was taken as 0: no
+                    // increment could settle, each ran into the snap-through's 2 000 iterations.
+                    self.gradient();
+                    self.r_presc_last = self.residuals().1;
+                }
                 let mut g = std::mem::take(&mut self.grad);
                 g.iter_mut().for_each(|v| *v = 0.0);
                 let bonds = std::mem::take(&mut self.zone_bonds);
@@ -637,14 +641,7 @@ impl StaticSolver {
                 let r_zone = (a0..a1)
                     .map(|fi| self.grad[self.free_dofs[fi] as usize].abs())
                     .fold(0.0f64, f64::max);
-                let r_presc = if self.r_presc_last > 0.0 {
-                    self.r_presc_last
-                } else {
-                    (0..self.u.len())
-                        .filter(|&d| self.free_of[d] == NONE)
-                        .map(|d| self.grad[d].abs())
-                        .fold(0.0f64, f64::max)
-                };
+                let r_presc = self.r_presc_last;
                 if self.trace {
                     eprintln!(
                         "  it {it} change {change:.3e} r_zone {r_zone:.3e} r_presc {r_presc:.3e}"
