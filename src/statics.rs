@@ -19,8 +19,9 @@
 //! increment; then, until damage and forces settle, (1) the bonds' damage is grown from their
 //! deformation (never below the last converged increment's: the law's irreversibility), (2) the
 //! free displacements are corrected by the secant stiffness K(D) (a Cholesky factor, refreshed
-//! when the damage has moved it too far for a few preconditioned CG iterations to absorb), the
-//! corrections mixed over the last two (Anderson acceleration). The first increments are elastic
+//! when the damage has moved it too far for a few preconditioned CG iterations to absorb; in
+//! the damage zone below, by the factor made when the zone was drawn), the corrections mixed
+//! over the last two (Anderson acceleration). The first increments are elastic
 //! (planned from the load at which the elastic response first takes a bond to its peak), later
 //! ones stride longer while few iterations are needed; an increment that does not settle is
 //! retried at half the size.

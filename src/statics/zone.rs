@@ -14,10 +14,12 @@
 //! with φ the outside's response to the boundary moving at a fixed zone. The factor of the
 //! undamaged stiffness in the forward numbering gives K_LL = L_L L_Lᵀ and the borders B_L =
 //! K_ZL L_L⁻ᵀ as its leading rows (`Skyline::factor_leading`); the same factor in the reversed
-//! numbering gives them for R. The damage iteration then solves only the zone's Schur
-//! complement S(D) = K_ZZ(D) − B_L B_Lᵀ − B_R B_Rᵀ, a profile matrix of the zone's size, and
-//! updates of the outside only the few rows next to the zone that the zone's bonds read
-//! (a back-substitution stopped early). The whole outside is brought up to date, and every
+//! numbering gives them for R. The damage iteration then works on the zone's Schur
+//! complement S(D) = K_ZZ(D) − B_L B_Lᵀ − B_R B_Rᵀ, a profile matrix of the zone's size: its
+//! steps are S(D₀)⁻¹ times the zone's residual, with the factor made when the zone was drawn
+//! (`zone_solve`: the initial-stiffness method, Anderson-mixed), and of the outside it updates
+//! only the few rows next to the zone that the zone's bonds read (a back-substitution stopped
+//! early; the two sides on two threads where there are two). The whole outside is brought up to date, and every
 //! bond checked, once the zone has settled: a bond outside that would change widens the zone,
 //! and a residual outside (the second-order normal term, which the linear elimination leaves
 //! out) is removed by one block solve. Growing the zone needs no new factor: the leading rows

@@ -187,10 +187,10 @@ function updateEstimate() {
   const bonds = 3 * particles;
   const learnt = Number(localStorage.getItem(`dlsm.steps.${ui.kind}`));
   const steps = (learnt || c.stepsRef) * (c.dRef / ui.d);
-  // Static increments (with the damage zone): measured natively 0.6 s for the 1 667-bond beam
-  // and ~bonds^1.25 beyond (2.3 s at 6 637, 35 s at 42 770; docs/performance.md); about twice
-  // that in WebAssembly (no AVX2: 1.1 s and 3.4 s under Node.js for the first two).
-  const secs = ui.statics && staticAllowed() ? 1.2 * (bonds / 1667) ** 1.25 : (steps * bonds) / measuredRate;
+  // Static increments (with the damage zone), measured in WebAssembly under Node.js: 0.9 s for
+  // the 1 667-bond C20 beam, 2.4 s for the 6 637-bond one (twice native, which has AVX2 and took
+  // 12-16 s on one thread for the 42 770-bond one; docs/performance.md): about linear in bonds.
+  const secs = ui.statics && staticAllowed() ? 0.9 * (bonds / 1667) : (steps * bonds) / measuredRate;
   const t = secs < 90 ? `${Math.max(1, Math.round(secs))} s` : `${Math.round(secs / 60)} min`;
   const over = chk.sites > chk.max_sites;
   $('dsize-info').innerHTML = `≈ ${particles.toLocaleString()} particles, ${bonds.toLocaleString()} bonds · run ≈ ${t} in this browser` +
