@@ -162,6 +162,25 @@ fn static_loading_follows_the_constant_rate_beams_load_cmod_curve_and_peak() {
 }
 
 /// The one refused field of a spec that must not build, with `hint` in its message.
+#[test]
+fn static_loading_settles_when_the_first_cracks_lie_away_from_the_load_point() {
+    // This Weibull beam's weakest bonds lie 30–70 mm from mid-span (seed 5): its first damage
+    // zone does not hold the load point, whose force scales the force tolerance. That force was
+    // once taken from the zone's bonds alone, 0 here, and no increment could settle (each ran
+    // into the snap-through's 2 000 iterations: minutes for this run; now under a second).
+    let mut spec = c20_beam(5.0, "static");
+    spec["heterogeneity"] = json!({"weibull_m": 2.5});
+    spec["seed"] = json!(5);
+    spec["stop"] = json!({"cmod_mm": 0.03});
+    let (summary, curve) = run(spec);
+    let st = summary.static_solver.unwrap();
+    assert!(st.zone_dofs > 0, "{st:?}");
+    assert_eq!((st.snap_throughs, st.unconverged), (0, 0), "{st:?}");
+    assert!(st.iterations < 20 * st.increments, "{st:?}");
+    assert!(summary.peak_load_kN > 2.0, "{}", summary.peak_load_kN);
+    assert!(curve.last().unwrap().0 >= 0.03);
+}
+
 fn assert_refused(spec: serde_json::Value, field: &str, hint: &str) {
     let err = match dlsm::Simulation::new(&common::spec(spec), &dlsm::Limits::default(), 1) {
         Ok(_) => panic!("the spec should be refused at {field}"),

@@ -19,8 +19,8 @@
 //! steps are S(D₀)⁻¹ times the zone's residual, with the factor made when the zone was drawn
 //! (`zone_solve`: the initial-stiffness method, Anderson-mixed), and of the outside it updates
 //! only the few rows next to the zone that the zone's bonds read (a back-substitution stopped
-//! early; the two sides on two threads where there are two). The whole outside is brought up to date, and every
-//! bond checked, once the zone has settled: a bond outside that would change widens the zone,
+//! early; the two sides on two threads where there are two). The whole outside is brought up
+//! to date, and every bond checked, once the zone has settled: a bond outside that would change widens the zone,
 //! and a residual outside (the second-order normal term, which the linear elimination leaves
 //! out) is removed by one block solve. Growing the zone needs no new factor: the leading rows
 //! of a Cholesky factor do not depend on the rows after them.
@@ -56,11 +56,9 @@ pub(super) struct Zone {
     a1: usize,
     /// Per bond: its set, with two bond lengths to spare, lies in the zone (it may change).
     pub(super) inside: Vec<bool>,
-    /// −B_L B_Lᵀ − B_R B_Rᵀ in the profile of S.
-    base: Skyline,
-    /// S(D) at the damage when the zone was drawn, factored (once).
+    /// The factor of S(D₀) = K_ZZ(D₀) − B_L B_Lᵀ − B_R B_Rᵀ at the damage D₀ when the zone was
+    /// drawn.
     sky: Skyline,
-    factored: bool,
     /// Per dof: the outside free dofs' displacement per unit load parameter at a fixed zone.
     phi: Vec<f64>,
     /// Displacements when the outside was last brought up to date (per dof), and the zone's
@@ -75,12 +73,6 @@ pub(super) struct Zone {
     /// Zone rows with a border on the left / right outside.
     l_rows: Vec<u32>,
     r_rows: Vec<u32>,
-}
-
-impl Zone {
-    fn len(&self) -> usize {
-        self.a1 - self.a0
-    }
 }
 
 impl StaticSolver {
@@ -199,7 +191,7 @@ impl StaticSolver {
                 f
             })
             .collect();
-        let mut base = Skyline::new(first.clone());
+        let mut sky = Skyline::new(first.clone());
         for (z, &fz) in first.iter().enumerate() {
             for z2 in fz..=z {
                 let mut v = 0.0;
@@ -216,11 +208,10 @@ impl StaticSolver {
                     v -= lane_dot(&br[k0 - fr..], &bc[k0 - fc..]);
                 }
                 if v != 0.0 {
-                    base.add(z, z2, v);
+                    sky.add(z, z2, v);
                 }
             }
         }
-        let sky = Skyline::new(first);
         let l_rows: Vec<u32> = (0..nz).filter(|&z| has_l(z)).map(|z| z as u32).collect();
         let r_rows: Vec<u32> = (0..nz).filter(|&z| has_r(z)).map(|z| z as u32).collect();
         // The outside's response to the boundary at a fixed zone: K_OO φ = −K_OB v.
@@ -260,15 +251,17 @@ impl StaticSolver {
         }
         self.zone_bonds = bonds;
         self.stats.zone_dofs = nz as u64;
+        self.add_zone_stiffness(&mut sky, a0);
+        let res = sky.factor();
+        self.stats.factorizations += 1;
+        res.map_err(|z| self.singular(a0 + z))?;
         self.zone = Some(Box::new(Zone {
             x_lo,
             x_hi,
             a0,
             a1,
             inside,
-            base,
             sky,
-            factored: false,
             phi,
             u_out: self.u.clone(),
             sigma: vec![0.0; nz],
@@ -329,15 +322,12 @@ impl StaticSolver {
         Ok(rev)
     }
 
-    /// S(D) from the base and the zone's bonds at the current damage, factored.
-    fn zone_refactor(&mut self, zone: &mut Zone) -> Result<(), String> {
-        let a0 = zone.a0;
-        let nz = zone.len();
-        zone.sky.set_values(zone.base.values());
+    /// Adds K_ZZ(D) at the current damage (the zone's bonds, and the grounding) to `sky`.
+    fn add_zone_stiffness(&self, sky: &mut Skyline, a0: usize) {
+        let nz = sky.dim();
         let mut dofs = Vec::with_capacity(28);
         let mut gcol = Vec::with_capacity(28);
         for &b in &self.zone_bonds {
-            let sky = &mut zone.sky;
             self.bond_stiffness(b as usize, &mut dofs, &mut gcol, |r, c, v| {
                 if c >= a0 && r < a0 + nz {
                     sky.add(r - a0, c - a0, v);
@@ -345,12 +335,8 @@ impl StaticSolver {
             });
         }
         for z in 0..nz {
-            zone.sky.add(z, z, self.ground);
+            sky.add(z, z, self.ground);
         }
-        let res = zone.sky.factor();
-        zone.factored = true;
-        self.stats.factorizations += 1;
-        res.map_err(|z| self.singular(a0 + z))
     }
 
     /// The damage iteration's step over the zone: S(D₀)⁻¹ rhs with the factor of the zone's
@@ -359,20 +345,11 @@ impl StaticSolver {
     /// response to the step, not by the step's accuracy: on the D = 2 mm beam the stale factor
     /// took 6 435 iterations where CG on S(D) to 1e-2 (refactored after 4 CG iterations) took
     /// 5 649 with 12 303 CG iterations and 16 factors, and refactoring after every cut-back took
-    /// more (6 702 against 5 797); each step is one pair of triangular solves.
-    fn zone_solve(&mut self, rhs: &[f64]) -> Result<Vec<f64>, String> {
-        let mut zone = self.zone.take().expect("zone");
-        let res = if zone.factored {
-            Ok(())
-        } else {
-            self.zone_refactor(&mut zone)
-        };
+    /// more; each step is one pair of triangular solves (docs/performance.md).
+    fn zone_solve(&self, rhs: &[f64]) -> Vec<f64> {
         let mut x = rhs.to_vec();
-        if res.is_ok() {
-            zone.sky.solve(&mut x);
-        }
-        self.zone = Some(zone);
-        res.map(|()| x)
+        self.zone.as_ref().expect("zone").sky.solve(&mut x);
+        x
     }
 
     /// The outside's displacements from the zone's change since the last update: the rows the
@@ -434,7 +411,7 @@ impl StaticSolver {
 
     /// K δ = rhs over every free dof by block elimination: the outside's factors (exact), the
     /// zone's Schur complement by its factor (as in [`Self::zone_solve`]).
-    fn block_solve(&mut self, rhs: &[f64]) -> Result<Vec<f64>, String> {
+    fn block_solve(&self, rhs: &[f64]) -> Vec<f64> {
         let nf = self.free_dofs.len();
         let (a0, a1) = {
             let z = self.zone.as_ref().expect("zone");
@@ -462,9 +439,8 @@ impl StaticSolver {
                 rhs[fi] - lane_dot(br, &yl[fr..a0]) - lane_dot(bc, &yr[fc..r_end])
             })
             .collect();
-        let xz = self.zone_solve(&t)?;
+        let xz = self.zone_solve(&t);
         let zone = self.zone.as_ref().expect("zone");
-        let (fwd, rev) = (&self.sky, self.rev.as_ref().expect("zone"));
         let (mut yl, mut yr) = (yl, yr);
         both(
             &self.side_worker,
@@ -481,7 +457,7 @@ impl StaticSolver {
         let mut out = yl;
         out.extend_from_slice(&xz);
         out.extend(yr.iter().rev());
-        Ok(out)
+        out
     }
 
     /// Widens the zone over the bonds that changed outside it (the outside brought up to date
@@ -610,7 +586,7 @@ impl StaticSolver {
                         .map(|&d| -self.grad[d as usize])
                         .collect();
                     self.stats.outside_solves += 1;
-                    let step = self.block_solve(&rhs)?;
+                    let step = self.block_solve(&rhs);
                     for (fi, &d) in self.free_dofs.iter().enumerate() {
                         self.u[d as usize] += step[fi];
                     }
@@ -657,7 +633,7 @@ impl StaticSolver {
             let rhs: Vec<f64> = (a0..a1)
                 .map(|fi| -self.grad[self.free_dofs[fi] as usize])
                 .collect();
-            let step = self.zone_solve(&rhs)?;
+            let step = self.zone_solve(&rhs);
             let x: Vec<f64> = (a0..a1)
                 .map(|fi| self.u[self.free_dofs[fi] as usize])
                 .collect();
