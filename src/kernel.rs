@@ -1320,11 +1320,7 @@ impl Stepper {
     pub fn new(model: &Model, threads: usize) -> Stepper {
         let lat = &model.lattice;
         #[cfg(feature = "parallel")]
-        let threads = if threads == 0 {
-            std::thread::available_parallelism().map_or(1, |n| n.get())
-        } else {
-            threads
-        };
+        let threads = crate::workers::resolve_threads(threads);
         #[cfg(not(feature = "parallel"))]
         let threads = {
             let _ = threads;

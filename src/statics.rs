@@ -423,11 +423,7 @@ impl StaticSolver {
     pub fn with_threads(self, threads: usize) -> StaticSolver {
         #[cfg(feature = "parallel")]
         {
-            let threads = if threads == 0 {
-                std::thread::available_parallelism().map_or(1, |n| n.get())
-            } else {
-                threads
-            };
+            let threads = crate::workers::resolve_threads(threads);
             let mut s = self;
             // Without a thread (none could be started) both sides run on the calling thread.
             s.side_worker = if threads > 1 && s.stats.profile_entries >= SIDE_THREAD_ENTRIES {

@@ -26,6 +26,15 @@ struct Slot {
     stop: AtomicBool,
 }
 
+/// A requested thread count: 0 means every core.
+pub fn resolve_threads(threads: usize) -> usize {
+    if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    }
+}
+
 pub struct Workers {
     slots: Vec<Arc<Slot>>,
     threads: Vec<JoinHandle<()>>,

@@ -81,13 +81,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     let bytes_per_bond = (sb + mb) as f64 / bonds as f64;
     let bytes_per_particle = (ss + ms + stepper.bytes()) as f64 / particles as f64;
     let rate = bonds as f64 * a.steps as f64 / secs;
-    let threads = if a.threads == 0 {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    } else {
-        a.threads
-    };
+    let threads = dlsm::workers::resolve_threads(a.threads);
     let out = serde_json::json!({
         "bond_steps_per_s": rate, "bonds": bonds, "particles": particles, "sites": sites,
         "threads": threads, "chunks": stepper.chunks(), "simd": stepper.simd().name(), "steps": a.steps, "seconds": secs,

@@ -238,15 +238,6 @@ impl Skyline {
         mul_sym_wide(self, x, y)
     }
 
-    /// The stored values, for a matrix of the same profile to start from.
-    pub fn values(&self) -> &[f64] {
-        &self.val
-    }
-
-    pub fn set_values(&mut self, v: &[f64]) {
-        self.val.copy_from_slice(v);
-    }
-
     /// x = (L Lᵀ)⁻¹ b in place, with the factor from [`Skyline::factor`].
     pub fn solve(&self, b: &mut [f64]) {
         let n = self.dim();

@@ -20,10 +20,10 @@
 //! (`zone_solve`: the initial-stiffness method, Anderson-mixed), and of the outside it updates
 //! only the few rows next to the zone that the zone's bonds read (a back-substitution stopped
 //! early; the two sides on two threads where there are two). The whole outside is brought up
-//! to date, and every bond checked, once the zone has settled: a bond outside that would change widens the zone,
-//! and a residual outside (the second-order normal term, which the linear elimination leaves
-//! out) is removed by one block solve. Growing the zone needs no new factor: the leading rows
-//! of a Cholesky factor do not depend on the rows after them.
+//! to date, and every bond checked, once the zone has settled: a bond outside that would
+//! change widens the zone, and a residual outside (the second-order normal term, which the
+//! linear elimination leaves out) is removed by one block solve. Growing the zone needs no new
+//! factor: the leading rows of a Cholesky factor do not depend on the rows after them.
 //!
 //! Where the zone would hold most of the specimen (a uniformly loaded block), there is none and
 //! the solver iterates every dof with one factor, as before.
@@ -346,10 +346,9 @@ impl StaticSolver {
     /// took 6 435 iterations where CG on S(D) to 1e-2 (refactored after 4 CG iterations) took
     /// 5 649 with 12 303 CG iterations and 16 factors, and refactoring after every cut-back took
     /// more; each step is one pair of triangular solves (docs/performance.md).
-    fn zone_solve(&self, rhs: &[f64]) -> Vec<f64> {
-        let mut x = rhs.to_vec();
-        self.zone.as_ref().expect("zone").sky.solve(&mut x);
-        x
+    fn zone_solve(&self, mut rhs: Vec<f64>) -> Vec<f64> {
+        self.zone.as_ref().expect("zone").sky.solve(&mut rhs);
+        rhs
     }
 
     /// The outside's displacements from the zone's change since the last update: the rows the
@@ -439,7 +438,7 @@ impl StaticSolver {
                 rhs[fi] - lane_dot(br, &yl[fr..a0]) - lane_dot(bc, &yr[fc..r_end])
             })
             .collect();
-        let xz = self.zone_solve(&t);
+        let xz = self.zone_solve(t);
         let zone = self.zone.as_ref().expect("zone");
         let (mut yl, mut yr) = (yl, yr);
         both(
@@ -633,7 +632,7 @@ impl StaticSolver {
             let rhs: Vec<f64> = (a0..a1)
                 .map(|fi| -self.grad[self.free_dofs[fi] as usize])
                 .collect();
-            let step = self.zone_solve(&rhs);
+            let step = self.zone_solve(rhs);
             let x: Vec<f64> = (a0..a1)
                 .map(|fi| self.u[self.free_dofs[fi] as usize])
                 .collect();
