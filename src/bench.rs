@@ -4,7 +4,7 @@
 use crate::kernel::{StepParams, StepReport, Stepper};
 use crate::model::State;
 use crate::scenario::{build, Built};
-use crate::spec::{Limits, ShearForce, Spec};
+use crate::spec::{BondKinematics, Limits, ShearForce, Spec};
 
 /// A square quasi-brittle C40 block (D = 1 mm) with Weibull bonds (m = 6) of about `bonds`
 /// bonds, in a strained, moving state: a homogeneous stretch, a shear ripple and a velocity field.
@@ -19,16 +19,24 @@ pub struct BenchCase {
 impl BenchCase {
     pub fn new(bonds: usize, threads: usize) -> Result<BenchCase, String> {
         let fade = crate::spec::SolverSpec::default().cluster_fade_width;
-        Self::with_solver(bonds, threads, ShearForce::default(), fade)
+        Self::with_solver(
+            bonds,
+            threads,
+            ShearForce::default(),
+            BondKinematics::default(),
+            fade,
+        )
     }
 
     /// As [`BenchCase::new`] with the given shear-spring force (the published one is one fused
-    /// sweep per step, the variational one two) and cluster fade width (a fading member costs a
+    /// sweep per step, the variational one two), bond kinematics (linear ones are the paper's
+    /// Eq. 13 and skip the second-order terms) and cluster fade width (a fading member costs a
     /// cluster fit per step at both its ends).
     pub fn with_solver(
         bonds: usize,
         threads: usize,
         shear_force: ShearForce,
+        bond_kinematics: BondKinematics,
         cluster_fade_width: f64,
     ) -> Result<BenchCase, String> {
         let d_mm = 1.0;
@@ -40,7 +48,7 @@ impl BenchCase {
             "particle_size_mm": d_mm,
             "heterogeneity": {"weibull_m": 6.0},
             "loading": {"control": "constant", "ramp_steps": 1},
-            "solver": {"shear_force": shear_force, "cluster_fade_width": cluster_fade_width},
+            "solver": {"shear_force": shear_force, "bond_kinematics": bond_kinematics, "cluster_fade_width": cluster_fade_width},
         }))
         .map_err(|e| e.to_string())?;
         spec.validate(&Limits {

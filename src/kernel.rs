@@ -163,6 +163,22 @@ fn deformation(
     (un, us, us2, dir)
 }
 
+/// `deformation` with linear kinematics (`rot` = 0) without the terms that are zero then: the
+/// same bits for any finite Δu. With rot = 0, `normal_part` adds 0 · (Δu·t)² = +0 to Δu·n (kept
+/// here as `+ 0.0`, which turns a −0 into +0 just as it does), and its direction n − q t with q = 0
+/// · (Δu·t) is n itself (no direction has a zero x component, and E's zero y component is +0).
+#[inline(always)]
+fn deformation_linear(
+    n: [f64; 2],
+    du: [f64; 2],
+    eb: [f64; 3],
+    len: f64,
+) -> (f64, [f64; 2], f64, [f64; 2]) {
+    let un = (du[0] * n[0] + du[1] * n[1]) + 0.0;
+    let (us, us2) = shear_part(n, eb, len);
+    (un, us, us2, n)
+}
+
 /// The bond's damage after this step's deformation (never below the stored one).
 #[inline(always)]
 pub(crate) fn grown_damage(
@@ -449,19 +465,30 @@ fn for_runs(keys: &[u8], mut f: impl FnMut(usize, usize, u8)) {
     }
 }
 
-/// A sum in four interleaved lanes, then combined pairwise: a fixed order (so the same on every
-/// target and thread count) that vectorises, unlike a strict left-to-right `+=`.
+/// A sum in sixteen interleaved lanes, then combined pairwise: a fixed order (so the same on
+/// every target and thread count) that vectorises, unlike a strict left-to-right `+=`. Sixteen
+/// lanes, not four: each lane is a chain of dependent adds, and with four of them a row's sum
+/// waited on the add latency (one cycle per value, five sums per particle); sixteen lanes are
+/// four independent chains even in AVX-512's eight-wide registers.
 #[inline(always)]
 pub fn lane_sum(v: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let chunks = v.chunks_exact(4);
+    const LANES: usize = 16;
+    let mut acc = [0.0f64; LANES];
+    let chunks = v.chunks_exact(LANES);
     let rest = chunks.remainder();
     for c in chunks {
-        for l in 0..4 {
+        for l in 0..LANES {
             acc[l] += c[l];
         }
     }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    let mut width = LANES;
+    while width > 1 {
+        width /= 2;
+        for l in 0..width {
+            acc[l] += acc[l + width];
+        }
+    }
+    let mut s = acc[0];
     for x in rest {
         s += x;
     }
@@ -656,10 +683,11 @@ mod wide {
                 energy: &mut [f64],
                 flag: &mut [u64],
             ) -> u64 {
-                if shear {
-                    bond_pass::<true>(c, r, dk, fx, fy, energy, flag)
-                } else {
-                    bond_pass::<false>(c, r, dk, fx, fy, energy, flag)
+                match (shear, c.rot != 0.0) {
+                    (true, true) => bond_pass::<true, true>(c, r, dk, fx, fy, energy, flag),
+                    (true, false) => bond_pass::<true, false>(c, r, dk, fx, fy, energy, flag),
+                    (false, true) => bond_pass::<false, true>(c, r, dk, fx, fy, energy, flag),
+                    (false, false) => bond_pass::<false, false>(c, r, dk, fx, fy, energy, flag),
                 }
             }
 
@@ -697,6 +725,12 @@ mod wide {
                 fy: &mut [f64],
             ) {
                 super::super::variational::force_pass(c, n, wi, wj, us, ut, dk, ti, tj, fx, fy)
+            }
+
+            /// `lane_sum` in this build's lanes (the same bits in every build).
+            $(#[$attr])*
+            pub fn lane_sum_wide(v: &[f64]) -> f64 {
+                lane_sum(v)
             }
 
             $(#[$attr])*
@@ -792,7 +826,7 @@ mod wide {
 /// caller redoes those with `bond_response`. The arithmetic is `bond_response`'s, term for term,
 /// so a bond gets the same bits on either path.
 #[inline(always)]
-fn bond_pass<const SHEAR: bool>(
+fn bond_pass<const SHEAR: bool, const ROT: bool>(
     c: &KClass,
     r: &BondRun,
     dk: &[f32],
@@ -807,8 +841,11 @@ fn bond_pass<const SHEAR: bool>(
     let (kn, ks, rot) = (c.kn, c.ks, c.rot);
     let mut growing = 0u64;
     for i in 0..m {
-        let (un, [usx, usy], us2, [n0, n1]) =
-            deformation(r.n, r.du(i), r.bond_strain(i), r.len, rot);
+        let (un, [usx, usy], us2, [n0, n1]) = if ROT {
+            deformation(r.n, r.du(i), r.bond_strain(i), r.len, rot)
+        } else {
+            deformation_linear(r.n, r.du(i), r.bond_strain(i), r.len)
+        };
         let d_old = dk[i];
         // A 64-bit flag per bond: a lane of the comparison's own width, so storing it is cheap.
         let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, d_old, un, us2) as u64;
@@ -998,7 +1035,7 @@ fn bond_row(
                 energy[i] = 0.5 * (1.0 - d_new as f64) * e;
                 dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
             });
-            se += lane_sum(&energy[s0..s1]);
+            se += wide!(sh.simd, lane_sum_wide(&energy[s0..s1]));
         }
     }
     if let Some((sums, ev)) = own {
@@ -1095,8 +1132,8 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
         kin[i] = 0.5 * mass * (vx * vx + vy * vy);
     }
     for (s0, s1) in sh.spans.of(j) {
-        sums.kinetic += lane_sum(&kin[s0..s1]);
-        sums.damping += lane_sum(&damp[s0..s1]);
+        sums.kinetic += wide!(sh.simd, lane_sum_wide(&kin[s0..s1]));
+        sums.damping += wide!(sh.simd, lane_sum_wide(&damp[s0..s1]));
     }
 }
 

@@ -29,6 +29,11 @@ pub struct BenchArgs {
     /// paper's, one fused sweep).
     #[arg(long, default_value = "variational", value_parser = ["variational", "published"])]
     shear_force: String,
+    /// Bond kinematics: second-order (the default) or linear (the paper's Eq. 13). With
+    /// `--shear-force published --bond-kinematics linear --cluster-fade-width 0` the step is
+    /// exactly the model of MODEL.md.
+    #[arg(long, default_value = "second-order", value_parser = ["second-order", "linear"])]
+    bond_kinematics: String,
     /// Width of the damage band over which a bond fades out of its ends' clusters (0 = a sharp
     /// exit).
     #[arg(long, default_value_t = dlsm::spec::SolverSpec::default().cluster_fade_width)]
@@ -60,8 +65,18 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         "published" => dlsm::spec::ShearForce::Published,
         _ => dlsm::spec::ShearForce::Variational,
     };
-    let mut case = BenchCase::with_solver(a.bonds, a.threads, shear_force, a.cluster_fade_width)
-        .map_err(|e| anyhow::anyhow!(e))?;
+    let bond_kinematics = match a.bond_kinematics.as_str() {
+        "linear" => dlsm::spec::BondKinematics::Linear,
+        _ => dlsm::spec::BondKinematics::SecondOrder,
+    };
+    let mut case = BenchCase::with_solver(
+        a.bonds,
+        a.threads,
+        shear_force,
+        bond_kinematics,
+        a.cluster_fade_width,
+    )
+    .map_err(|e| anyhow::anyhow!(e))?;
     case.stepper.set_simd(match a.simd.as_deref() {
         Some("portable") => Simd::Portable,
         Some("avx2") => Simd::Avx2,
@@ -88,6 +103,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         "bytes_per_bond": bytes_per_bond, "bytes_per_particle": bytes_per_particle,
         "bonds_broken_last_step": rep.events.iter().filter(|e| e.broke).count(),
         "fading_sites": st.custom.len(),
+        "shear_force": a.shear_force, "bond_kinematics": a.bond_kinematics,
+        "cluster_fade_width": a.cluster_fade_width,
     });
     if a.json {
         println!("{out}");
@@ -97,6 +114,10 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         println!("particles          {particles}");
         println!("threads            {threads} ({} chunks)", stepper.chunks());
         println!("simd               {}", stepper.simd().name());
+        println!(
+            "model              {} shear force, {} kinematics, cluster fade width {}",
+            a.shear_force, a.bond_kinematics, a.cluster_fade_width
+        );
         println!("bytes_per_bond     {bytes_per_bond:.1}");
         println!("bytes_per_particle {bytes_per_particle:.1}");
         println!("seconds            {secs:.3} for {} steps", a.steps);

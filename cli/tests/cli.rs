@@ -157,3 +157,54 @@ fn run_refuses_a_bad_spec_naming_the_field() {
     assert!(err.contains("scenario.notch_depth_mm"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bench_reports_the_model_it_timed_and_the_memory_per_bond() {
+    let out = dlsm()
+        .args([
+            "bench",
+            "--bonds",
+            "12000",
+            "--steps",
+            "8",
+            "--shear-force",
+            "published",
+            "--bond-kinematics",
+            "linear",
+            "--cluster-fade-width",
+            "0",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["shear_force"], "published", "{j}");
+    assert_eq!(j["bond_kinematics"], "linear", "{j}");
+    assert_eq!(j["cluster_fade_width"], 0.0, "{j}");
+    assert_eq!(j["steps"], 8, "{j}");
+    let bonds = j["bonds"].as_f64().unwrap();
+    assert!((bonds - 12_000.0).abs() < 0.2 * 12_000.0, "{j}");
+    assert!(j["bond_steps_per_s"].as_f64().unwrap() > 0.0, "{j}");
+    // The "Speed" issue's memory budget.
+    assert!(j["bytes_per_bond"].as_f64().unwrap() <= 32.0, "{j}");
+    assert!(j["bytes_per_particle"].as_f64().unwrap() <= 80.0, "{j}");
+}
+
+#[test]
+fn bench_refuses_an_unknown_bond_kinematics_naming_the_choices() {
+    let out = dlsm()
+        .args(["bench", "--bonds", "1000", "--bond-kinematics", "cubic"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--bond-kinematics") && err.contains("second-order") && err.contains("linear"),
+        "{err}"
+    );
+}

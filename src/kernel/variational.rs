@@ -296,7 +296,7 @@ fn shear_row(
                 energy[i] = 0.5 * (1.0 - d_new as f64) * e;
                 dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
             });
-            se += lane_sum(&energy[s0..s1]);
+            se += wide!(sh.simd, lane_sum_wide(&energy[s0..s1]));
         }
     }
     if let Some((sums, ev)) = own {
