@@ -164,9 +164,10 @@ fn deformation(
 }
 
 /// `deformation` with linear kinematics (`rot` = 0) without the terms that are zero then: the
-/// same bits for any finite Δu. With rot = 0, `normal_part` adds 0 · (Δu·t)² = +0 to Δu·n (kept
-/// here as `+ 0.0`, which turns a −0 into +0 just as it does), and its direction n − q t with q = 0
-/// · (Δu·t) is n itself (no direction has a zero x component, and E's zero y component is +0).
+/// same bits wherever (Δu·t)² is finite. With rot = 0, `normal_part` adds 0 · (Δu·t)² = +0 to
+/// Δu·n (kept here as `+ 0.0`, which turns a −0 into +0 just as it does), and its direction
+/// n − q t with q = 0 · (Δu·t) is n itself: each component of q t is ±0, which leaves a nonzero
+/// component as it is and E's +0 y component +0.
 #[inline(always)]
 fn deformation_linear(
     n: [f64; 2],
@@ -469,7 +470,8 @@ fn for_runs(keys: &[u8], mut f: impl FnMut(usize, usize, u8)) {
 /// every target and thread count) that vectorises, unlike a strict left-to-right `+=`. Sixteen
 /// lanes, not four: each lane is a chain of dependent adds, and with four of them a row's sum
 /// waited on the add latency (one cycle per value, five sums per particle); sixteen lanes are
-/// four independent chains even in AVX-512's eight-wide registers.
+/// two independent chains in AVX-512's eight-wide registers, four in AVX2's, eight in SSE2's and
+/// WASM's.
 #[inline(always)]
 pub fn lane_sum(v: &[f64]) -> f64 {
     const LANES: usize = 16;
