@@ -5,28 +5,30 @@ fn dlsm() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dlsm"))
 }
 
-fn params(grade: &str) -> serde_json::Value {
-    let out = dlsm()
-        .args([
-            "params",
-            "--grade",
-            grade,
-            "--particle-size-mm",
-            "50",
-            "--theta",
-            "1.5",
-            "--xi",
-            "0.5",
-            "--json",
-        ])
-        .output()
-        .unwrap();
+/// The JSON a successful `dlsm` command prints.
+fn json_of(args: &[&str]) -> serde_json::Value {
+    let out = dlsm().args(args).output().unwrap();
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn params(grade: &str) -> serde_json::Value {
+    json_of(&[
+        "params",
+        "--grade",
+        grade,
+        "--particle-size-mm",
+        "50",
+        "--theta",
+        "1.5",
+        "--xi",
+        "0.5",
+        "--json",
+    ])
 }
 
 #[test]
@@ -160,29 +162,20 @@ fn run_refuses_a_bad_spec_naming_the_field() {
 
 #[test]
 fn bench_reports_the_model_it_timed_and_the_memory_per_bond() {
-    let out = dlsm()
-        .args([
-            "bench",
-            "--bonds",
-            "12000",
-            "--steps",
-            "8",
-            "--shear-force",
-            "published",
-            "--bond-kinematics",
-            "linear",
-            "--cluster-fade-width",
-            "0",
-            "--json",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let j = json_of(&[
+        "bench",
+        "--bonds",
+        "12000",
+        "--steps",
+        "8",
+        "--shear-force",
+        "published",
+        "--bond-kinematics",
+        "linear",
+        "--cluster-fade-width",
+        "0",
+        "--json",
+    ]);
     assert_eq!(j["shear_force"], "published", "{j}");
     assert_eq!(j["bond_kinematics"], "linear", "{j}");
     assert_eq!(j["cluster_fade_width"], 0.0, "{j}");
