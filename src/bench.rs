@@ -72,6 +72,7 @@ impl BenchCase {
             dt: 0.5 * crate::sim::critical_time_step(&built),
             rate: 1.0,
             alpha: 0.6,
+            state_energies: true,
         };
         Ok(BenchCase {
             built,
@@ -82,11 +83,18 @@ impl BenchCase {
         })
     }
 
+    /// `steps` steps as a run takes them: the state energies summed on every
+    /// [`CHECK_EVERY`](crate::sim::CHECK_EVERY)-th step only, the rest of the step in full.
     pub fn run(&mut self, steps: u64) {
         let model = &self.built.model;
         for _ in 0..steps {
+            let next = self.state.step + 1;
+            let params = StepParams {
+                state_energies: next.is_multiple_of(crate::sim::CHECK_EVERY),
+                ..self.params
+            };
             self.stepper
-                .step(model, &mut self.state, self.params, &mut self.report);
+                .step(model, &mut self.state, params, &mut self.report);
         }
     }
 

@@ -36,8 +36,10 @@ macro_rules! wide {
 }
 
 // After `wide!`, which it uses.
+mod runs;
 mod spans;
 mod variational;
+use runs::{KeyRuns, Keys, Run};
 pub use spans::RowSpans;
 use variational::{run_chunk_variational, VarRows};
 
@@ -357,12 +359,21 @@ pub struct StepParams {
     pub rate: f64,
     /// Local damping coefficient α.
     pub alpha: f64,
+    /// Sum the state energies (strain and kinetic) of this step. They are readings of the state,
+    /// not of its history, so a run takes them only on the steps it checks or records (one in
+    /// `sim::CHECK_EVERY`): the rest skip a product and a store per bond and per particle. The
+    /// energy fluxes (external work, damping, damage) are integrals over the steps and are summed
+    /// on every step; nothing the state evolves by changes.
+    pub state_energies: bool,
 }
 
 /// Everything a step produces besides the new state.
 #[derive(Clone, Debug, Default)]
 pub struct StepReport {
+    /// `strain` and `kinetic` are this step's only if `state_energies` is set (else 0).
     pub sums: RowSums,
+    /// Whether this step summed the state energies (`StepParams::state_energies`).
+    pub state_energies: bool,
     /// Internal (bond) force on each boundary-condition particle, per bc slot.
     pub bc_force: Vec<[f64; 2]>,
     pub events: Vec<BondEvent>,
@@ -427,6 +438,8 @@ struct Shared<'a> {
     simd: Simd,
     /// The windows of each row that hold particles (`spans.rs`).
     spans: &'a RowSpans,
+    /// The runs of one bond class or site material inside those windows (`runs.rs`).
+    runs: &'a KeyRuns,
 }
 
 /// The rows [r0, r1) a chunk owns, as mutable slices of the state.
@@ -445,7 +458,8 @@ struct ChunkMut<'a> {
 }
 
 /// Calls `f(start, end, key)` for each run of equal keys: within a run the material or bond class
-/// is one set of constants in locals, which is what lets the loops below vectorise.
+/// is one set of constants in locals, which is what lets the loops below vectorise (the stepper
+/// finds the runs once, `runs.rs`).
 #[inline(always)]
 fn for_runs(keys: &[u8], mut f: impl FnMut(usize, usize, u8)) {
     let n = keys.len();
@@ -525,6 +539,30 @@ fn cluster_strain(
     [gxx, gyy, 0.5 * (gxy + gyx)]
 }
 
+/// The cluster strain of a particle with all six neighbours at full weight. They lie in opposite
+/// pairs (k, k + 3) about it, and the least-squares weights of such a cluster are opposite too
+/// (w_k = n_k / 3d: M = Σ n nᵀ = 3 I, the centroid is the particle), so Σ_k w_k ⊗ (u_k − u_0) =
+/// Σ_{k<3} w_k ⊗ (u_k − u_{k+3}): the particle's own displacement drops out and half the
+/// products go. This is the model's strain of a full cluster, in the reference step too.
+#[inline(always)]
+pub(crate) fn full_cluster_strain(
+    wm: &[[f64; 2]; 6],
+    nbx: &[&[f64]; 6],
+    nby: &[&[f64]; 6],
+    i: usize,
+) -> [f64; 3] {
+    let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
+    for k in 0..3 {
+        let dx = nbx[k][i] - nbx[k + 3][i];
+        let dy = nby[k][i] - nby[k + 3][i];
+        gxx += wm[k][0] * dx;
+        gxy += wm[k][1] * dx;
+        gyx += wm[k][0] * dy;
+        gyy += wm[k][1] * dy;
+    }
+    [gxx, gyy, 0.5 * (gxy + gyx)]
+}
+
 /// Cluster strain (εxx, εyy, εxy) of every site of row j into `out` (layout [comp][i]).
 #[inline(always)]
 fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
@@ -568,8 +606,6 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
                 full,
                 &nbx_ab,
                 &nby_ab,
-                &ux0[a..b],
-                &uy0[a..b],
                 &mut exx[a..b],
                 &mut eyy[a..b],
                 &mut exy[a..b]
@@ -677,6 +713,7 @@ mod wide {
             #[allow(clippy::too_many_arguments)]
             pub fn bond_pass_wide(
                 shear: bool,
+                energies: bool,
                 c: &KClass,
                 r: &BondRun,
                 dk: &[f32],
@@ -685,11 +722,20 @@ mod wide {
                 energy: &mut [f64],
                 flag: &mut [u64],
             ) -> u64 {
+                macro_rules! pass {
+                    ($s:literal, $r:literal) => {
+                        if energies {
+                            bond_pass::<$s, $r, true>(c, r, dk, fx, fy, energy, flag)
+                        } else {
+                            bond_pass::<$s, $r, false>(c, r, dk, fx, fy, energy, flag)
+                        }
+                    };
+                }
                 match (shear, c.rot != 0.0) {
-                    (true, true) => bond_pass::<true, true>(c, r, dk, fx, fy, energy, flag),
-                    (true, false) => bond_pass::<true, false>(c, r, dk, fx, fy, energy, flag),
-                    (false, true) => bond_pass::<false, true>(c, r, dk, fx, fy, energy, flag),
-                    (false, false) => bond_pass::<false, false>(c, r, dk, fx, fy, energy, flag),
+                    (true, true) => pass!(true, true),
+                    (true, false) => pass!(true, false),
+                    (false, true) => pass!(false, true),
+                    (false, false) => pass!(false, false),
                 }
             }
 
@@ -697,6 +743,7 @@ mod wide {
             #[allow(clippy::too_many_arguments)]
             pub fn shear_pass_wide(
                 shear: bool,
+                energies: bool,
                 c: &KClass,
                 r: &BondRun,
                 dk: &[f32],
@@ -704,10 +751,12 @@ mod wide {
                 energy: &mut [f64],
                 flag: &mut [u64],
             ) -> u64 {
-                if shear {
-                    super::super::variational::shear_pass::<true>(c, r, dk, s, energy, flag)
-                } else {
-                    super::super::variational::shear_pass::<false>(c, r, dk, s, energy, flag)
+                use super::super::variational::shear_pass;
+                match (shear, energies) {
+                    (true, true) => shear_pass::<true, true>(c, r, dk, s, energy, flag),
+                    (true, false) => shear_pass::<true, false>(c, r, dk, s, energy, flag),
+                    (false, true) => shear_pass::<false, true>(c, r, dk, s, energy, flag),
+                    (false, false) => shear_pass::<false, false>(c, r, dk, s, energy, flag),
                 }
             }
 
@@ -747,18 +796,16 @@ mod wide {
                 w: &[[f64; 2]; 6],
                 nbx: &[&[f64]; 6],
                 nby: &[&[f64]; 6],
-                ux0: &[f64],
-                uy0: &[f64],
                 exx: &mut [f64],
                 eyy: &mut [f64],
                 exy: &mut [f64],
             ) {
                 let n = exx.len();
-                let (eyy, exy, ux0, uy0) = (&mut eyy[..n], &mut exy[..n], &ux0[..n], &uy0[..n]);
+                let (eyy, exy) = (&mut eyy[..n], &mut exy[..n]);
                 let nbx: [&[f64]; 6] = std::array::from_fn(|k| &nbx[k][..n]);
                 let nby: [&[f64]; 6] = std::array::from_fn(|k| &nby[k][..n]);
                 for i in 0..n {
-                    let e = cluster_strain(w, &nbx, &nby, ux0[i], uy0[i], i);
+                    let e = full_cluster_strain(w, &nbx, &nby, i);
                     exx[i] = e[0];
                     eyy[i] = e[1];
                     exy[i] = e[2];
@@ -766,9 +813,11 @@ mod wide {
             }
 
             /// Free particles of one material: force sum, local damping, new velocity and
-            /// position; kinetic energy and damping work per particle.
+            /// position; damping work and (with `energies`) kinetic energy per particle.
             $(#[$attr])*
-            pub fn integrate_free(
+            #[allow(clippy::too_many_arguments)]
+            pub fn integrate_free_wide(
+                energies: bool,
                 mass: f64,
                 p: &StepParams,
                 g: &Gather,
@@ -777,32 +826,10 @@ mod wide {
                 kin: &mut [f64],
                 damp: &mut [f64],
             ) {
-                let n = kin.len();
-                let [vxs, vys] = v;
-                let [ux2, uy2] = u2;
-                let (vxs, vys, ux2, uy2, damp) =
-                    (&mut vxs[..n], &mut vys[..n], &mut ux2[..n], &mut uy2[..n], &mut damp[..n]);
-                // Cut to one length here, so that the loop runs without bounds checks.
-                let g = Gather {
-                    f: std::array::from_fn(|k| &g.f[k][..n]),
-                    u: [&g.u[0][..n], &g.u[1][..n]],
-                };
-                let (ux, uy) = (g.u[0], g.u[1]);
-                let (dt, alpha) = (p.dt, p.alpha);
-                let dt_m = dt / mass;
-                for i in 0..n {
-                    let [fx, fy] = g.force(i);
-                    let (vxo, vyo) = (vxs[i], vys[i]);
-                    let dampx = alpha * fx.abs() * sgn(vxo);
-                    let vx = vxo + (fx - dampx) * dt_m;
-                    let dampy = alpha * fy.abs() * sgn(vyo);
-                    let vy = vyo + (fy - dampy) * dt_m;
-                    damp[i] = dampx * (0.5 * (vxo + vx)) * dt + dampy * (0.5 * (vyo + vy)) * dt;
-                    vxs[i] = vx;
-                    vys[i] = vy;
-                    ux2[i] = ux[i] + vx * dt;
-                    uy2[i] = uy[i] + vy * dt;
-                    kin[i] = 0.5 * mass * (vx * vx + vy * vy);
+                if energies {
+                    integrate_free::<true>(mass, p, g, v, u2, kin, damp)
+                } else {
+                    integrate_free::<false>(mass, p, g, v, u2, kin, damp)
                 }
             }
         };
@@ -823,12 +850,60 @@ mod wide {
     }
 }
 
+/// Free particles of one material: force sum, local damping, new velocity and position; kinetic
+/// energy (with `KIN`) and damping work per particle.
+#[inline(always)]
+fn integrate_free<const KIN: bool>(
+    mass: f64,
+    p: &StepParams,
+    g: &Gather,
+    v: [&mut [f64]; 2],
+    u2: [&mut [f64]; 2],
+    kin: &mut [f64],
+    damp: &mut [f64],
+) {
+    let n = kin.len();
+    let [vxs, vys] = v;
+    let [ux2, uy2] = u2;
+    let (vxs, vys, ux2, uy2, damp) = (
+        &mut vxs[..n],
+        &mut vys[..n],
+        &mut ux2[..n],
+        &mut uy2[..n],
+        &mut damp[..n],
+    );
+    // Cut to one length here, so that the loop runs without bounds checks.
+    let g = Gather {
+        f: std::array::from_fn(|k| &g.f[k][..n]),
+        u: [&g.u[0][..n], &g.u[1][..n]],
+    };
+    let (ux, uy) = (g.u[0], g.u[1]);
+    let (dt, alpha) = (p.dt, p.alpha);
+    let dt_m = dt / mass;
+    for i in 0..n {
+        let [fx, fy] = g.force(i);
+        let (vxo, vyo) = (vxs[i], vys[i]);
+        let dampx = alpha * fx.abs() * sgn(vxo);
+        let vx = vxo + (fx - dampx) * dt_m;
+        let dampy = alpha * fy.abs() * sgn(vyo);
+        let vy = vyo + (fy - dampy) * dt_m;
+        damp[i] = dampx * (0.5 * (vxo + vx)) * dt + dampy * (0.5 * (vyo + vy)) * dt;
+        vxs[i] = vx;
+        vys[i] = vy;
+        ux2[i] = ux[i] + vx * dt;
+        uy2[i] = uy[i] + vy * dt;
+        if KIN {
+            kin[i] = 0.5 * mass * (vx * vx + vy * vy);
+        }
+    }
+}
+
 /// The bonds of one class over a row window, branch-free, as if no damage grew: force with the
 /// stored damage and half the elastic energy. Returns how many bonds may grow (`may_grow`); the
 /// caller redoes those with `bond_response`. The arithmetic is `bond_response`'s, term for term,
 /// so a bond gets the same bits on either path.
 #[inline(always)]
-fn bond_pass<const SHEAR: bool, const ROT: bool>(
+fn bond_pass<const SHEAR: bool, const ROT: bool, const ENERGY: bool>(
     c: &KClass,
     r: &BondRun,
     dk: &[f32],
@@ -856,7 +931,9 @@ fn bond_pass<const SHEAR: bool, const ROT: bool>(
         let keep = 1.0 - d_old as f64;
         fx[i] = keep * (kn * un * n0 + ks * usx);
         fy[i] = keep * (kn * un * n1 + ks * usy);
-        energy[i] = 0.5 * keep * (kn * un * un + ks * us2);
+        if ENERGY {
+            energy[i] = 0.5 * keep * (kn * un * un + ks * us2);
+        }
     }
     growing
 }
@@ -983,6 +1060,7 @@ fn bond_row(
         return;
     }
     let fade = m.fade;
+    let energies = sh.p.state_energies;
     let mut se = 0.0;
     let mut dd = 0.0;
     let mut events = Vec::new();
@@ -1000,9 +1078,9 @@ fn bond_row(
         // they add no energy and raise no event.
         for (s0, s1) in sh.spans.of(j) {
             let mut growing = 0;
-            for_runs(&cls[s0..s1], |a, b, class| {
-                let (a, b) = (s0 + a, s0 + b);
-                let c = &sh.classes[class as usize];
+            for &Run { a, b, key } in sh.runs.within(j, Keys::Bonds(k), s0, s1) {
+                let (a, b) = (a as usize, b as usize);
+                let c = &sh.classes[key as usize];
                 let r = run.slice(a, b);
                 let (fx, fy, e, fl) = (
                     &mut fx_out[a..b],
@@ -1012,9 +1090,9 @@ fn bond_row(
                 );
                 growing += wide!(
                     sh.simd,
-                    bond_pass_wide(sh.shear_damage, c, &r, &dk[a..b], fx, fy, e, fl)
+                    bond_pass_wide(sh.shear_damage, energies, c, &r, &dk[a..b], fx, fy, e, fl)
                 );
-            });
+            }
             // The bonds at or past their peak (none in most rows): the full law, damage growth,
             // energy and events.
             for_flagged(&flag[s0..s1], growing, |i| {
@@ -1037,7 +1115,9 @@ fn bond_row(
                 energy[i] = 0.5 * (1.0 - d_new as f64) * e;
                 dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
             });
-            se += wide!(sh.simd, lane_sum_wide(&energy[s0..s1]));
+            if energies {
+                se += wide!(sh.simd, lane_sum_wide(&energy[s0..s1]));
+            }
         }
     }
     if let Some((sums, ev)) = own {
@@ -1095,12 +1175,12 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
     // Every particle of a run of one material as a free particle, branch-free; the few with a
     // boundary condition are redone below.
     for (s0, s1) in sh.spans.of(j) {
-        for_runs(&mat[s0..s1], |a, b, mt| {
-            let (a, b) = (s0 + a, s0 + b);
+        for &Run { a, b, key: mt } in sh.runs.within(j, Keys::Sites, s0, s1) {
+            let (a, b) = (a as usize, b as usize);
             if mt == ABSENT {
                 kin[a..b].fill(0.0);
                 damp[a..b].fill(0.0);
-                return;
+                continue;
             }
             let g = row.slice(a, b);
             let mass = m.mass[mt as usize];
@@ -1109,8 +1189,11 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
                 [&mut ux2[a..b], &mut uy2[a..b]],
             );
             let (k, d) = (&mut kin[a..b], &mut damp[a..b]);
-            wide!(sh.simd, integrate_free(mass, &p, &g, v, u2, k, d));
-        });
+            wide!(
+                sh.simd,
+                integrate_free_wide(p.state_energies, mass, &p, &g, v, u2, k, d)
+            );
+        }
     }
     for (slot, &[vxo, vyo]) in slots.zip(&tmp.bc_v) {
         let i = m.bc_sites[slot].0 as usize - r0;
@@ -1134,7 +1217,9 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
         kin[i] = 0.5 * mass * (vx * vx + vy * vy);
     }
     for (s0, s1) in sh.spans.of(j) {
-        sums.kinetic += wide!(sh.simd, lane_sum_wide(&kin[s0..s1]));
+        if p.state_energies {
+            sums.kinetic += wide!(sh.simd, lane_sum_wide(&kin[s0..s1]));
+        }
         sums.damping += wide!(sh.simd, lane_sum_wide(&damp[s0..s1]));
     }
 }
@@ -1312,6 +1397,7 @@ pub struct Stepper {
     /// `variational.rs` instead of `run_chunk`.
     variational: bool,
     spans: RowSpans,
+    runs: KeyRuns,
     #[cfg(feature = "parallel")]
     workers: Option<crate::workers::Workers>,
 }
@@ -1401,6 +1487,7 @@ impl Stepper {
                 .map(|_| Scratch::new(lat.nx, variational))
                 .collect(),
             variational,
+            runs: KeyRuns::new(model, &spans),
             spans,
             chunks: bounds,
             ux2: vec![0.0; lat.sites()],
@@ -1436,6 +1523,7 @@ impl Stepper {
     /// Bytes of scratch state this stepper holds besides the model and state.
     pub fn bytes(&self) -> usize {
         (self.ux2.len() + self.uy2.len()) * 8
+            + self.runs.bytes()
             + self
                 .scratch
                 .iter()
@@ -1487,6 +1575,7 @@ impl Stepper {
             row_slot: &self.row_slot,
             simd: self.simd,
             spans: &self.spans,
+            runs: &self.runs,
         };
         let bounds = &self.chunks;
         let slot_bounds: Vec<(usize, usize)> = bounds
@@ -1528,6 +1617,7 @@ impl Stepper {
             total.add(r);
         }
         report.sums = total;
+        report.state_energies = p.state_energies;
         report.events.clear();
         for sc in &self.scratch {
             report.events.extend_from_slice(&sc.events);

@@ -139,14 +139,28 @@ impl ReferenceSim {
             weights[i] = cluster_weights(&c, self.d);
             let w = &weights[i];
             let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
-            for k in 0..6 {
-                let uk = self.nb[i][k].map(|j| self.u[j]).unwrap_or([0.0, 0.0]);
-                let dx = uk[0] - self.u[i][0];
-                let dy = uk[1] - self.u[i][1];
-                gxx += w[k][0] * dx;
-                gxy += w[k][1] * dx;
-                gyx += w[k][0] * dy;
-                gyy += w[k][1] * dy;
+            let uk = |k: usize| self.nb[i][k].map(|j| self.u[j]).unwrap_or([0.0, 0.0]);
+            if c == [1.0; 6] {
+                // A full cluster: its members and weights come in opposite pairs, and the fit
+                // is Σ_{k<3} w_k ⊗ (u_k − u_{k+3}) (`kernel::full_cluster_strain`).
+                for k in 0..3 {
+                    let (a, b) = (uk(k), uk(k + 3));
+                    let dx = a[0] - b[0];
+                    let dy = a[1] - b[1];
+                    gxx += w[k][0] * dx;
+                    gxy += w[k][1] * dx;
+                    gyx += w[k][0] * dy;
+                    gyy += w[k][1] * dy;
+                }
+            } else {
+                for k in 0..6 {
+                    let dx = uk(k)[0] - self.u[i][0];
+                    let dy = uk(k)[1] - self.u[i][1];
+                    gxx += w[k][0] * dx;
+                    gxy += w[k][1] * dx;
+                    gyx += w[k][0] * dy;
+                    gyy += w[k][1] * dy;
+                }
             }
             eps[i] = [gxx, gyy, 0.5 * (gxy + gyx)];
         }

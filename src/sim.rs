@@ -151,8 +151,9 @@ struct Energies {
     refit: f64,
 }
 
-/// How often the controller and the stop criteria look at the probes (steps).
-const CHECK_EVERY: u64 = 10;
+/// How often the controller and the stop criteria look at the probes (steps). The explicit steps
+/// in between do not sum the state energies (`StepParams::state_energies`).
+pub const CHECK_EVERY: u64 = 10;
 
 pub struct Simulation {
     pub spec: Spec,
@@ -169,6 +170,7 @@ pub struct Simulation {
     last_check_energies: (f64, f64),
     rate: f64,
     energies: Energies,
+    /// Strain and kinetic energy at the last step that summed them (every check and curve point).
     last_strain: f64,
     last_kinetic: f64,
     broken: usize,
@@ -399,10 +401,16 @@ impl Simulation {
         // libm, not the platform's cos: the WASM build must take the same steps bit for bit.
         let ramp_f = 0.5 * (1.0 - libm::cos(std::f64::consts::PI * t));
         self.rate = ramp_f * self.speedup;
+        // The strain and kinetic energies are read only where this step is checked or recorded
+        // (`advance`), and the run-away tests below need no more: a blown-up state stays so.
+        let next = self.state.step + 1;
+        let state_energies =
+            next.is_multiple_of(CHECK_EVERY) || next.is_multiple_of(self.curve_every);
         let p = StepParams {
             dt: self.dt,
             rate: self.rate,
             alpha: self.spec.solver.damping,
+            state_energies,
         };
         self.stepper
             .step(&self.built.model, &mut self.state, p, &mut self.report);
@@ -411,6 +419,10 @@ impl Simulation {
         self.energies.damping += s.damping;
         self.energies.damage += s.damage;
         self.energies.refit += self.report.refit_energy;
+        if !self.report.state_energies {
+            self.book_events();
+            return;
+        }
         self.last_strain = s.strain;
         self.last_kinetic = s.kinetic;
         if !s.kinetic.is_finite() || !s.strain.is_finite() {

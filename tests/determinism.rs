@@ -117,14 +117,25 @@ fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) 
 
 /// Energy sums are taken in another order by the kernel (in lanes, so that they vectorise): they
 /// agree with the reference's to rounding, while every force and displacement agrees bit for bit.
-fn assert_sums_close(fast: &RowSums, reference: &RowSums, step: usize) {
-    let pairs = [
-        ("kinetic", fast.kinetic, reference.kinetic),
-        ("strain", fast.strain, reference.strain),
-        ("external work", fast.external_work, reference.external_work),
-        ("damping", fast.damping, reference.damping),
-        ("damage", fast.damage, reference.damage),
+/// The state energies (kinetic, strain) only where the step summed them, as a run asks for them
+/// on its check steps only; the fluxes on every step.
+fn assert_sums_close(fast: &StepReport, reference: &RowSums, step: usize) {
+    let f = &fast.sums;
+    let mut pairs = vec![
+        ("external work", f.external_work, reference.external_work),
+        ("damping", f.damping, reference.damping),
+        ("damage", f.damage, reference.damage),
     ];
+    if fast.state_energies {
+        pairs.push(("kinetic", f.kinetic, reference.kinetic));
+        pairs.push(("strain", f.strain, reference.strain));
+    } else {
+        assert_eq!(
+            (f.kinetic, f.strain),
+            (0.0, 0.0),
+            "a step told not to sum the state energies reports none (step {step})"
+        );
+    }
     for (name, a, b) in pairs {
         let scale = a.abs().max(b.abs()).max(1e-300);
         assert!(
@@ -157,10 +168,12 @@ fn compare_build_with_reference(
             dt,
             rate: 200.0 * (n as f64 / steps as f64),
             alpha: 0.6,
+            // Skipping the state energies on most steps, as a run does, must not move a bit.
+            state_energies: n % 3 == 0,
         };
         fast.step(m, &mut st, p, &mut rep);
         let sums = reference.step(p);
-        assert_sums_close(&rep.sums, &sums, n);
+        assert_sums_close(&rep, &sums, n);
         fading = fading.max(st.custom.len());
     }
     for (k, &s) in reference.site.iter().enumerate() {

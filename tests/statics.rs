@@ -17,6 +17,7 @@ fn reference_forces(r: &mut ReferenceSim, u: &[[f64; 2]], damage: &[f32]) -> Vec
         dt,
         rate: 0.0,
         alpha: 0.0,
+        state_energies: true,
     });
     r.v.iter()
         .zip(&r.mass)

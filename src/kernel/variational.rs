@@ -192,7 +192,7 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
 /// with the stored damage and half the elastic energy; flags the bonds that may grow. Term for
 /// term `bond_shear_response`'s arithmetic.
 #[inline(always)]
-pub(crate) fn shear_pass<const SHEAR: bool>(
+pub(crate) fn shear_pass<const SHEAR: bool, const ENERGY: bool>(
     c: &KClass,
     r: &BondRun,
     dk: &[f32],
@@ -219,7 +219,9 @@ pub(crate) fn shear_pass<const SHEAR: bool>(
         sxx[i] = t[0];
         syy[i] = t[1];
         sxy[i] = t[2];
-        energy[i] = 0.5 * keep * (kn * un * un + ks * us2);
+        if ENERGY {
+            energy[i] = 0.5 * keep * (kn * un * un + ks * us2);
+        }
     }
     growing
 }
@@ -244,6 +246,7 @@ fn shear_row(
         return;
     }
     let fade = m.fade;
+    let energies = sh.p.state_energies;
     let mut se = 0.0;
     let mut dd = 0.0;
     let mut events = Vec::new();
@@ -264,17 +267,17 @@ fn shear_row(
         let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);
         for (s0, s1) in sh.spans.of(j) {
             let mut growing = 0;
-            for_runs(&cls[s0..s1], |a, b, class| {
-                let (a, b) = (s0 + a, s0 + b);
-                let c = &sh.classes[class as usize];
+            for &Run { a, b, key } in sh.runs.within(j, Keys::Bonds(k), s0, s1) {
+                let (a, b) = (a as usize, b as usize);
+                let c = &sh.classes[key as usize];
                 let r = run.slice(a, b);
                 let s = [&mut sxx[a..b], &mut syy[a..b], &mut sxy[a..b]];
                 let (e, fl) = (&mut energy[a..b], &mut flag[a..b]);
                 growing += wide!(
                     sh.simd,
-                    shear_pass_wide(sh.shear_damage, c, &r, &dk[a..b], s, e, fl)
+                    shear_pass_wide(sh.shear_damage, energies, c, &r, &dk[a..b], s, e, fl)
                 );
-            });
+            }
             for_flagged(&flag[s0..s1], growing, |i| {
                 let i = s0 + i;
                 let c = &sh.classes[cls[i] as usize];
@@ -296,7 +299,9 @@ fn shear_row(
                 energy[i] = 0.5 * (1.0 - d_new as f64) * e;
                 dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
             });
-            se += wide!(sh.simd, lane_sum_wide(&energy[s0..s1]));
+            if energies {
+                se += wide!(sh.simd, lane_sum_wide(&energy[s0..s1]));
+            }
         }
     }
     if let Some((sums, ev)) = own {
@@ -429,9 +434,9 @@ fn force_row(
         let mj = &sh.mask[t0..t0 + n_real];
         let (mut ci, mut cj) = (sh.custom.cursor(r0), sh.custom.cursor(t0));
         for (s0, s1) in sh.spans.of(j) {
-            for_runs(&cls[s0..s1], |a, b, class| {
-                let (a, b) = (s0 + a, s0 + b);
-                let c = &sh.classes[class as usize];
+            for &Run { a, b, key } in sh.runs.within(j, Keys::Bonds(k), s0, s1) {
+                let (a, b) = (a as usize, b as usize);
+                let c = &sh.classes[key as usize];
                 let (fx, fy) = (&mut fx_out[a..b], &mut fy_out[a..b]);
                 wide!(
                     sh.simd,
@@ -449,7 +454,7 @@ fn force_row(
                         fy
                     )
                 );
-            });
+            }
             // The bonds with another cluster at either end: faces, notch, cracks, missing bonds.
             let mut i = s0;
             while i < s1 {
