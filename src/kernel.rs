@@ -278,12 +278,14 @@ pub fn variational_force(
 /// Whether a bond is at or past its peak (normal, or shear where shear damages) and not yet
 /// broken: only then can `bond_response` give it more damage than it has.
 #[inline(always)]
-fn may_grow<const SHEAR: bool>(c: &KClass, zeta: f64, d_old: f32, un: f64, us2: f64) -> bool {
+fn may_grow<const SHEAR: bool>(c: &KClass, zeta: f64, keep: f64, un: f64, us2: f64) -> bool {
     let mut grows = un >= c.d1 * (zeta * c.uu);
     if SHEAR {
         grows |= us2.sqrt() >= c.sd1 * (zeta * c.suu);
     }
-    grows & (d_old < 1.0)
+    // Not yet broken: 1 − D > 0 is D < 1 (both exact for a stored damage in [0, 1]), tested on
+    // the f64 lanes the other comparisons use, so the mask needs no repacking from f32 lanes.
+    grows & (keep > 0.0)
 }
 
 /// The response of one bond: force on its owner (the reaction on the other end is the opposite),
@@ -813,7 +815,7 @@ mod wide {
             }
 
             /// Free particles of one material: force sum, local damping, new velocity and
-            /// position; damping work and (with `energies`) kinetic energy per particle.
+            /// position; damping work (over ½ Δt) and, with `energies`, kinetic energy per particle.
             $(#[$attr])*
             #[allow(clippy::too_many_arguments)]
             pub fn integrate_free_wide(
@@ -851,7 +853,7 @@ mod wide {
 }
 
 /// Free particles of one material: force sum, local damping, new velocity and position; kinetic
-/// energy (with `KIN`) and damping work per particle.
+/// energy (with `KIN`) and damping work over ½ Δt per particle.
 #[inline(always)]
 fn integrate_free<const KIN: bool>(
     mass: f64,
@@ -887,7 +889,8 @@ fn integrate_free<const KIN: bool>(
         let vx = vxo + (fx - dampx) * dt_m;
         let dampy = alpha * fy.abs() * sgn(vyo);
         let vy = vyo + (fy - dampy) * dt_m;
-        damp[i] = dampx * (0.5 * (vxo + vx)) * dt + dampy * (0.5 * (vyo + vy)) * dt;
+        // The work's factor ½ Δt is taken once per row (`integrate_row`).
+        damp[i] = dampx * (vxo + vx) + dampy * (vyo + vy);
         vxs[i] = vx;
         vys[i] = vy;
         ux2[i] = ux[i] + vx * dt;
@@ -923,12 +926,11 @@ fn bond_pass<const SHEAR: bool, const ROT: bool, const ENERGY: bool>(
         } else {
             deformation_linear(r.n, r.du(i), r.bond_strain(i), r.len)
         };
-        let d_old = dk[i];
+        let keep = 1.0 - dk[i] as f64;
         // A 64-bit flag per bond: a lane of the comparison's own width, so storing it is cheap.
-        let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, d_old, un, us2) as u64;
+        let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, keep, un, us2) as u64;
         flag[i] = g;
         growing += g;
-        let keep = 1.0 - d_old as f64;
         fx[i] = keep * (kn * un * n0 + ks * usx);
         fy[i] = keep * (kn * un * n1 + ks * usy);
         if ENERGY {
@@ -1209,7 +1211,9 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
         let vx = integrate_dof(rule.x, fx, vxo, mass, p.dt, p.rate, p.alpha, &mut own);
         let vy = integrate_dof(rule.y, fy, vyo, mass, p.dt, p.rate, p.alpha, &mut own);
         sums.external_work += own.external_work;
-        damp[i] = own.damping;
+        // Its damping work apart from the row's free particles' (which are in other units).
+        sums.damping += own.damping;
+        damp[i] = 0.0;
         vxs[i] = vx;
         vys[i] = vy;
         ux2[i] = ux[i] + vx * p.dt;
@@ -1220,7 +1224,7 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
         if p.state_energies {
             sums.kinetic += wide!(sh.simd, lane_sum_wide(&kin[s0..s1]));
         }
-        sums.damping += wide!(sh.simd, lane_sum_wide(&damp[s0..s1]));
+        sums.damping += (0.5 * p.dt) * wide!(sh.simd, lane_sum_wide(&damp[s0..s1]));
     }
 }
 

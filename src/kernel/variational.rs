@@ -210,11 +210,10 @@ pub(crate) fn shear_pass<const SHEAR: bool, const ENERGY: bool>(
     let mut growing = 0u64;
     for i in 0..m {
         let (un, us, us2, _) = deformation(r.n, r.du(i), r.bond_strain(i), r.len, rot);
-        let d_old = dk[i];
-        let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, d_old, un, us2) as u64;
+        let keep = 1.0 - dk[i] as f64;
+        let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, keep, un, us2) as u64;
         flag[i] = g;
         growing += g;
-        let keep = 1.0 - d_old as f64;
         let t = shear_tensor(keep, ks_len, us, r.n);
         sxx[i] = t[0];
         syy[i] = t[1];
