@@ -139,16 +139,36 @@ pub(crate) fn normal_part(n: [f64; 2], du: [f64; 2], rot: f64) -> (f64, [f64; 2]
     (un, [n[0] - q * n[1], n[1] + q * n[0]])
 }
 
-/// Shear deformation u_s = l (ε n − (nᵀ ε n) n) from the bond strain (Eq. 21 with the length) and
-/// |u_s|².
+/// Shear deformation u_s = l (ε n − (nᵀ ε n) n) of a bond (Eq. 21 with the length) and |u_s|²,
+/// from `es` = ε_i + ε_j, the sum of its ends' cluster strains (the bond strain is es / 2).
+///
+/// For a unit n, u_s is a fixed linear map of the strain with four coefficients per direction
+/// (`shear_map`): u_s,x = a (ε_xx − ε_yy) + b ε_xy and u_s,y = c ε_xy − d (ε_xx − ε_yy). The
+/// loops hoist the coefficients, so a bond costs one difference, four products and two sums here
+/// instead of the direct formula's ten products, five sums and the bond strain's three halvings.
 #[inline(always)]
-pub(crate) fn shear_part(n: [f64; 2], eb: [f64; 3], len: f64) -> ([f64; 2], f64) {
-    let tx = eb[0] * n[0] + eb[2] * n[1];
-    let ty = eb[2] * n[0] + eb[1] * n[1];
-    let tn = tx * n[0] + ty * n[1];
-    let usx = len * (tx - tn * n[0]);
-    let usy = len * (ty - tn * n[1]);
+pub fn shear_part(n: [f64; 2], es: [f64; 3], len: f64) -> ([f64; 2], f64) {
+    let [a, b, c, d] = shear_map(n, len);
+    let dev = es[0] - es[1];
+    let usx = a * dev + b * es[2];
+    let usy = c * es[2] - d * dev;
     ([usx, usy], usx * usx + usy * usy)
+}
+
+/// The coefficients of `shear_part` with the bond strain's ½ in them. With n_x² + n_y² = 1,
+/// l (ε n − (nᵀ ε n) n) = l (n_x n_y² (ε_xx − ε_yy) + n_y (n_y² − n_x²) ε_xy,
+/// n_x (n_x² − n_y²) ε_xy − n_y n_x² (ε_xx − ε_yy)).
+#[inline(always)]
+pub fn shear_map(n: [f64; 2], len: f64) -> [f64; 4] {
+    let h = 0.5 * len;
+    let (x, y) = (n[0], n[1]);
+    let (xx, yy) = (x * x, y * y);
+    [
+        h * (x * yy),
+        h * (y * (yy - xx)),
+        h * (x * (xx - yy)),
+        h * (y * xx),
+    ]
 }
 
 /// u_n, u_s, |u_s|² and the normal force direction of a bond.
@@ -156,12 +176,12 @@ pub(crate) fn shear_part(n: [f64; 2], eb: [f64; 3], len: f64) -> ([f64; 2], f64)
 fn deformation(
     n: [f64; 2],
     du: [f64; 2],
-    eb: [f64; 3],
+    es: [f64; 3],
     len: f64,
     rot: f64,
 ) -> (f64, [f64; 2], f64, [f64; 2]) {
     let (un, dir) = normal_part(n, du, rot);
-    let (us, us2) = shear_part(n, eb, len);
+    let (us, us2) = shear_part(n, es, len);
     (un, us, us2, dir)
 }
 
@@ -174,11 +194,11 @@ fn deformation(
 fn deformation_linear(
     n: [f64; 2],
     du: [f64; 2],
-    eb: [f64; 3],
+    es: [f64; 3],
     len: f64,
 ) -> (f64, [f64; 2], f64, [f64; 2]) {
     let un = (du[0] * n[0] + du[1] * n[1]) + 0.0;
-    let (us, us2) = shear_part(n, eb, len);
+    let (us, us2) = shear_part(n, es, len);
     (un, us, us2, n)
 }
 
@@ -229,11 +249,11 @@ pub fn bond_shear_response(
     d_old: f32,
     n: [f64; 2],
     du: [f64; 2],
-    eb: [f64; 3],
+    es: [f64; 3],
     len: f64,
     shear_damage: bool,
 ) -> (f32, [f64; 3], f64) {
-    let (un, us, us2, _) = deformation(n, du, eb, len, c.rot);
+    let (un, us, us2, _) = deformation(n, du, es, len, c.rot);
     let d32 = grown_damage(c, zeta, d_old, un, us2, shear_damage);
     let keep = 1.0 - d32 as f64;
     (
@@ -298,11 +318,11 @@ pub fn bond_response(
     d_old: f32,
     n: [f64; 2],
     du: [f64; 2],
-    eb: [f64; 3],
+    es: [f64; 3],
     len: f64,
     shear_damage: bool,
 ) -> ([f64; 2], f32, f64) {
-    let (un, [usx, usy], us2, dir) = deformation(n, du, eb, len, c.rot);
+    let (un, [usx, usy], us2, dir) = deformation(n, du, es, len, c.rot);
     let d32 = grown_damage(c, zeta, d_old, un, us2, shear_damage);
     let keep = 1.0 - d32 as f64;
     let f = [
@@ -675,12 +695,13 @@ struct BondRun<'a> {
 }
 
 impl BondRun<'_> {
+    /// The sum of the two ends' strains (twice the bond strain, `shear_part`).
     #[inline(always)]
-    fn bond_strain(&self, i: usize) -> [f64; 3] {
+    fn strain_sum(&self, i: usize) -> [f64; 3] {
         [
-            0.5 * (self.cs[0][i] + self.ns[0][i]),
-            0.5 * (self.cs[1][i] + self.ns[1][i]),
-            0.5 * (self.cs[2][i] + self.ns[2][i]),
+            self.cs[0][i] + self.ns[0][i],
+            self.cs[1][i] + self.ns[1][i],
+            self.cs[2][i] + self.ns[2][i],
         ]
     }
 
@@ -922,9 +943,9 @@ fn bond_pass<const SHEAR: bool, const ROT: bool, const ENERGY: bool>(
     let mut growing = 0u64;
     for i in 0..m {
         let (un, [usx, usy], us2, [n0, n1]) = if ROT {
-            deformation(r.n, r.du(i), r.bond_strain(i), r.len, rot)
+            deformation(r.n, r.du(i), r.strain_sum(i), r.len, rot)
         } else {
-            deformation_linear(r.n, r.du(i), r.bond_strain(i), r.len)
+            deformation_linear(r.n, r.du(i), r.strain_sum(i), r.len)
         };
         let keep = 1.0 - dk[i] as f64;
         // A 64-bit flag per bond: a lane of the comparison's own width, so storing it is cheap.
@@ -995,22 +1016,34 @@ fn bond_run<'a>(
     (run, b0)
 }
 
-/// Calls `f(i)` for each flagged bond of a row, skipping four clear flags at a time, until the
-/// `growing` flagged bonds have been seen.
+/// Calls `f(i)` for each flagged bond of a row, skipping eight clear flags at a time (one cache
+/// line, OR-ed in vector registers), until the `growing` flagged bonds have been seen.
 #[inline(always)]
 fn for_flagged(flag: &[u64], mut growing: u64, mut f: impl FnMut(usize)) {
-    let n = flag.len();
+    let mut groups = flag.chunks_exact(8);
     let mut i = 0;
-    while growing > 0 && i < n {
-        if i + 4 <= n && (flag[i] | flag[i + 1] | flag[i + 2] | flag[i + 3]) == 0 {
-            i += 4;
-            continue;
+    for g in groups.by_ref() {
+        if growing == 0 {
+            return;
         }
-        if flag[i] != 0 {
+        if g.iter().fold(0, |a, &b| a | b) != 0 {
+            for (k, &x) in g.iter().enumerate() {
+                if x != 0 {
+                    growing -= 1;
+                    f(i + k);
+                }
+            }
+        }
+        i += 8;
+    }
+    for (k, &x) in groups.remainder().iter().enumerate() {
+        if growing == 0 {
+            return;
+        }
+        if x != 0 {
             growing -= 1;
-            f(i);
+            f(i + k);
         }
-        i += 1;
     }
 }
 
@@ -1107,7 +1140,7 @@ fn bond_row(
                     d_old,
                     run.n,
                     run.du(i),
-                    run.bond_strain(i),
+                    run.strain_sum(i),
                     run.len,
                     sh.shear_damage,
                 );
@@ -1698,6 +1731,11 @@ fn site_strain<'a>(
         return [0.0; 3];
     }
     let w = model.weights(custom, s, st.mask[s]);
+    if st.mask[s] == FULL_CLUSTER {
+        let ux: [&[f64]; 6] = std::array::from_fn(|k| &st.ux[lat.neighbour(s, k)..][..1]);
+        let uy: [&[f64]; 6] = std::array::from_fn(|k| &st.uy[lat.neighbour(s, k)..][..1]);
+        return full_cluster_strain(w, &ux, &uy, 0);
+    }
     let (mut gxx, mut gxy, mut gyx, mut gyy) = (0.0, 0.0, 0.0, 0.0);
     for (k, wk) in w.iter().enumerate() {
         let j = lat.neighbour(s, k);
@@ -1740,10 +1778,10 @@ fn bonds_energy(model: &Model, classes: &[KClass], st: &State, bonds: &[usize]) 
         .map(|&b| {
             let (k, s, j) = ends_of(b);
             let (ei, ej) = (strain(s), strain(j));
-            let eb = std::array::from_fn(|c| 0.5 * (ei[c] + ej[c]));
+            let es = std::array::from_fn(|c| ei[c] + ej[c]);
             let du = [st.ux[j] - st.ux[s], st.uy[j] - st.uy[s]];
             let c = &classes[model.bond_class[b] as usize];
-            let (un, _, us2, _) = deformation(DIRS[k], du, eb, lat.d, c.rot);
+            let (un, _, us2, _) = deformation(DIRS[k], du, es, lat.d, c.rot);
             0.5 * (1.0 - st.damage[b] as f64) * (c.kn * un * un + c.ks * us2)
         })
         .sum()

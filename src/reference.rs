@@ -176,17 +176,17 @@ impl ReferenceSim {
             }
         ];
         for (b, &(i, j, k)) in self.bonds.iter().enumerate() {
-            let eb = bond_strain(&eps, i, j);
+            let es = strain_sum(&eps, i, j);
             let du = [self.u[j][0] - self.u[i][0], self.u[j][1] - self.u[i][1]];
             let d_old = self.damage[b];
             let c = &self.class[self.bond_class[b]];
             let (z, l, sd) = (self.zeta[b], self.d, self.shear_damage);
             let (d_new, e) = if self.variational {
-                let (d_new, sten, e) = bond_shear_response(c, z, d_old, DIRS[k], du, eb, l, sd);
+                let (d_new, sten, e) = bond_shear_response(c, z, d_old, DIRS[k], du, es, l, sd);
                 sb[b] = sten;
                 (d_new, e)
             } else {
-                let (f, d_new, e) = bond_response(c, z, d_old, DIRS[k], du, eb, l, sd);
+                let (f, d_new, e) = bond_response(c, z, d_old, DIRS[k], du, es, l, sd);
                 fb[b] = f;
                 (d_new, e)
             };
@@ -239,11 +239,12 @@ impl ReferenceSim {
     }
 }
 
-fn bond_strain(eps: &[[f64; 3]], i: usize, j: usize) -> [f64; 3] {
+/// The sum of a bond's ends' strains, twice its bond strain (`kernel::shear_part`).
+fn strain_sum(eps: &[[f64; 3]], i: usize, j: usize) -> [f64; 3] {
     [
-        0.5 * (eps[i][0] + eps[j][0]),
-        0.5 * (eps[i][1] + eps[j][1]),
-        0.5 * (eps[i][2] + eps[j][2]),
+        eps[i][0] + eps[j][0],
+        eps[i][1] + eps[j][1],
+        eps[i][2] + eps[j][2],
     ]
 }
 

@@ -1,5 +1,6 @@
 //! One bond driven through the quasi-brittle law (corrected Eqs. 8–12).
-use dlsm::kernel::{bond_response, KClass};
+use dlsm::kernel::{bond_response, shear_part, KClass};
+use dlsm::lattice::DIRS;
 use dlsm::material::Grade;
 use dlsm::params::{micro_params, QuasiBrittleFactors, BETA};
 
@@ -129,4 +130,39 @@ fn second_order_kinematics_read_no_deformation_in_a_rigid_rotation() {
         c.kn * s
     );
     assert!((f[1].atan2(f[0]) - theta).abs() < 1e-3 * theta);
+}
+
+/// The kernel's shear deformation (four hoisted coefficients per direction) is Eq. 21's
+/// u_s = l (ε n − (nᵀ ε n) n) of the bond strain ε = (ε_i + ε_j) / 2, to rounding, for every bond
+/// direction and strains of either sign, and it is perpendicular to the bond.
+#[test]
+fn shear_deformation_is_the_strain_across_the_bond_for_every_direction() {
+    let l = 0.004;
+    let strains = [
+        [1e-4, 0.0, 0.0],
+        [0.0, -2e-4, 0.0],
+        [0.0, 0.0, 3e-4],
+        [1.5e-4, -0.7e-4, 2.2e-4],
+        [-3e-5, 8e-5, -6e-5],
+    ];
+    for n in DIRS {
+        for es in strains {
+            let e: [f64; 3] = std::array::from_fn(|c| 0.5 * es[c]);
+            let t = [e[0] * n[0] + e[2] * n[1], e[2] * n[0] + e[1] * n[1]];
+            let tn = t[0] * n[0] + t[1] * n[1];
+            let direct = [l * (t[0] - tn * n[0]), l * (t[1] - tn * n[1])];
+            let (us, us2) = shear_part(n, es, l);
+            let scale = l * 3e-4;
+            for c in 0..2 {
+                assert!(
+                    (us[c] - direct[c]).abs() <= 1e-14 * scale,
+                    "n = {n:?}, strains {es:?}: u_s[{c}] {} against {}",
+                    us[c],
+                    direct[c]
+                );
+            }
+            assert!((us2 - (direct[0].powi(2) + direct[1].powi(2))).abs() <= 1e-13 * scale * scale);
+            assert!((us[0] * n[0] + us[1] * n[1]).abs() <= 1e-14 * scale);
+        }
+    }
 }

@@ -209,7 +209,7 @@ pub(crate) fn shear_pass<const SHEAR: bool, const ENERGY: bool>(
     let ks_len = ks * r.len;
     let mut growing = 0u64;
     for i in 0..m {
-        let (un, us, us2, _) = deformation(r.n, r.du(i), r.bond_strain(i), r.len, rot);
+        let (un, us, us2, _) = deformation(r.n, r.du(i), r.strain_sum(i), r.len, rot);
         let keep = 1.0 - dk[i] as f64;
         let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, keep, un, us2) as u64;
         flag[i] = g;
@@ -287,7 +287,7 @@ fn shear_row(
                     d_old,
                     run.n,
                     run.du(i),
-                    run.bond_strain(i),
+                    run.strain_sum(i),
                     run.len,
                     sh.shear_damage,
                 );
