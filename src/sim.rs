@@ -78,6 +78,8 @@ pub struct Summary {
     pub dissipated_energy_J: f64,
     pub damping_energy_J: f64,
     pub external_work_J: f64,
+    /// Strain and kinetic energy at the last check (every 10th step) or curve point: the steps in
+    /// between do not sum them. A finished run's are its last step's.
     pub strain_energy_J: f64,
     pub kinetic_energy_J: f64,
     /// Elastic energy that refitting strain clusters put in (negative: took out) when damaged
