@@ -83,14 +83,16 @@ impl BenchCase {
         })
     }
 
-    /// `steps` steps as a run takes them: the state energies summed on every
-    /// [`CHECK_EVERY`](crate::sim::CHECK_EVERY)-th step only, the rest of the step in full.
+    /// `steps` steps as a run takes them (`sim::sums_state_energies`, a run's default curve
+    /// interval): the state energies summed on the checked steps only, the rest in full.
     pub fn run(&mut self, steps: u64) {
         let model = &self.built.model;
         for _ in 0..steps {
-            let next = self.state.step + 1;
             let params = StepParams {
-                state_energies: next.is_multiple_of(crate::sim::CHECK_EVERY),
+                state_energies: crate::sim::sums_state_energies(
+                    self.state.step + 1,
+                    crate::sim::DEFAULT_CURVE_EVERY,
+                ),
                 ..self.params
             };
             self.stepper

@@ -154,8 +154,9 @@ impl ReferenceSim {
                 }
             } else {
                 for k in 0..6 {
-                    let dx = uk(k)[0] - self.u[i][0];
-                    let dy = uk(k)[1] - self.u[i][1];
+                    let u = uk(k);
+                    let dx = u[0] - self.u[i][0];
+                    let dy = u[1] - self.u[i][1];
                     gxx += w[k][0] * dx;
                     gxy += w[k][1] * dx;
                     gyx += w[k][0] * dy;

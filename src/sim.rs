@@ -157,6 +157,15 @@ struct Energies {
 /// in between do not sum the state energies (`StepParams::state_energies`).
 pub const CHECK_EVERY: u64 = 10;
 
+/// Steps between curve points when the spec does not say (`output.curve_every_steps`).
+pub const DEFAULT_CURVE_EVERY: u64 = 100;
+
+/// Whether the step that ends at `step` sums the state energies: it is checked (`CHECK_EVERY`) or
+/// recorded (every `curve_every` steps). The run and the benchmark take their steps by this rule.
+pub fn sums_state_energies(step: u64, curve_every: u64) -> bool {
+    step.is_multiple_of(CHECK_EVERY) || step.is_multiple_of(curve_every)
+}
+
 pub struct Simulation {
     pub spec: Spec,
     pub built: Built,
@@ -255,7 +264,7 @@ impl Simulation {
                 rows: Vec::new(),
             },
             columns,
-            curve_every: spec.output.curve_every_steps.unwrap_or(100),
+            curve_every: spec.output.curve_every_steps.unwrap_or(DEFAULT_CURVE_EVERY),
             spec,
             built,
             state,
@@ -405,9 +414,7 @@ impl Simulation {
         self.rate = ramp_f * self.speedup;
         // The strain and kinetic energies are read only where this step is checked or recorded
         // (`advance`), and the run-away tests below need no more: a blown-up state stays so.
-        let next = self.state.step + 1;
-        let state_energies =
-            next.is_multiple_of(CHECK_EVERY) || next.is_multiple_of(self.curve_every);
+        let state_energies = sums_state_energies(self.state.step + 1, self.curve_every);
         let p = StepParams {
             dt: self.dt,
             rate: self.rate,
