@@ -3,9 +3,11 @@
 //! For row j the pass computes the cluster strain of row j+1, the forces of the bonds that row j
 //! owns (E, NE, NW) with their damage, then gathers each particle's six bond forces, applies the
 //! boundary conditions and local damping (Eqs. 24–26) and moves the row. Strains and bond forces
-//! live only in two-row ring buffers. Displacements are double-buffered (read old, write new), so
-//! rows can be split into chunks that run on different threads; each chunk recomputes the one row
-//! of bonds below it that it needs (a halo) instead of waiting for its neighbour. Every particle
+//! live only in two-row ring buffers. Displacements are moved in place, a row after the last read of
+//! its old values (`Disp`), so the state holds one buffer of them; rows can be split into chunks
+//! that run on different threads, each reading its neighbours' rows next to it from copies taken
+//! before the step and recomputing the one row of bonds below it that it needs (a halo) instead of
+//! waiting for its neighbour. Every particle
 //! gathers its own forces in one fixed order, and every sum is taken per row and then reduced in
 //! row order, so the result is bit-identical for any number of threads or chunks.
 
@@ -421,7 +423,8 @@ struct RowTmp {
     a: Vec<f64>,
     b: Vec<f64>,
     flag: Vec<u64>,
-    bc_v: Vec<[f64; 2]>,
+    /// Velocity and displacement (x, y, x, y) of a row's boundary-condition particles.
+    bc_v: Vec<[f64; 4]>,
 }
 
 impl Scratch {
@@ -448,8 +451,6 @@ impl Scratch {
 struct Shared<'a> {
     model: &'a Model,
     classes: &'a [KClass],
-    ux: &'a [f64],
-    uy: &'a [f64],
     mask: &'a [u8],
     custom: &'a CustomWeights,
     p: StepParams,
@@ -468,8 +469,10 @@ struct Shared<'a> {
 struct ChunkMut<'a> {
     r0: usize,
     r1: usize,
-    ux2: &'a mut [f64],
-    uy2: &'a mut [f64],
+    /// Displacements (x, y), moved in place (`Disp`).
+    u: [&'a mut [f64]; 2],
+    /// Copies of the rows next to the chunk (`Disp::halo`).
+    u_halo: &'a [f64],
     vx: &'a mut [f64],
     vy: &'a mut [f64],
     dmg: [&'a mut [f32]; 3],
@@ -540,6 +543,102 @@ fn window(v: &[f64], start: usize, n: usize) -> &[f64] {
     &v[start..start + n]
 }
 
+/// Rows of displacements copied on each side of a chunk before a step: the variational sweep
+/// reads three rows past its own (the strain of row r0 − 2 needs row r0 − 3), the published one two.
+const HALO_ROWS: usize = 3;
+
+/// The displacements a chunk reads during a step (x, then y).
+///
+/// A chunk moves its own rows in place: row j moves after the strain of row j + 1 (and, in the
+/// variational sweep, the bond law of row j + 1) has read its old values, and nothing of the step
+/// reads them later (the bonds between rows j and j + 1 are row j's, done before it moves). So
+/// the state needs one buffer of displacements, and the step reads and writes each line of it
+/// once, where a second buffer cost a read for ownership of every line it wrote. The rows next
+/// to the chunk belong to other chunks, which move them meanwhile: those are read from copies
+/// taken before the step (`HALO_ROWS` below and above).
+#[derive(Clone, Copy)]
+struct Disp<'a> {
+    nx: usize,
+    r0: usize,
+    r1: usize,
+    /// The chunk's rows [r0, r1).
+    own: [&'a [f64]; 2],
+    /// Rows r0 − `HALO_ROWS`.. r0, then r1 .. r1 + `HALO_ROWS`, per component (`Stepper::step`).
+    halo: &'a [f64],
+}
+
+impl<'a> Disp<'a> {
+    fn new(nx: usize, (r0, r1): (usize, usize), own: &'a [&mut [f64]; 2], halo: &'a [f64]) -> Self {
+        Disp {
+            nx,
+            r0,
+            r1,
+            own: [&*own[0], &*own[1]],
+            halo,
+        }
+    }
+
+    /// Component `c` of row `j`, whole.
+    #[inline(always)]
+    fn row(&self, c: usize, j: usize) -> &'a [f64] {
+        let nx = self.nx;
+        if (self.r0..self.r1).contains(&j) {
+            let a = (j - self.r0) * nx;
+            &self.own[c][a..a + nx]
+        } else {
+            let slot = if j < self.r0 {
+                j + HALO_ROWS - self.r0
+            } else {
+                HALO_ROWS + j - self.r1
+            };
+            let a = (c * 2 * HALO_ROWS + slot) * nx;
+            &self.halo[a..a + nx]
+        }
+    }
+
+    /// `n` values of component `c` from the site `off` (a neighbour offset, `Lattice::offsets`)
+    /// away from the first real site of row `j`: they lie in one row.
+    #[inline(always)]
+    fn window(&self, c: usize, j: usize, off: isize, n: usize) -> &'a [f64] {
+        // off = dy nx + dx with dy, dx in {-1, 0, 1}, and nx > 2.
+        let dy = if off > 1 {
+            1
+        } else if off < -1 {
+            -1
+        } else {
+            0
+        };
+        let col = (1 + off - dy * self.nx as isize) as usize;
+        &self.row(c, (j as isize + dy) as usize)[col..col + n]
+    }
+
+    /// `window` for the six neighbour offsets of row `j`, with each of the three rows looked up once.
+    #[inline(always)]
+    fn windows6(&self, c: usize, j: usize, off: &[isize; 6], n: usize) -> [&'a [f64]; 6] {
+        let rows = [self.row(c, j - 1), self.row(c, j), self.row(c, j + 1)];
+        let nx = self.nx as isize;
+        let at = |o: isize| {
+            let dy = if o > 1 {
+                1
+            } else if o < -1 {
+                -1
+            } else {
+                0
+            };
+            let col = (1 + o - dy * nx) as usize;
+            &rows[(1 + dy) as usize][col..col + n]
+        };
+        [
+            at(off[0]),
+            at(off[1]),
+            at(off[2]),
+            at(off[3]),
+            at(off[4]),
+            at(off[5]),
+        ]
+    }
+}
+
 #[inline(always)]
 fn cluster_strain(
     wm: &[[f64; 2]; 6],
@@ -587,7 +686,7 @@ pub(crate) fn full_cluster_strain(
 
 /// Cluster strain (εxx, εyy, εxy) of every site of row j into `out` (layout [comp][i]).
 #[inline(always)]
-fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
+fn strain_row(sh: &Shared, u: &Disp, j: usize, out: &mut [f64]) {
     let lat = &sh.model.lattice;
     let nx = lat.nx;
     if j == 0 || j + 1 >= lat.ny {
@@ -605,10 +704,9 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
     // offset; cutting them to one length up front lets the loop run without bounds checks.
     let n = nx - 2;
     let r0 = j * nx + 1;
-    let at = |o: isize| (r0 as isize + o) as usize;
-    let (ux0, uy0) = (&sh.ux[r0..r0 + n], &sh.uy[r0..r0 + n]);
-    let nbx: [&[f64]; 6] = std::array::from_fn(|k| window(sh.ux, at(off[k]), n));
-    let nby: [&[f64]; 6] = std::array::from_fn(|k| window(sh.uy, at(off[k]), n));
+    let (ux0, uy0) = (u.window(0, j, 0, n), u.window(1, j, 0, n));
+    let nbx = u.windows6(0, j, &off, n);
+    let nby = u.windows6(1, j, &off, n);
     let mask = &sh.mask[r0..r0 + n];
     let mat = &lat.site_material[r0..r0 + n];
     let (exx, rest) = out.split_at_mut(nx);
@@ -658,10 +756,9 @@ fn strain_row(sh: &Shared, j: usize, out: &mut [f64]) {
 }
 
 /// The forces on the particles of a row window (own E, west E, own NE, own NW, NE and NW of the
-/// row below; x then y) and their displacements.
+/// row below; x then y).
 struct Gather<'a> {
     f: [&'a [f64]; 12],
-    u: [&'a [f64]; 2],
 }
 
 impl Gather<'_> {
@@ -678,7 +775,6 @@ impl Gather<'_> {
     fn slice(&self, a: usize, b: usize) -> Gather<'_> {
         Gather {
             f: self.f.map(|f| &f[a..b]),
-            u: self.u.map(|u| &u[a..b]),
         }
     }
 }
@@ -845,14 +941,14 @@ mod wide {
                 p: &StepParams,
                 g: &Gather,
                 v: [&mut [f64]; 2],
-                u2: [&mut [f64]; 2],
+                u: [&mut [f64]; 2],
                 kin: &mut [f64],
                 damp: &mut [f64],
             ) {
                 if energies {
-                    integrate_free::<true>(mass, p, g, v, u2, kin, damp)
+                    integrate_free::<true>(mass, p, g, v, u, kin, damp)
                 } else {
-                    integrate_free::<false>(mass, p, g, v, u2, kin, damp)
+                    integrate_free::<false>(mass, p, g, v, u, kin, damp)
                 }
             }
         };
@@ -881,26 +977,24 @@ fn integrate_free<const KIN: bool>(
     p: &StepParams,
     g: &Gather,
     v: [&mut [f64]; 2],
-    u2: [&mut [f64]; 2],
+    u: [&mut [f64]; 2],
     kin: &mut [f64],
     damp: &mut [f64],
 ) {
     let n = kin.len();
     let [vxs, vys] = v;
-    let [ux2, uy2] = u2;
-    let (vxs, vys, ux2, uy2, damp) = (
+    let [ux, uy] = u;
+    let (vxs, vys, ux, uy, damp) = (
         &mut vxs[..n],
         &mut vys[..n],
-        &mut ux2[..n],
-        &mut uy2[..n],
+        &mut ux[..n],
+        &mut uy[..n],
         &mut damp[..n],
     );
     // Cut to one length here, so that the loop runs without bounds checks.
     let g = Gather {
         f: std::array::from_fn(|k| &g.f[k][..n]),
-        u: [&g.u[0][..n], &g.u[1][..n]],
     };
-    let (ux, uy) = (g.u[0], g.u[1]);
     let (dt, alpha) = (p.dt, p.alpha);
     let dt_m = dt / mass;
     for i in 0..n {
@@ -914,8 +1008,8 @@ fn integrate_free<const KIN: bool>(
         damp[i] = dampx * (vxo + vx) + dampy * (vyo + vy);
         vxs[i] = vx;
         vys[i] = vy;
-        ux2[i] = ux[i] + vx * dt;
-        uy2[i] = uy[i] + vy * dt;
+        ux[i] += vx * dt;
+        uy[i] += vy * dt;
         if KIN {
             kin[i] = 0.5 * mass * (vx * vx + vy * vy);
         }
@@ -985,6 +1079,7 @@ fn clear_row_out(lat: &Lattice, j: usize, k0: usize, comps: usize, out: &mut [f6
 #[inline(always)]
 fn bond_run<'a>(
     sh: &Shared<'a>,
+    u: &Disp<'a>,
     j: usize,
     k: usize,
     s_cur: &'a [f64],
@@ -1002,15 +1097,17 @@ fn bond_run<'a>(
         (s_next, off[k] - nx as isize)
     };
     let nb0 = (1 + shift) as usize;
-    let t0 = (r0 as isize + off[k]) as usize;
     let b0 = k * lat.sites() + r0;
     let run = BondRun {
         n: DIRS[k],
         len: lat.d,
         cs: std::array::from_fn(|c| window(s_cur, c * nx + 1, n_real)),
         ns: std::array::from_fn(|c| window(nb_strain, c * nx + nb0, n_real)),
-        us: [window(sh.ux, r0, n_real), window(sh.uy, r0, n_real)],
-        ut: [window(sh.ux, t0, n_real), window(sh.uy, t0, n_real)],
+        us: [u.window(0, j, 0, n_real), u.window(1, j, 0, n_real)],
+        ut: [
+            u.window(0, j, off[k], n_real),
+            u.window(1, j, off[k], n_real),
+        ],
         zeta: &m.zeta[b0..b0 + n_real],
     };
     (run, b0)
@@ -1080,6 +1177,7 @@ fn damage_grew(
 #[allow(clippy::too_many_arguments)]
 fn bond_row(
     sh: &Shared,
+    u: &Disp,
     j: usize,
     k0: usize,
     s_cur: &[f64],
@@ -1105,7 +1203,7 @@ fn bond_row(
     for (k, dk) in dmg_dirs.iter_mut().enumerate().skip(k0) {
         let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
         let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
-        let (run, b0) = bond_run(sh, j, k, s_cur, s_next);
+        let (run, b0) = bond_run(sh, u, j, k, s_cur, s_next);
         let cls = &m.bond_class[b0..b0 + n_real];
         let dk = &mut dk[1..1 + n_real];
         let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);
@@ -1187,25 +1285,24 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
     let (pnwx, pnwy) = (col(f_prev, 4, se), col(f_prev, 5, se));
     let mat = &lat.site_material[r0..r0 + n];
     let bc = &m.bc_slot[r0..r0 + n];
-    let (ux, uy) = (&sh.ux[r0..r0 + n], &sh.uy[r0..r0 + n]);
     let row = Gather {
         f: [
             fex, fwx, fnex, fnwx, pnex, pnwx, fey, fwy, fney, fnwy, pney, pnwy,
         ],
-        u: [ux, uy],
     };
     let l0 = r0 - base;
     let (vxs, vys) = (&mut c.vx[l0..l0 + n], &mut c.vy[l0..l0 + n]);
-    let (ux2, uy2) = (&mut c.ux2[l0..l0 + n], &mut c.uy2[l0..l0 + n]);
+    let [cux, cuy] = &mut c.u;
+    let (ux, uy) = (&mut cux[l0..l0 + n], &mut cuy[l0..l0 + n]);
     let tmp = &mut c.scratch.tmp;
     let (kin, damp) = (&mut tmp.a[..n], &mut tmp.b[..n]);
     // The boundary-condition particles of this row (slots are numbered in site order), with the
-    // velocities they start the step with: the free pass below overwrites those.
+    // velocities and displacements they start the step with: the free pass below overwrites those.
     let slots = sh.row_slot[j]..sh.row_slot[j + 1];
     tmp.bc_v.clear();
     tmp.bc_v.extend(slots.clone().map(|slot| {
         let i = m.bc_sites[slot].0 as usize - r0;
-        [vxs[i], vys[i]]
+        [vxs[i], vys[i], ux[i], uy[i]]
     }));
     // Every particle of a run of one material as a free particle, branch-free; the few with a
     // boundary condition are redone below.
@@ -1219,18 +1316,18 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
             }
             let g = row.slice(a, b);
             let mass = m.mass[mt as usize];
-            let (v, u2) = (
+            let (v, u) = (
                 [&mut vxs[a..b], &mut vys[a..b]],
-                [&mut ux2[a..b], &mut uy2[a..b]],
+                [&mut ux[a..b], &mut uy[a..b]],
             );
             let (k, d) = (&mut kin[a..b], &mut damp[a..b]);
             wide!(
                 sh.simd,
-                integrate_free_wide(p.state_energies, mass, &p, &g, v, u2, k, d)
+                integrate_free_wide(p.state_energies, mass, &p, &g, v, u, k, d)
             );
         }
     }
-    for (slot, &[vxo, vyo]) in slots.zip(&tmp.bc_v) {
+    for (slot, &[vxo, vyo, uxo, uyo]) in slots.zip(&tmp.bc_v) {
         let i = m.bc_sites[slot].0 as usize - r0;
         debug_assert_eq!(bc[i] as usize, slot);
         if mat[i] == ABSENT {
@@ -1249,8 +1346,8 @@ fn integrate_row(sh: &Shared, j: usize, f_cur: &[f64], f_prev: &[f64], c: &mut C
         damp[i] = 0.0;
         vxs[i] = vx;
         vys[i] = vy;
-        ux2[i] = ux[i] + vx * p.dt;
-        uy2[i] = uy[i] + vy * p.dt;
+        ux[i] = uxo + vx * p.dt;
+        uy[i] = uyo + vy * p.dt;
         kin[i] = 0.5 * mass * (vx * vx + vy * vy);
     }
     for (s0, s1) in sh.spans.of(j) {
@@ -1266,13 +1363,15 @@ fn run_chunk(sh: &Shared, c: &mut ChunkMut) {
     let r0 = c.r0;
     // Halo: the bonds of row r0-1 (owned by the chunk below) pulling on row r0.
     {
+        let u = Disp::new(nx, (c.r0, c.r1), &c.u, c.u_halo);
         let sc = &mut *c.scratch;
-        strain_row(sh, r0 - 1, &mut sc.s_next);
-        strain_row(sh, r0, &mut sc.s_cur);
+        strain_row(sh, &u, r0 - 1, &mut sc.s_next);
+        strain_row(sh, &u, r0, &mut sc.s_cur);
         let (h0, rest) = sc.halo.split_at_mut(nx);
         let (h1, h2) = rest.split_at_mut(nx);
         bond_row(
             sh,
+            &u,
             r0 - 1,
             1,
             &sc.s_next,
@@ -1286,8 +1385,9 @@ fn run_chunk(sh: &Shared, c: &mut ChunkMut) {
     for j in r0..c.r1 {
         let l0 = (j - r0) * nx;
         {
+            let u = Disp::new(nx, (c.r0, c.r1), &c.u, c.u_halo);
             let sc = &mut *c.scratch;
-            strain_row(sh, j + 1, &mut sc.s_next);
+            strain_row(sh, &u, j + 1, &mut sc.s_next);
             let [d0, d1, d2] = &mut c.dmg;
             let dm = [
                 &mut d0[l0..l0 + nx],
@@ -1297,6 +1397,7 @@ fn run_chunk(sh: &Shared, c: &mut ChunkMut) {
             let sums = &mut c.rows[j - r0];
             bond_row(
                 sh,
+                &u,
                 j,
                 0,
                 &sc.s_cur,
@@ -1338,8 +1439,9 @@ fn split_rows<'a, T>(mut v: &'a mut [T], bounds: &[(usize, usize)], nx: usize) -
 
 /// The arrays a step hands out to its chunks by rows; an empty one is not used by the sweep.
 struct Parts<'a> {
-    ux2: &'a mut [f64],
-    uy2: &'a mut [f64],
+    ux: &'a mut [f64],
+    uy: &'a mut [f64],
+    u_halo: &'a [Vec<f64>],
     vx: &'a mut [f64],
     vy: &'a mut [f64],
     dmg: [&'a mut [f32]; 3],
@@ -1363,8 +1465,8 @@ fn chunk_work<'a>(
     slot_bounds: &[(usize, usize)],
     p: Parts<'a>,
 ) -> Vec<ChunkMut<'a>> {
-    let mut ux2 = rows_or_empty(p.ux2, bounds, nx).into_iter();
-    let mut uy2 = rows_or_empty(p.uy2, bounds, nx).into_iter();
+    let mut ux = rows_or_empty(p.ux, bounds, nx).into_iter();
+    let mut uy = rows_or_empty(p.uy, bounds, nx).into_iter();
     let mut vx = rows_or_empty(p.vx, bounds, nx).into_iter();
     let mut vy = rows_or_empty(p.vy, bounds, nx).into_iter();
     let [d0, d1, d2] = p.dmg;
@@ -1380,8 +1482,8 @@ fn chunk_work<'a>(
         .map(|(c, &(r0, r1))| ChunkMut {
             r0,
             r1,
-            ux2: ux2.next().unwrap(),
-            uy2: uy2.next().unwrap(),
+            u: [ux.next().unwrap(), uy.next().unwrap()],
+            u_halo: &p.u_halo[c],
             vx: vx.next().unwrap(),
             vy: vy.next().unwrap(),
             dmg: [d0.next().unwrap(), d1.next().unwrap(), d2.next().unwrap()],
@@ -1418,14 +1520,14 @@ fn run_chunks(workers: WorkersRef, work: &mut [ChunkMut], f: impl Fn(&mut ChunkM
     work.iter_mut().for_each(f);
 }
 
-/// Runs steps on a model; owns the second displacement buffer and the per-chunk scratch.
+/// Runs steps on a model; owns the per-chunk scratch and halo copies.
 pub struct Stepper {
     classes: Vec<KClass>,
     shear_damage: bool,
     chunks: Vec<(usize, usize)>,
     scratch: Vec<Scratch>,
-    ux2: Vec<f64>,
-    uy2: Vec<f64>,
+    /// Per chunk, the displacements of the rows next to it (`Disp`), copied before each step.
+    u_halo: Vec<Vec<f64>>,
     rows: Vec<RowSums>,
     row_slot: Vec<usize>,
     /// The build of the passes that runs: the widest the CPU has unless told otherwise.
@@ -1526,9 +1628,8 @@ impl Stepper {
             variational,
             runs: KeyRuns::new(model, &spans),
             spans,
+            u_halo: vec![vec![0.0; 2 * 2 * HALO_ROWS * lat.nx]; bounds.len()],
             chunks: bounds,
-            ux2: vec![0.0; lat.sites()],
-            uy2: vec![0.0; lat.sites()],
             rows: vec![RowSums::default(); lat.ny],
             row_slot: model.row_slot_start(),
             simd: Simd::best(),
@@ -1559,7 +1660,7 @@ impl Stepper {
 
     /// Bytes of scratch state this stepper holds besides the model and state.
     pub fn bytes(&self) -> usize {
-        (self.ux2.len() + self.uy2.len()) * 8
+        self.u_halo.iter().map(|h| h.len() * 8).sum::<usize>()
             + self.runs.bytes()
             + self
                 .scratch
@@ -1587,6 +1688,21 @@ impl Stepper {
             }
         };
         for (c, &(r0, r1)) in self.chunks.iter().enumerate() {
+            // The displacements of the rows next to the chunk, before their owners move them;
+            // rows past the lattice's edge are never read.
+            let h = &mut self.u_halo[c];
+            let rows = (r0.saturating_sub(HALO_ROWS)..r0).chain(r1..(r1 + HALO_ROWS).min(lat.ny));
+            for row in rows {
+                let slot = if row < r0 {
+                    row + HALO_ROWS - r0
+                } else {
+                    HALO_ROWS + row - r1
+                };
+                for (comp, u) in [&st.ux, &st.uy].into_iter().enumerate() {
+                    let a = (comp * 2 * HALO_ROWS + slot) * nx;
+                    h[a..a + nx].copy_from_slice(&u[row * nx..(row + 1) * nx]);
+                }
+            }
             let sc = &mut self.scratch[c];
             if self.variational {
                 // The variational pipeline also recomputes row r0 − 2 and the row above.
@@ -1603,8 +1719,6 @@ impl Stepper {
         let sh = Shared {
             model,
             classes: &self.classes,
-            ux: &st.ux,
-            uy: &st.uy,
             mask: &st.mask,
             custom: &st.custom,
             p,
@@ -1631,8 +1745,9 @@ impl Stepper {
             nx,
             &slot_bounds,
             Parts {
-                ux2: &mut self.ux2,
-                uy2: &mut self.uy2,
+                ux: &mut st.ux,
+                uy: &mut st.uy,
+                u_halo: &self.u_halo,
                 vx: &mut st.vx,
                 vy: &mut st.vy,
                 dmg,
@@ -1647,8 +1762,6 @@ impl Stepper {
             run_chunks(workers, &mut work, |c| run_chunk(&sh, c));
         }
         drop(work);
-        std::mem::swap(&mut st.ux, &mut self.ux2);
-        std::mem::swap(&mut st.uy, &mut self.uy2);
         let mut total = RowSums::default();
         for r in &self.rows {
             total.add(r);

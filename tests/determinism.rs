@@ -282,3 +282,24 @@ fn fast_kernel_matches_the_reference_step_with_the_published_shear_force_and_lin
         3,
     );
 }
+
+/// Each chunk moves its rows in place and reads the rows next to it from copies taken before the
+/// step: with a chunk per row, every row's neighbours are someone else's, and the displacements,
+/// velocities and damage are still the reference's bits (the variational sweep reads three rows
+/// past its own, the published two).
+#[test]
+fn moving_rows_in_place_gives_the_reference_bits_with_a_chunk_per_row() {
+    for shear_force in ["variational", "published"] {
+        let spec = json!({"scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 40, "notch_depth_mm": 12},
+                          "particle_size_mm": 4, "heterogeneity": {"weibull_m": 3.0},
+                          "solver": {"shear_force": shear_force}});
+        let built = build(&common::spec(spec.clone()).filled()).unwrap();
+        let real_rows = built.model.lattice.ny - 2;
+        assert_eq!(
+            Stepper::with_chunks(&built.model, real_rows, 1).chunks(),
+            real_rows,
+            "one chunk per row"
+        );
+        compare_with_reference(spec, 1500, real_rows);
+    }
+}

@@ -63,13 +63,15 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
     let nx = sh.model.lattice.nx;
     let (r0, r1) = (c.r0, c.r1);
     let mut sc = std::mem::replace(&mut c.scratch.var, VarRows::new(0));
+    let u = Disp::new(nx, (r0, r1), &c.u, c.u_halo);
     // Prologue: S of rows r0 − 2 (NE, NW: they reach row r0 − 1) and r0 − 1, T of rows r0 − 1
     // and r0, and the forces of row r0 − 1's NE and NW bonds pulling on row r0.
     if r0 >= 2 {
-        strain_row(sh, r0 - 2, &mut sc.s_a);
-        strain_row(sh, r0 - 1, &mut sc.s_b);
+        strain_row(sh, &u, r0 - 2, &mut sc.s_a);
+        strain_row(sh, &u, r0 - 1, &mut sc.s_b);
         shear_row(
             sh,
+            &u,
             r0 - 2,
             1,
             &sc.s_a,
@@ -80,12 +82,13 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
             None,
         );
     } else {
-        strain_row(sh, r0 - 1, &mut sc.s_b);
+        strain_row(sh, &u, r0 - 1, &mut sc.s_b);
         sc.sh_prev.fill(0.0);
     }
-    strain_row(sh, r0, &mut sc.s_a);
+    strain_row(sh, &u, r0, &mut sc.s_a);
     shear_row(
         sh,
+        &u,
         r0 - 1,
         0,
         &sc.s_b,
@@ -98,12 +101,13 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
     tensor_row(sh, r0 - 1, &sc.sh_cur, &sc.sh_prev, &mut sc.t_cur);
     std::mem::swap(&mut sc.sh_prev, &mut sc.sh_cur);
     // Now s_a = strain of row r0, sh_prev = S of row r0 − 1, t_cur = T of row r0 − 1.
-    strain_row(sh, r0 + 1, &mut sc.s_b);
+    strain_row(sh, &u, r0 + 1, &mut sc.s_b);
     {
         let l0 = 0;
         let [d0, d1, d2] = &mut c.dmg;
         shear_row(
             sh,
+            &u,
             r0,
             0,
             &sc.s_a,
@@ -121,6 +125,7 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
     tensor_row(sh, r0, &sc.sh_cur, &sc.sh_prev, &mut sc.t_next);
     force_row(
         sh,
+        &u,
         r0 - 1,
         1,
         view3(&sc.below1, nx),
@@ -134,13 +139,15 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
     // row r0.
     std::mem::swap(&mut sc.s_a, &mut sc.s_b);
     for j in r0..r1 {
+        let u = Disp::new(nx, (r0, r1), &c.u, c.u_halo);
         // s_a: strain of row j + 1; the bond law of row j + 1 needs row j + 2's too.
-        strain_row(sh, j + 2, &mut sc.s_b);
+        strain_row(sh, &u, j + 2, &mut sc.s_b);
         if j + 1 < r1 {
             let l1 = (j + 1 - r0) * nx;
             let [d0, d1, d2] = &mut c.dmg;
             shear_row(
                 sh,
+                &u,
                 j + 1,
                 0,
                 &sc.s_a,
@@ -157,6 +164,7 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
         } else {
             shear_row(
                 sh,
+                &u,
                 j + 1,
                 0,
                 &sc.s_a,
@@ -172,7 +180,16 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
         {
             let [d0, d1, d2] = &c.dmg;
             let dm = [&d0[l0..l0 + nx], &d1[l0..l0 + nx], &d2[l0..l0 + nx]];
-            force_row(sh, j, 0, dm, &sc.t_cur, &sc.t_next, &mut c.scratch.f_cur);
+            force_row(
+                sh,
+                &u,
+                j,
+                0,
+                dm,
+                &sc.t_cur,
+                &sc.t_next,
+                &mut c.scratch.f_cur,
+            );
         }
         let (f_cur, f_prev) = (
             std::mem::take(&mut c.scratch.f_cur),
@@ -230,6 +247,7 @@ pub(crate) fn shear_pass<const SHEAR: bool, const ENERGY: bool>(
 #[allow(clippy::too_many_arguments)]
 fn shear_row(
     sh: &Shared,
+    u: &Disp,
     j: usize,
     k0: usize,
     s_cur: &[f64],
@@ -260,7 +278,7 @@ fn shear_row(
             &mut syy[1..1 + n_real],
             &mut sxy[1..1 + n_real],
         );
-        let (run, b0) = bond_run(sh, j, k, s_cur, s_next);
+        let (run, b0) = bond_run(sh, u, j, k, s_cur, s_next);
         let cls = &m.bond_class[b0..b0 + n_real];
         let dk = &mut dk[1..1 + n_real];
         let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);
@@ -389,8 +407,10 @@ pub(crate) fn force_pass(
 
 /// Forces of the bonds owned by row j (directions `k0..3`) into `out` (layout [dir][comp][i]),
 /// from the row's updated damage `dmg` (per direction, nx each) and T of rows j and j + 1.
+#[allow(clippy::too_many_arguments)]
 fn force_row(
     sh: &Shared,
+    u: &Disp,
     j: usize,
     k0: usize,
     dmg: [&[f32]; 3],
@@ -416,8 +436,11 @@ fn force_row(
         let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
         let t0 = (r0 as isize + off[k]) as usize;
         let b0 = k * ns + r0;
-        let us = [window(sh.ux, r0, n_real), window(sh.uy, r0, n_real)];
-        let ut = [window(sh.ux, t0, n_real), window(sh.uy, t0, n_real)];
+        let us = [u.window(0, j, 0, n_real), u.window(1, j, 0, n_real)];
+        let ut = [
+            u.window(0, j, off[k], n_real),
+            u.window(1, j, off[k], n_real),
+        ];
         // The far end's T: the same row one column on for E, the next row for NE and NW.
         let (t_far, col) = if k == 0 {
             (t_row, 2usize)
