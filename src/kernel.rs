@@ -150,7 +150,12 @@ pub(crate) fn normal_part(n: [f64; 2], du: [f64; 2], rot: f64) -> (f64, [f64; 2]
 /// instead of the direct formula's ten products, five sums and the bond strain's three halvings.
 #[inline(always)]
 pub fn shear_part(n: [f64; 2], es: [f64; 3], len: f64) -> ([f64; 2], f64) {
-    let [a, b, c, d] = shear_map(n, len);
+    shear_by_map(shear_map(n, len), es)
+}
+
+/// `shear_part` with the coefficients already taken (`shear_map`).
+#[inline(always)]
+fn shear_by_map([a, b, c, d]: [f64; 4], es: [f64; 3]) -> ([f64; 2], f64) {
     let dev = es[0] - es[1];
     let usx = a * dev + b * es[2];
     let usy = c * es[2] - d * dev;
@@ -324,7 +329,29 @@ pub fn bond_response(
     len: f64,
     shear_damage: bool,
 ) -> ([f64; 2], f32, f64) {
-    let (un, [usx, usy], us2, dir) = deformation(n, du, es, len, c.rot);
+    let (un, dir) = normal_part(n, du, c.rot);
+    response_of(
+        c,
+        zeta,
+        d_old,
+        un,
+        dir,
+        shear_part(n, es, len),
+        shear_damage,
+    )
+}
+
+/// `bond_response` from the bond's deformation (u_n, the normal force direction, u_s and |u_s|²).
+#[inline(always)]
+fn response_of(
+    c: &KClass,
+    zeta: f64,
+    d_old: f32,
+    un: f64,
+    dir: [f64; 2],
+    ([usx, usy], us2): ([f64; 2], f64),
+    shear_damage: bool,
+) -> ([f64; 2], f32, f64) {
     let d32 = grown_damage(c, zeta, d_old, un, us2, shear_damage);
     let keep = 1.0 - d32 as f64;
     let f = [
@@ -423,6 +450,8 @@ struct RowTmp {
     a: Vec<f64>,
     b: Vec<f64>,
     flag: Vec<u64>,
+    /// The flagged bonds of a row window (`grow_flagged`).
+    idx: Vec<u32>,
     /// Velocity and displacement (x, y, x, y) of a row's boundary-condition particles.
     bc_v: Vec<[f64; 4]>,
 }
@@ -441,6 +470,7 @@ impl Scratch {
                 a: vec![0.0; nx],
                 b: vec![0.0; nx],
                 flag: vec![0; nx],
+                idx: Vec::new(),
                 bc_v: Vec::new(),
             },
         }
@@ -772,6 +802,7 @@ impl Gather<'_> {
         ]
     }
 
+    #[inline(always)]
     fn slice(&self, a: usize, b: usize) -> Gather<'_> {
         Gather {
             f: self.f.map(|f| &f[a..b]),
@@ -806,6 +837,7 @@ impl BondRun<'_> {
         [self.ut[0][i] - self.us[0][i], self.ut[1][i] - self.us[1][i]]
     }
 
+    #[inline(always)]
     fn slice(&self, a: usize, b: usize) -> BondRun<'_> {
         BondRun {
             n: self.n,
@@ -1113,6 +1145,65 @@ fn bond_run<'a>(
     (run, b0)
 }
 
+/// The per-bond outputs of a row window that `grow_flagged` rewrites, and the bonds' classes.
+struct Flagged<'a> {
+    cls: &'a [u8],
+    dk: &'a mut [f32],
+    fx: &'a mut [f64],
+    fy: &'a mut [f64],
+    energy: &'a mut [f64],
+}
+
+/// The flagged bonds `idx` of a row window (`r`, `out`: the window's inputs and outputs, bond
+/// `b0` first) through the full law: damage growth, force, energy and events; returns the damage
+/// dissipated. `bond_response`'s arithmetic, with the shear map taken once per window, the
+/// second-order terms only where the class has them (`deformation_linear` otherwise, as in
+/// `bond_pass`) and the bounds checked once per bond: a bond here cost ~230 instructions,
+/// most of them recomputing constants and checking eleven slices.
+#[inline(never)]
+fn grow_flagged(
+    sh: &Shared,
+    r: &BondRun,
+    idx: &[u32],
+    out: Flagged,
+    b0: u32,
+    events: &mut Vec<BondEvent>,
+) -> f64 {
+    let m = out.fx.len();
+    let r = r.slice(0, m);
+    let Flagged {
+        cls,
+        dk,
+        fx,
+        fy,
+        energy,
+    } = out;
+    let (cls, dk, fy, energy) = (&cls[..m], &mut dk[..m], &mut fy[..m], &mut energy[..m]);
+    let map = shear_map(r.n, r.len);
+    let fade = sh.model.fade;
+    let mut dd = 0.0;
+    for &i in idx {
+        let i = i as usize;
+        assert!(i < m);
+        let c = &sh.classes[cls[i] as usize];
+        let d_old = dk[i];
+        let du = r.du(i);
+        let (un, dir) = if c.rot != 0.0 {
+            normal_part(r.n, du, c.rot)
+        } else {
+            ((du[0] * r.n[0] + du[1] * r.n[1]) + 0.0, r.n)
+        };
+        let us = shear_by_map(map, r.strain_sum(i));
+        let (f, d_new, e) = response_of(c, r.zeta[i] as f64, d_old, un, dir, us, sh.shear_damage);
+        dk[i] = d_new;
+        fx[i] = f[0];
+        fy[i] = f[1];
+        energy[i] = 0.5 * (1.0 - d_new as f64) * e;
+        dd += damage_grew(d_old, d_new, e, fade, b0 + i as u32, events);
+    }
+    dd
+}
+
 /// Calls `f(i)` for each flagged bond of a row, skipping eight clear flags at a time (one cache
 /// line, OR-ed in vector registers), until the `growing` flagged bonds have been seen.
 #[inline(always)]
@@ -1192,7 +1283,6 @@ fn bond_row(
     if !clear_row_out(&m.lattice, j, k0, 2, out) {
         return;
     }
-    let fade = m.fade;
     let energies = sh.p.state_energies;
     let mut se = 0.0;
     let mut dd = 0.0;
@@ -1228,26 +1318,25 @@ fn bond_row(
             }
             // The bonds at or past their peak (none in most rows): the full law, damage growth,
             // energy and events.
-            for_flagged(&flag[s0..s1], growing, |i| {
-                let i = s0 + i;
-                let c = &sh.classes[cls[i] as usize];
-                let d_old = dk[i];
-                let (f, d_new, e) = bond_response(
-                    c,
-                    run.zeta[i] as f64,
-                    d_old,
-                    run.n,
-                    run.du(i),
-                    run.strain_sum(i),
-                    run.len,
-                    sh.shear_damage,
+            if growing > 0 {
+                let idx = &mut tmp.idx;
+                idx.clear();
+                for_flagged(&flag[s0..s1], growing, |i| idx.push(i as u32));
+                dd += grow_flagged(
+                    sh,
+                    &run.slice(s0, s1),
+                    idx,
+                    Flagged {
+                        cls: &cls[s0..s1],
+                        dk: &mut dk[s0..s1],
+                        fx: &mut fx_out[s0..s1],
+                        fy: &mut fy_out[s0..s1],
+                        energy: &mut energy[s0..s1],
+                    },
+                    (b0 + s0) as u32,
+                    &mut events,
                 );
-                dk[i] = d_new;
-                fx_out[i] = f[0];
-                fy_out[i] = f[1];
-                energy[i] = 0.5 * (1.0 - d_new as f64) * e;
-                dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
-            });
+            }
             if energies {
                 se += wide!(sh.simd, lane_sum_wide(&energy[s0..s1]));
             }
