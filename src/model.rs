@@ -194,9 +194,10 @@ impl State {
         }
     }
 
-    /// Bytes of dynamic per-site and per-bond state, including the step's second displacement buffer.
+    /// Bytes of dynamic per-site and per-bond state: displacement and velocity (the step moves
+    /// the displacements in place, so there is no second buffer), cluster mask, damage.
     pub fn bytes(&self) -> (usize, usize) {
         let ns = self.ux.len();
-        (ns * (6 * 8 + 1), self.damage.len() * 4)
+        (ns * (4 * 8 + 1), self.damage.len() * 4)
     }
 }
