@@ -929,6 +929,25 @@ mod wide {
                 super::super::variational::force_pass(c, n, wi, wj, us, ut, dk, ti, tj, fx, fy)
             }
 
+            /// `force_pass_wide` with each bond's own weights.
+            $(#[$attr])*
+            #[allow(clippy::too_many_arguments)]
+            pub fn force_pass_by_bond_wide(
+                c: &KClass,
+                n: [f64; 2],
+                wi: [&[f64]; 2],
+                wj: [&[f64]; 2],
+                us: [&[f64]; 2],
+                ut: [&[f64]; 2],
+                dk: &[f32],
+                ti: [&[f64]; 3],
+                tj: [&[f64]; 3],
+                fx: &mut [f64],
+                fy: &mut [f64],
+            ) {
+                super::super::variational::force_pass(c, n, wi, wj, us, ut, dk, ti, tj, fx, fy)
+            }
+
             /// `lane_sum` in this build's lanes (the same bits in every build).
             $(#[$attr])*
             pub fn lane_sum_wide(v: &[f64]) -> f64 {

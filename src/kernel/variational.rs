@@ -25,6 +25,11 @@ pub(super) struct VarRows {
     pub(super) below2: Vec<f32>,
     pub(super) below1: Vec<f32>,
     pub(super) above: Vec<f32>,
+    /// The bonds of a row window with a partial cluster at either end, and every bond's weights
+    /// where a window has many of them (`force_row`).
+    partial: Vec<u32>,
+    wi: [Vec<f64>; 2],
+    wj: [Vec<f64>; 2],
 }
 
 impl VarRows {
@@ -39,12 +44,17 @@ impl VarRows {
             below2: vec![0.0; 3 * nx],
             below1: vec![0.0; 3 * nx],
             above: vec![0.0; 3 * nx],
+            partial: Vec::with_capacity(nx),
+            wi: [vec![0.0; nx], vec![0.0; nx]],
+            wj: [vec![0.0; nx], vec![0.0; nx]],
         }
     }
 
     pub(super) fn bytes(&self) -> usize {
-        (self.s_a.len() * 2 + self.sh_cur.len() * 2 + self.t_cur.len() * 2) * 8
+        (self.s_a.len() * 2 + self.sh_cur.len() * 2 + self.t_cur.len() * 2 + self.wi[0].len() * 4)
+            * 8
             + (self.below2.len() * 3) * 4
+            + self.partial.capacity() * 4
     }
 }
 
@@ -131,6 +141,7 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
         view3(&sc.below1, nx),
         &sc.t_cur,
         &sc.t_next,
+        (&mut sc.partial, &mut sc.wi, &mut sc.wj),
         &mut c.scratch.f_prev,
     );
     std::mem::swap(&mut sc.sh_prev, &mut sc.sh_cur);
@@ -188,6 +199,7 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
                 dm,
                 &sc.t_cur,
                 &sc.t_next,
+                (&mut sc.partial, &mut sc.wi, &mut sc.wj),
                 &mut c.scratch.f_cur,
             );
         }
@@ -365,15 +377,44 @@ pub(crate) fn tensor_sum(s: [&[f64]; 6], t: &mut [f64]) {
     }
 }
 
-/// The forces of one class's bonds over a row window with both ends' full clusters (constant
-/// weights `wi`, `wj`); the bonds with another cluster at either end are redone by the caller.
+/// The weights through which a bond's ends' T pull (`variational_force`): one pair for a window
+/// of full clusters, or one per bond.
+pub(crate) trait BondWeights: Copy {
+    fn cut(self, m: usize) -> Self;
+    fn at(&self, i: usize) -> [f64; 2];
+}
+
+impl BondWeights for [f64; 2] {
+    #[inline(always)]
+    fn cut(self, _: usize) -> Self {
+        self
+    }
+    #[inline(always)]
+    fn at(&self, _: usize) -> [f64; 2] {
+        *self
+    }
+}
+
+impl BondWeights for [&[f64]; 2] {
+    #[inline(always)]
+    fn cut(self, m: usize) -> Self {
+        [&self[0][..m], &self[1][..m]]
+    }
+    #[inline(always)]
+    fn at(&self, i: usize) -> [f64; 2] {
+        [self[0][i], self[1][i]]
+    }
+}
+
+/// The forces of one class's bonds over a row window, with the ends' weights `wi`, `wj` (the
+/// full clusters' constants, or the window's per bond).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn force_pass(
+pub(crate) fn force_pass<W: BondWeights>(
     c: &KClass,
     n: [f64; 2],
-    wi: [f64; 2],
-    wj: [f64; 2],
+    wi: W,
+    wj: W,
     us: [&[f64]; 2],
     ut: [&[f64]; 2],
     dk: &[f32],
@@ -386,6 +427,7 @@ pub(crate) fn force_pass(
     let (fy, dk) = (&mut fy[..m], &dk[..m]);
     let (us, ut) = (us.map(|s| &s[..m]), ut.map(|s| &s[..m]));
     let (ti, tj) = (ti.map(|s| &s[..m]), tj.map(|s| &s[..m]));
+    let (wi, wj) = (wi.cut(m), wj.cut(m));
     let (kn, rot) = (c.kn, c.rot);
     for i in 0..m {
         let du = [ut[0][i] - us[0][i], ut[1][i] - us[1][i]];
@@ -396,14 +438,18 @@ pub(crate) fn force_pass(
             n,
             du,
             [ti[0][i], ti[1][i], ti[2][i]],
-            wi,
+            wi.at(i),
             [tj[0][i], tj[1][i], tj[2][i]],
-            wj,
+            wj.at(i),
         );
         fx[i] = f[0];
         fy[i] = f[1];
     }
 }
+
+/// A window whose bonds with a partial cluster at either end are more than one in this many takes
+/// per-bond weights in the vector pass (`force_row`).
+const PARTIAL_DENSE: usize = 8;
 
 /// Forces of the bonds owned by row j (directions `k0..3`) into `out` (layout [dir][comp][i]),
 /// from the row's updated damage `dmg` (per direction, nx each) and T of rows j and j + 1.
@@ -416,6 +462,7 @@ fn force_row(
     dmg: [&[f32]; 3],
     t_row: &[f64],
     t_next: &[f64],
+    (partial, wi_row, wj_row): (&mut Vec<u32>, &mut [Vec<f64>; 2], &mut [Vec<f64>; 2]),
     out: &mut [f64],
 ) {
     let m = sh.model;
@@ -456,28 +503,8 @@ fn force_row(
         let mj = &sh.mask[t0..t0 + n_real];
         let (mut ci, mut cj) = (sh.custom.cursor(r0), sh.custom.cursor(t0));
         for (s0, s1) in sh.spans.of(j) {
-            for &Run { a, b, key } in sh.runs.within(j, Keys::Bonds(k), s0, s1) {
-                let (a, b) = (a as usize, b as usize);
-                let c = &sh.classes[key as usize];
-                let (fx, fy) = (&mut fx_out[a..b], &mut fy_out[a..b]);
-                wide!(
-                    sh.simd,
-                    force_pass_wide(
-                        c,
-                        n,
-                        full[k],
-                        full[k + 3],
-                        us.map(|s| &s[a..b]),
-                        ut.map(|s| &s[a..b]),
-                        &dk[a..b],
-                        ti.map(|s| &s[a..b]),
-                        tj.map(|s| &s[a..b]),
-                        fx,
-                        fy
-                    )
-                );
-            }
             // The bonds with another cluster at either end: faces, notch, cracks, missing bonds.
+            partial.clear();
             let mut i = s0;
             while i < s1 {
                 if i + 8 <= s1
@@ -487,11 +514,68 @@ fn force_row(
                     i += 8;
                     continue;
                 }
-                i += 1;
-                let i = i - 1;
-                if mi[i] == FULL_CLUSTER && mj[i] == FULL_CLUSTER {
-                    continue;
+                if mi[i] != FULL_CLUSTER || mj[i] != FULL_CLUSTER {
+                    partial.push(i as u32);
                 }
+                i += 1;
+            }
+            // Where they are many (a face along the row), every bond of the window takes its
+            // weights from a row of them in the vector pass; where they are few, the full
+            // clusters' constants do and the few are redone one by one. The same arithmetic
+            // either way, so the same bits.
+            let by_bond = partial.len() * PARTIAL_DENSE > s1 - s0;
+            if by_bond {
+                for q in 0..2 {
+                    wi_row[q][s0..s1].fill(full[k][q]);
+                    wj_row[q][s0..s1].fill(full[k + 3][q]);
+                }
+                for &i in partial.iter() {
+                    let i = i as usize;
+                    let wi = m.weights(&mut ci, r0 + i, mi[i])[k];
+                    let wj = m.weights(&mut cj, t0 + i, mj[i])[k + 3];
+                    for q in 0..2 {
+                        wi_row[q][i] = wi[q];
+                        wj_row[q][i] = wj[q];
+                    }
+                }
+            }
+            for &Run { a, b, key } in sh.runs.within(j, Keys::Bonds(k), s0, s1) {
+                let (a, b) = (a as usize, b as usize);
+                let c = &sh.classes[key as usize];
+                let (fx, fy) = (&mut fx_out[a..b], &mut fy_out[a..b]);
+                let (us, ut) = (us.map(|s| &s[a..b]), ut.map(|s| &s[a..b]));
+                let (ti, tj) = (ti.map(|s| &s[a..b]), tj.map(|s| &s[a..b]));
+                if by_bond {
+                    let wi = [&wi_row[0][a..b], &wi_row[1][a..b]];
+                    let wj = [&wj_row[0][a..b], &wj_row[1][a..b]];
+                    wide!(
+                        sh.simd,
+                        force_pass_by_bond_wide(c, n, wi, wj, us, ut, &dk[a..b], ti, tj, fx, fy)
+                    );
+                } else {
+                    wide!(
+                        sh.simd,
+                        force_pass_wide(
+                            c,
+                            n,
+                            full[k],
+                            full[k + 3],
+                            us,
+                            ut,
+                            &dk[a..b],
+                            ti,
+                            tj,
+                            fx,
+                            fy
+                        )
+                    );
+                }
+            }
+            if by_bond {
+                continue;
+            }
+            for &i in partial.iter() {
+                let i = i as usize;
                 let c = &sh.classes[cls[i] as usize];
                 let f = variational_force(
                     c.kn,
