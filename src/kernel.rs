@@ -630,7 +630,14 @@ impl<'a> Disp<'a> {
     /// away from the first real site of row `j`: they lie in one row.
     #[inline(always)]
     fn window(&self, c: usize, j: usize, off: isize, n: usize) -> &'a [f64] {
-        // off = dy nx + dx with dy, dx in {-1, 0, 1}, and nx > 2.
+        let (dy, col) = self.split(off);
+        &self.row(c, (j as isize + dy) as usize)[col..col + n]
+    }
+
+    /// A neighbour offset off = dy nx + dx (dy, dx in {-1, 0, 1}, nx > 2) as its row step dy and
+    /// the column 1 + dx its window starts at.
+    #[inline(always)]
+    fn split(&self, off: isize) -> (isize, usize) {
         let dy = if off > 1 {
             1
         } else if off < -1 {
@@ -638,24 +645,15 @@ impl<'a> Disp<'a> {
         } else {
             0
         };
-        let col = (1 + off - dy * self.nx as isize) as usize;
-        &self.row(c, (j as isize + dy) as usize)[col..col + n]
+        (dy, (1 + off - dy * self.nx as isize) as usize)
     }
 
     /// `window` for the six neighbour offsets of row `j`, with each of the three rows looked up once.
     #[inline(always)]
     fn windows6(&self, c: usize, j: usize, off: &[isize; 6], n: usize) -> [&'a [f64]; 6] {
         let rows = [self.row(c, j - 1), self.row(c, j), self.row(c, j + 1)];
-        let nx = self.nx as isize;
         let at = |o: isize| {
-            let dy = if o > 1 {
-                1
-            } else if o < -1 {
-                -1
-            } else {
-                0
-            };
-            let col = (1 + o - dy * nx) as usize;
+            let (dy, col) = self.split(o);
             &rows[(1 + dy) as usize][col..col + n]
         };
         [
@@ -911,32 +909,14 @@ mod wide {
                 }
             }
 
+            /// With the full clusters' constant weights or each bond's own (`BondWeights`).
             $(#[$attr])*
             #[allow(clippy::too_many_arguments)]
-            pub fn force_pass_wide(
+            pub fn force_pass_wide<W: super::super::variational::BondWeights>(
                 c: &KClass,
                 n: [f64; 2],
-                wi: [f64; 2],
-                wj: [f64; 2],
-                us: [&[f64]; 2],
-                ut: [&[f64]; 2],
-                dk: &[f32],
-                ti: [&[f64]; 3],
-                tj: [&[f64]; 3],
-                fx: &mut [f64],
-                fy: &mut [f64],
-            ) {
-                super::super::variational::force_pass(c, n, wi, wj, us, ut, dk, ti, tj, fx, fy)
-            }
-
-            /// `force_pass_wide` with each bond's own weights.
-            $(#[$attr])*
-            #[allow(clippy::too_many_arguments)]
-            pub fn force_pass_by_bond_wide(
-                c: &KClass,
-                n: [f64; 2],
-                wi: [&[f64]; 2],
-                wj: [&[f64]; 2],
+                wi: W,
+                wj: W,
                 us: [&[f64]; 2],
                 ut: [&[f64]; 2],
                 dk: &[f32],

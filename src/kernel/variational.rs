@@ -550,7 +550,7 @@ fn force_row(
                     let wj = [&wj_row[0][a..b], &wj_row[1][a..b]];
                     wide!(
                         sh.simd,
-                        force_pass_by_bond_wide(c, n, wi, wj, us, ut, &dk[a..b], ti, tj, fx, fy)
+                        force_pass_wide(c, n, wi, wj, us, ut, &dk[a..b], ti, tj, fx, fy)
                     );
                 } else {
                     wide!(
