@@ -443,6 +443,8 @@ struct Scratch {
     halo: Vec<f32>,
     events: Vec<BondEvent>,
     tmp: RowTmp,
+    /// Time this chunk has taken since the stepper last re-cut the chunks (threaded steps only).
+    busy: std::time::Duration,
 }
 
 /// Per-row values of one pass (energies, flags), summed or scanned right after it.
@@ -473,6 +475,7 @@ impl Scratch {
                 idx: Vec::new(),
                 bc_v: Vec::new(),
             },
+            busy: std::time::Duration::ZERO,
         }
     }
 }
@@ -1589,7 +1592,8 @@ type WorkersRef<'a> = Option<&'a crate::workers::Workers>;
 type WorkersRef<'a> = Option<&'a ()>;
 
 /// Runs `f` on every chunk: thread t takes chunks t, t + T, …; the chunks touch disjoint rows,
-/// and each lock is taken by one thread only (it only makes the hand-over safe to write).
+/// and each lock is taken by one thread only (it only makes the hand-over safe to write). Each
+/// chunk's time is kept for `Stepper::rebalance`.
 fn run_chunks(workers: WorkersRef, work: &mut [ChunkMut], f: impl Fn(&mut ChunkMut) + Sync) {
     #[cfg(feature = "parallel")]
     if let Some(w) = workers {
@@ -1599,7 +1603,9 @@ fn run_chunks(workers: WorkersRef, work: &mut [ChunkMut], f: impl Fn(&mut ChunkM
         w.run(|t| {
             for cell in cells.iter().skip(t).step_by(t_all) {
                 let mut c = cell.lock().unwrap_or_else(|e| e.into_inner());
+                let t0 = std::time::Instant::now();
                 f(&mut c);
+                c.scratch.busy += t0.elapsed();
             }
         });
         return;
@@ -1625,6 +1631,8 @@ pub struct Stepper {
     variational: bool,
     spans: RowSpans,
     runs: KeyRuns,
+    /// Steps since the chunks were last re-cut from their times (`rebalance`).
+    steps_timed: u32,
     #[cfg(feature = "parallel")]
     workers: Option<crate::workers::Workers>,
 }
@@ -1666,6 +1674,16 @@ impl Simd {
 
 /// Below this many swept sites (`RowSpans`) a step is too short to share between threads.
 pub const MIN_SITES_PER_CHUNK: usize = 5_000;
+
+/// The chunks are re-cut from their times (`Stepper::rebalance`) after at least this many steps
+/// and this much time in the slowest chunk, where the slowest took more than `1 +
+/// REBALANCE_SPREAD` times the mean.
+#[cfg(feature = "parallel")]
+const REBALANCE_MIN_STEPS: u32 = 4;
+#[cfg(feature = "parallel")]
+const REBALANCE_MIN_SECONDS: f64 = 5e-3;
+#[cfg(feature = "parallel")]
+const REBALANCE_SPREAD: f64 = 0.02;
 
 impl Stepper {
     /// `threads` = 0 uses all cores. The chunking never changes the result.
@@ -1721,6 +1739,7 @@ impl Stepper {
             rows: vec![RowSums::default(); lat.ny],
             row_slot: model.row_slot_start(),
             simd: Simd::best(),
+            steps_timed: 0,
             #[cfg(feature = "parallel")]
             workers,
         }
@@ -1757,6 +1776,41 @@ impl Stepper {
                     (s.s_cur.len() * 2 + s.f_cur.len() * 2) * 8 + s.halo.len() * 4 + s.var.bytes()
                 })
                 .sum::<usize>()
+    }
+
+    /// Re-cuts the chunks from the time each took over the last few steps, so that no thread
+    /// waits long for another at the end of a step. Which rows a chunk holds never changes a
+    /// bit of the result (the tests run one chunk per row).
+    #[cfg(feature = "parallel")]
+    fn rebalance(&mut self) {
+        self.steps_timed += 1;
+        let busy: Vec<f64> = self.scratch.iter().map(|s| s.busy.as_secs_f64()).collect();
+        let slowest = busy.iter().cloned().fold(0.0, f64::max);
+        // Enough steps and time that a timer tick or an interrupt is small beside it.
+        if self.steps_timed < REBALANCE_MIN_STEPS || slowest < REBALANCE_MIN_SECONDS {
+            return;
+        }
+        self.steps_timed = 0;
+        for s in &mut self.scratch {
+            s.busy = std::time::Duration::ZERO;
+        }
+        let mean = busy.iter().sum::<f64>() / busy.len() as f64;
+        if slowest > (1.0 + REBALANCE_SPREAD) * mean {
+            self.recut(&busy);
+        }
+    }
+
+    /// Re-cuts the chunks as if each had taken `busy` (any unit, one value > 0 per chunk):
+    /// `rebalance` passes measured times, tests made-up ones. Other values are ignored.
+    pub fn recut(&mut self, busy: &[f64]) {
+        if busy.len() == self.chunks.len() && busy.iter().all(|t| t.is_finite() && *t > 0.0) {
+            self.chunks = self.spans.rebalanced_chunks(&self.chunks, busy);
+        }
+    }
+
+    /// The row ranges of the chunks, bottom up.
+    pub fn chunk_rows(&self) -> &[(usize, usize)] {
+        &self.chunks
     }
 
     /// Advance the state by one time step.
@@ -1850,6 +1904,10 @@ impl Stepper {
             run_chunks(workers, &mut work, |c| run_chunk(&sh, c));
         }
         drop(work);
+        #[cfg(feature = "parallel")]
+        if self.workers.is_some() {
+            self.rebalance();
+        }
         let mut total = RowSums::default();
         for r in &self.rows {
             total.add(r);

@@ -110,7 +110,7 @@ fn the_same_seed_repeats_and_another_seed_differs() {
 fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) -> usize {
     [Simd::Avx512, Simd::Avx2, Simd::Portable]
         .into_iter()
-        .map(|simd| compare_build_with_reference(spec.clone(), steps, chunks, simd))
+        .map(|simd| compare_build_with_reference(spec.clone(), steps, chunks, simd, Recut::Never))
         .max()
         .unwrap_or(0)
 }
@@ -145,18 +145,29 @@ fn assert_sums_close(fast: &StepReport, reference: &RowSums, step: usize) {
     }
 }
 
+/// Whether the chunks keep their rows through a comparison.
+#[derive(Clone, Copy, PartialEq)]
+enum Recut {
+    Never,
+    /// Two threads, the chunks re-cut after every step from made-up times.
+    EveryStep,
+}
+
 fn compare_build_with_reference(
     spec: serde_json::Value,
     steps: usize,
     chunks: usize,
     simd: Simd,
+    recut: Recut,
 ) -> usize {
     let spec = common::spec(spec).filled();
     let built = build(&spec).unwrap();
     let m = &built.model;
     let mut st = State::new(m);
-    let mut fast = Stepper::with_chunks(m, chunks, 1);
+    let threads = if recut == Recut::EveryStep { 2 } else { 1 };
+    let mut fast = Stepper::with_chunks(m, chunks, threads);
     fast.set_simd(simd);
+    let mut moves = 0;
     let mut reference = ReferenceSim::from_model(m);
     let dt = 0.5 * dlsm::sim::critical_time_step(&built);
     let mut rep = StepReport::default();
@@ -175,6 +186,22 @@ fn compare_build_with_reference(
         let sums = reference.step(p);
         assert_sums_close(&rep, &sums, n);
         fading = fading.max(st.custom.len());
+        if recut == Recut::EveryStep {
+            // Times that single out a different chunk as the slow one from step to step.
+            let busy: Vec<f64> = (0..chunks)
+                .map(|c| 1.0 + ((7 * n + 3 * c * c) % 11) as f64)
+                .collect();
+            let before = fast.chunk_rows().to_vec();
+            fast.recut(&busy);
+            assert_eq!(fast.chunks(), chunks);
+            moves += usize::from(fast.chunk_rows() != before);
+        }
+    }
+    if recut == Recut::EveryStep {
+        assert!(
+            moves > steps / 4,
+            "the rows moved between chunks {moves} times"
+        );
     }
     for (k, &s) in reference.site.iter().enumerate() {
         assert_eq!(
@@ -281,6 +308,18 @@ fn fast_kernel_matches_the_reference_step_with_the_published_shear_force_and_lin
         3000,
         3,
     );
+}
+
+/// Threads share out the rows by the time each chunk took (`Stepper::rebalance`): re-cutting the
+/// chunks after every step, on two threads, still gives the reference's bits.
+#[test]
+fn re_cutting_the_chunks_between_steps_gives_the_reference_bits() {
+    for shear_force in ["variational", "published"] {
+        let spec = json!({"scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 40, "notch_depth_mm": 12},
+                          "particle_size_mm": 4, "heterogeneity": {"weibull_m": 3.0},
+                          "solver": {"shear_force": shear_force}});
+        compare_build_with_reference(spec, 1500, 3, Simd::best(), Recut::EveryStep);
+    }
 }
 
 /// Each chunk moves its rows in place and reads the rows next to it from copies taken before the

@@ -101,22 +101,69 @@ impl RowSpans {
     /// Row ranges of `n` chunks (at most one per real row) with about the same number of swept
     /// sites each: a ring's rows through its hole are light, its crown and invert heavy.
     pub fn balanced_chunks(&self, n: usize) -> Vec<(usize, usize)> {
+        self.chunks_by_cost(n, |j| self.row_weight(j) as f64)
+    }
+
+    /// `bounds` re-cut so that the chunks take more nearly the same time, from the time `busy`
+    /// each took (all > 0). A crack, a loaded face or a damage zone makes some rows slower than
+    /// their sites say, which the first cut cannot know. The rows of a chunk are taken to cost
+    /// its time per unit of `row_weight`, and each cut moves halfway to where that makes the
+    /// chunks level: the slow rows may be a band inside the chunk, and a full move would
+    /// overshoot and swing. A few re-cuts bring the threads level to about a row.
+    pub fn rebalanced_chunks(
+        &self,
+        bounds: &[(usize, usize)],
+        busy: &[f64],
+    ) -> Vec<(usize, usize)> {
+        let mut per_unit = vec![0.0; self.start.len() - 1];
+        for (&(r0, r1), &t) in bounds.iter().zip(busy) {
+            let units: usize = (r0..r1).map(|j| self.row_weight(j)).sum();
+            per_unit[r0..r1].fill(t / units as f64);
+        }
+        let level = self.chunks_by_cost(bounds.len(), |j| per_unit[j] * self.row_weight(j) as f64);
+        if level.len() != bounds.len() {
+            return level;
+        }
+        // Halfway, rounded down: the cuts of two increasing sequences stay increasing, so every
+        // chunk keeps a row.
+        let cuts: Vec<usize> = bounds
+            .iter()
+            .zip(&level)
+            .map(|(a, b)| (a.1 + b.1) / 2)
+            .collect();
+        let mut r0 = bounds[0].0;
+        cuts.iter()
+            .map(|&r1| {
+                let c = (r0, r1);
+                r0 = r1;
+                c
+            })
+            .collect()
+    }
+
+    /// One unit per row on top of its sites, so that empty rows are shared out too.
+    fn row_weight(&self, j: usize) -> usize {
+        1 + self.of(j).map(|(a, b)| b - a).sum::<usize>()
+    }
+
+    /// Row ranges of `n` chunks (at most one per real row) of about equal total `cost`.
+    fn chunks_by_cost(&self, n: usize, cost: impl Fn(usize) -> f64) -> Vec<(usize, usize)> {
         let ny = self.start.len() - 1;
         let real_rows = ny.saturating_sub(2);
         let n = n.clamp(1, real_rows.max(1));
-        // One unit per row on top of its sites, so that empty rows are shared out too.
-        let weight = |j: usize| 1 + self.of(j).map(|(a, b)| b - a).sum::<usize>();
-        let total: usize = (1..ny - 1).map(weight).sum();
+        let total: f64 = (1..ny - 1).map(&cost).sum();
         let mut bounds = Vec::with_capacity(n);
-        let (mut r0, mut acc) = (1, 0);
+        let (mut r0, mut acc) = (1, 0.0);
         for j in 1..ny - 1 {
-            acc += weight(j);
+            acc += cost(j);
             let c = bounds.len();
             // Close chunk c once it holds its share, leaving a row for each chunk still to come
             // (and at the latest when only those rows are left).
             let rows_left = ny - 1 - (j + 1);
             let needed = n - c - 1;
-            let full = acc * n >= (c + 1) * total;
+            // (Relative slack for the rounding of a sum of measured costs; whole-number costs
+            // of up to ~1e8 units cut exactly where an exact sum would.)
+            let full = acc * n as f64 >= (c + 1) as f64 * total * (1.0 - 1e-9);
             if c + 1 < n && ((full && rows_left >= needed) || rows_left == needed) {
                 bounds.push((r0, j + 1));
                 r0 = j + 1;
@@ -172,5 +219,50 @@ mod tests {
         }
         // More chunks than rows: one row each.
         assert_eq!(s.balanced_chunks(100).len(), 40);
+    }
+
+    #[test]
+    fn rebalanced_chunks_move_rows_from_the_chunk_that_took_longer() {
+        let row: &[(u32, u32)] = &[(0, 99)];
+        let s = spans(&vec![row; 40]);
+        let b = s.balanced_chunks(2);
+        assert_eq!(b, vec![(1, 21), (21, 41)]);
+        // The top chunk took three times as long per row: both are expected to take 2 of the 4
+        // time units with the cut at row 28 (rows 21..28 to the bottom chunk); it moves halfway.
+        assert_eq!(
+            s.rebalanced_chunks(&b, &[1.0, 3.0]),
+            vec![(1, 24), (24, 41)]
+        );
+        assert_eq!(s.rebalanced_chunks(&b, &[2.0, 2.0]), b);
+    }
+
+    #[test]
+    fn rebalancing_from_measured_times_levels_chunks_with_a_slow_band_of_rows() {
+        // Rows 30..36 (a damage band, say) cost six times the others; the first cut, by sites,
+        // cannot know it.
+        let row: &[(u32, u32)] = &[(0, 99)];
+        let s = spans(&vec![row; 60]);
+        let true_cost = |j: usize| if (30..36).contains(&j) { 6.0 } else { 1.0 };
+        let busy = |b: &[(usize, usize)]| -> Vec<f64> {
+            b.iter()
+                .map(|&(r0, r1)| (r0..r1).map(true_cost).sum())
+                .collect()
+        };
+        let spread = |t: &[f64]| {
+            let max = t.iter().cloned().fold(0.0, f64::max);
+            max / (t.iter().sum::<f64>() / t.len() as f64) - 1.0
+        };
+        for n in [2, 3, 4] {
+            let mut b = s.balanced_chunks(n);
+            let first = spread(&busy(&b));
+            for _ in 0..6 {
+                b = s.rebalanced_chunks(&b, &busy(&b));
+            }
+            let after = spread(&busy(&b));
+            assert!(first > 0.2, "{n} chunks: {first}");
+            // Whole rows: a chunk can be off its share by about one slow row.
+            let slow_row = 6.0 / (90.0 / n as f64);
+            assert!(after <= slow_row, "{n} chunks: {first} -> {after}, {b:?}");
+        }
     }
 }
