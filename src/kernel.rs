@@ -444,6 +444,7 @@ struct Scratch {
     events: Vec<BondEvent>,
     tmp: RowTmp,
     /// Time this chunk has taken since the stepper last re-cut the chunks (threaded steps only).
+    #[cfg(feature = "parallel")]
     busy: std::time::Duration,
 }
 
@@ -475,6 +476,7 @@ impl Scratch {
                 idx: Vec::new(),
                 bc_v: Vec::new(),
             },
+            #[cfg(feature = "parallel")]
             busy: std::time::Duration::ZERO,
         }
     }
@@ -1632,6 +1634,7 @@ pub struct Stepper {
     spans: RowSpans,
     runs: KeyRuns,
     /// Steps since the chunks were last re-cut from their times (`rebalance`).
+    #[cfg(feature = "parallel")]
     steps_timed: u32,
     #[cfg(feature = "parallel")]
     workers: Option<crate::workers::Workers>,
@@ -1739,6 +1742,7 @@ impl Stepper {
             rows: vec![RowSums::default(); lat.ny],
             row_slot: model.row_slot_start(),
             simd: Simd::best(),
+            #[cfg(feature = "parallel")]
             steps_timed: 0,
             #[cfg(feature = "parallel")]
             workers,
