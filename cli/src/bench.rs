@@ -15,6 +15,10 @@ pub struct BenchArgs {
     /// Timed steps (after a warm-up of a quarter as many).
     #[arg(long, default_value_t = 200)]
     steps: u64,
+    /// Time this many rounds of `--steps` steps one after another and report their median (and
+    /// each round): on a shared machine one round can be off by a third.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    rounds: u32,
     /// Worker threads (0 = all cores).
     #[arg(long, default_value_t = 1)]
     threads: usize,
@@ -83,12 +87,23 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         _ => Simd::Avx512,
     });
     case.run((a.steps / 4).max(1));
-    let t0 = Instant::now();
-    case.run(a.steps);
-    let secs = t0.elapsed().as_secs_f64();
+    let bonds = case.bonds();
+    let mut round_secs = Vec::with_capacity(a.rounds as usize);
+    for _ in 0..a.rounds {
+        let t0 = Instant::now();
+        case.run(a.steps);
+        round_secs.push(t0.elapsed().as_secs_f64());
+    }
+    let rates: Vec<f64> = round_secs
+        .iter()
+        .map(|s| bonds as f64 * a.steps as f64 / s)
+        .collect();
+    let mut sorted = round_secs.clone();
+    sorted.sort_by(f64::total_cmp);
+    // The median round's time (the lower middle one of an even count: the faster).
+    let secs = sorted[(sorted.len() - 1) / 2];
     let (model, st, stepper, rep) = (&case.built.model, &case.state, &case.stepper, &case.report);
     let lat = &model.lattice;
-    let bonds = lat.count_bonds();
     let particles = lat.count_particles();
     let (ss, sb) = st.bytes();
     let (ms, mb) = model.static_bytes();
@@ -100,6 +115,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     let out = serde_json::json!({
         "bond_steps_per_s": rate, "bonds": bonds, "particles": particles, "sites": sites,
         "threads": threads, "chunks": stepper.chunks(), "simd": stepper.simd().name(), "steps": a.steps, "seconds": secs,
+        "rounds": a.rounds, "round_bond_steps_per_s": rates,
         "bytes_per_bond": bytes_per_bond, "bytes_per_particle": bytes_per_particle,
         "bonds_broken_last_step": rep.events.iter().filter(|e| e.broke).count(),
         "fading_sites": st.custom.len(),
@@ -121,6 +137,14 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         println!("bytes_per_bond     {bytes_per_bond:.1}");
         println!("bytes_per_particle {bytes_per_particle:.1}");
         println!("seconds            {secs:.3} for {} steps", a.steps);
+        if a.rounds > 1 {
+            let each: Vec<String> = rates.iter().map(|r| format!("{r:.3e}")).collect();
+            println!(
+                "rounds             {} (median above): {}",
+                a.rounds,
+                each.join(" ")
+            );
+        }
         println!("fading_sites       {}", st.custom.len());
     }
     Ok(())

@@ -189,6 +189,30 @@ fn bench_reports_the_model_it_timed_and_the_memory_per_bond() {
 }
 
 #[test]
+fn bench_rounds_report_each_round_and_their_median() {
+    let j = json_of(&[
+        "bench", "--bonds", "12000", "--steps", "6", "--rounds", "3", "--json",
+    ]);
+    let rounds: Vec<f64> = j["round_bond_steps_per_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_f64().unwrap())
+        .collect();
+    assert_eq!(rounds.len(), 3, "{j}");
+    let mut sorted = rounds.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = j["bond_steps_per_s"].as_f64().unwrap();
+    assert!((median / sorted[1] - 1.0).abs() < 1e-9, "{j}");
+    let out = dlsm()
+        .args(["bench", "--bonds", "1000", "--rounds", "0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--rounds"));
+}
+
+#[test]
 fn bench_refuses_an_unknown_bond_kinematics_naming_the_choices() {
     let out = dlsm()
         .args(["bench", "--bonds", "1000", "--bond-kinematics", "cubic"])
