@@ -1788,13 +1788,19 @@ impl Stepper {
     #[cfg(feature = "parallel")]
     fn rebalance(&mut self) {
         self.steps_timed += 1;
-        let busy: Vec<f64> = self.scratch.iter().map(|s| s.busy.as_secs_f64()).collect();
-        let slowest = busy.iter().cloned().fold(0.0, f64::max);
+        let slowest = self
+            .scratch
+            .iter()
+            .map(|s| s.busy)
+            .max()
+            .unwrap_or_default();
         // Enough steps and time that a timer tick or an interrupt is small beside it.
-        if self.steps_timed < REBALANCE_MIN_STEPS || slowest < REBALANCE_MIN_SECONDS {
+        if self.steps_timed < REBALANCE_MIN_STEPS || slowest.as_secs_f64() < REBALANCE_MIN_SECONDS {
             return;
         }
         self.steps_timed = 0;
+        let busy: Vec<f64> = self.scratch.iter().map(|s| s.busy.as_secs_f64()).collect();
+        let slowest = slowest.as_secs_f64();
         for s in &mut self.scratch {
             s.busy = std::time::Duration::ZERO;
         }
