@@ -310,14 +310,20 @@ fn fast_kernel_matches_the_reference_step_with_the_published_shear_force_and_lin
     );
 }
 
+/// A shallow notched Weibull beam (40 mm deep at D = 4 mm: about a dozen rows, so that a chunk per
+/// row and re-cut chunks are quick to compare with the reference).
+fn shallow_beam(shear_force: &str) -> serde_json::Value {
+    json!({"scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 40, "notch_depth_mm": 12},
+           "particle_size_mm": 4, "heterogeneity": {"weibull_m": 3.0},
+           "solver": {"shear_force": shear_force}})
+}
+
 /// Threads share out the rows by the time each chunk took (`Stepper::rebalance`): re-cutting the
 /// chunks after every step, on two threads, still gives the reference's bits.
 #[test]
 fn re_cutting_the_chunks_between_steps_gives_the_reference_bits() {
     for shear_force in ["variational", "published"] {
-        let spec = json!({"scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 40, "notch_depth_mm": 12},
-                          "particle_size_mm": 4, "heterogeneity": {"weibull_m": 3.0},
-                          "solver": {"shear_force": shear_force}});
+        let spec = shallow_beam(shear_force);
         compare_build_with_reference(spec, 1500, 3, Simd::best(), Recut::EveryStep);
     }
 }
@@ -329,9 +335,7 @@ fn re_cutting_the_chunks_between_steps_gives_the_reference_bits() {
 #[test]
 fn moving_rows_in_place_gives_the_reference_bits_with_a_chunk_per_row() {
     for shear_force in ["variational", "published"] {
-        let spec = json!({"scenario": {"kind": "three_point_bending", "length_mm": 200, "span_mm": 160, "depth_mm": 40, "notch_depth_mm": 12},
-                          "particle_size_mm": 4, "heterogeneity": {"weibull_m": 3.0},
-                          "solver": {"shear_force": shear_force}});
+        let spec = shallow_beam(shear_force);
         let built = build(&common::spec(spec.clone()).filled()).unwrap();
         let real_rows = built.model.lattice.ny - 2;
         assert_eq!(
