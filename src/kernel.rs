@@ -1784,7 +1784,7 @@ impl Stepper {
 
     /// Re-cuts the chunks from the time each took over the last few steps, so that no thread
     /// waits long for another at the end of a step. Which rows a chunk holds never changes a
-    /// bit of the result (the tests run one chunk per row).
+    /// bit of the result (tests/determinism.rs re-cuts after every step).
     #[cfg(feature = "parallel")]
     fn rebalance(&mut self) {
         self.steps_timed += 1;

@@ -94,10 +94,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         case.run(a.steps);
         round_secs.push(t0.elapsed().as_secs_f64());
     }
-    let rates: Vec<f64> = round_secs
-        .iter()
-        .map(|s| bonds as f64 * a.steps as f64 / s)
-        .collect();
+    let rate_of = |secs: f64| bonds as f64 * a.steps as f64 / secs;
+    let rates: Vec<f64> = round_secs.iter().map(|&s| rate_of(s)).collect();
     let mut sorted = round_secs.clone();
     sorted.sort_by(f64::total_cmp);
     // The median round's time (the lower middle one of an even count: the faster).
@@ -110,7 +108,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     let sites = lat.sites();
     let bytes_per_bond = (sb + mb) as f64 / bonds as f64;
     let bytes_per_particle = (ss + ms + stepper.bytes()) as f64 / particles as f64;
-    let rate = bonds as f64 * a.steps as f64 / secs;
+    let rate = rate_of(secs);
     let threads = dlsm::workers::resolve_threads(a.threads);
     let out = serde_json::json!({
         "bond_steps_per_s": rate, "bonds": bonds, "particles": particles, "sites": sites,

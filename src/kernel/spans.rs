@@ -126,14 +126,12 @@ impl RowSpans {
         }
         // Halfway, rounded down: the cuts of two increasing sequences stay increasing, so every
         // chunk keeps a row.
-        let cuts: Vec<usize> = bounds
+        let mut r0 = bounds[0].0;
+        bounds
             .iter()
             .zip(&level)
-            .map(|(a, b)| (a.1 + b.1) / 2)
-            .collect();
-        let mut r0 = bounds[0].0;
-        cuts.iter()
-            .map(|&r1| {
+            .map(|(a, b)| {
+                let r1 = (a.1 + b.1) / 2;
                 let c = (r0, r1);
                 r0 = r1;
                 c
