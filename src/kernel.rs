@@ -453,7 +453,7 @@ struct RowTmp {
     a: Vec<f64>,
     b: Vec<f64>,
     flag: Vec<u64>,
-    /// The flagged bonds of a row window (`grow_flagged`).
+    /// The flagged bonds of a row window (`grow_flagged`), `nx` long.
     idx: Vec<u32>,
     /// Velocity and displacement (x, y, x, y) of a row's boundary-condition particles.
     bc_v: Vec<[f64; 4]>,
@@ -473,7 +473,7 @@ impl Scratch {
                 a: vec![0.0; nx],
                 b: vec![0.0; nx],
                 flag: vec![0; nx],
-                idx: Vec::new(),
+                idx: vec![0; nx],
                 bc_v: Vec::new(),
             },
             #[cfg(feature = "parallel")]
@@ -1002,6 +1002,46 @@ mod wide {
     #[cfg(target_arch = "x86_64")]
     pub mod avx512 {
         passes!(#[target_feature(enable = "avx512f")]);
+
+        /// `flagged_indices` sixteen flags at a time: their nonzero lanes' indices packed by
+        /// `vpcompressd` and stored whole, the count advanced by the mask's population. The
+        /// scalar scan's branch on each group of eight mispredicted about once per flagged bond
+        /// (a flagged bond is rare and unpredictable): ~3% of the step at 4M bonds (perf).
+        #[target_feature(enable = "avx512f,popcnt")]
+        pub fn flagged_indices_wide(flag: &[u64], growing: u64, idx: &mut [u32]) -> usize {
+            use std::arch::x86_64::*;
+            let m = flag.len();
+            let idx = &mut idx[..m];
+            let growing = growing as usize;
+            let mut n = 0;
+            let mut i = 0;
+            let mut lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+            let sixteen = _mm512_set1_epi32(16);
+            while i + 16 <= m && n < growing {
+                // SAFETY: flag[i..i + 16] is in bounds (i + 16 <= m), and so is idx[n..n + 16]:
+                // n counts the flags before i, so n <= i.
+                unsafe {
+                    let a = _mm512_loadu_si512(flag.as_ptr().add(i).cast());
+                    let b = _mm512_loadu_si512(flag.as_ptr().add(i + 8).cast());
+                    let k = _mm512_test_epi64_mask(a, a) as u16
+                        | (_mm512_test_epi64_mask(b, b) as u16) << 8;
+                    let packed = _mm512_maskz_compress_epi32(k, lanes);
+                    _mm512_storeu_si512(idx.as_mut_ptr().add(n).cast(), packed);
+                    n += k.count_ones() as usize;
+                }
+                lanes = _mm512_add_epi32(lanes, sixteen);
+                i += 16;
+            }
+            if n < growing {
+                for (k, &x) in flag.iter().enumerate().skip(i) {
+                    if x != 0 {
+                        idx[n] = k as u32;
+                        n += 1;
+                    }
+                }
+            }
+            n
+        }
     }
 }
 
@@ -1208,35 +1248,50 @@ fn grow_flagged(
     dd
 }
 
-/// Calls `f(i)` for each flagged bond of a row, skipping eight clear flags at a time (one cache
-/// line, OR-ed in vector registers), until the `growing` flagged bonds have been seen.
+/// Writes the indices of a row window's flagged bonds into `idx` (at least `flag.len()` long) in
+/// order and returns how many, skipping eight clear flags at a time (one cache line, OR-ed in
+/// vector registers) and stopping once the `growing` flagged bonds have been seen. The AVX-512
+/// build packs them without a branch instead (`wide::avx512::flagged_indices_wide`).
 #[inline(always)]
-fn for_flagged(flag: &[u64], mut growing: u64, mut f: impl FnMut(usize)) {
+fn flagged_indices(flag: &[u64], growing: u64, idx: &mut [u32]) -> usize {
+    let idx = &mut idx[..flag.len()];
+    let growing = growing as usize;
+    let mut n = 0;
     let mut groups = flag.chunks_exact(8);
     let mut i = 0;
     for g in groups.by_ref() {
-        if growing == 0 {
-            return;
+        if n == growing {
+            return n;
         }
         if g.iter().fold(0, |a, &b| a | b) != 0 {
             for (k, &x) in g.iter().enumerate() {
                 if x != 0 {
-                    growing -= 1;
-                    f(i + k);
+                    idx[n] = (i + k) as u32;
+                    n += 1;
                 }
             }
         }
         i += 8;
     }
     for (k, &x) in groups.remainder().iter().enumerate() {
-        if growing == 0 {
-            return;
-        }
         if x != 0 {
-            growing -= 1;
-            f(i + k);
+            idx[n] = (i + k) as u32;
+            n += 1;
         }
     }
+    n
+}
+
+/// `flagged_indices` in the widest build this CPU has: the same indices in the same order.
+#[inline(always)]
+fn flagged_indices_best(simd: Simd, flag: &[u64], growing: u64, idx: &mut [u32]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if simd == Simd::Avx512 {
+        // SAFETY: a stepper holds a level only where the CPU reported it at run time.
+        return unsafe { wide::avx512::flagged_indices_wide(flag, growing, idx) };
+    }
+    let _ = simd;
+    flagged_indices(flag, growing, idx)
 }
 
 /// The damage dissipated by a bond whose damage went from `d_old` to `d_new` at the elastic
@@ -1323,13 +1378,11 @@ fn bond_row(
             // The bonds at or past their peak (none in most rows): the full law, damage growth,
             // energy and events.
             if growing > 0 {
-                let idx = &mut tmp.idx;
-                idx.clear();
-                for_flagged(&flag[s0..s1], growing, |i| idx.push(i as u32));
+                let n = flagged_indices_best(sh.simd, &flag[s0..s1], growing, &mut tmp.idx);
                 dd += grow_flagged(
                     sh,
                     &run.slice(s0, s1),
-                    idx,
+                    &tmp.idx[..n],
                     Flagged {
                         cls: &cls[s0..s1],
                         dk: &mut dk[s0..s1],
@@ -1656,7 +1709,8 @@ impl Simd {
     pub fn best() -> Simd {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::is_x86_feature_detected!("avx512f") {
+            // Every AVX-512 CPU has POPCNT; the flag scan's build asks for both.
+            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("popcnt") {
                 return Simd::Avx512;
             }
             if std::is_x86_feature_detected!("avx2") {
@@ -2054,4 +2108,43 @@ fn bonds_energy(model: &Model, classes: &[KClass], st: &State, bonds: &[usize]) 
             0.5 * (1.0 - st.damage[b] as f64) * (c.kn * un * un + c.ks * us2)
         })
         .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every build's flag scan against the plain list of nonzero flags, for windows shorter and
+    /// longer than a vector, flags packed and sparse, and `growing` both exact and short of the
+    /// count (the scan may stop at the `growing`-th flagged bond, not before).
+    #[test]
+    fn flag_scans_list_the_flagged_bonds_in_order_in_every_build() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let levels = [Simd::Portable, Simd::Avx2, Simd::Avx512];
+        for len in [0usize, 1, 7, 8, 15, 16, 17, 31, 64, 100, 537, 1075] {
+            for density in [0u64, 1, 8, 50, 100] {
+                let flag: Vec<u64> = (0..len).map(|_| (next() % 100 < density) as u64).collect();
+                let want: Vec<u32> = (0..len as u32).filter(|&i| flag[i as usize] != 0).collect();
+                for growing in [want.len(), want.len() / 2] {
+                    for &level in &levels {
+                        let level = level.min(Simd::best());
+                        let mut idx = vec![u32::MAX; len];
+                        let n = flagged_indices_best(level, &flag, growing as u64, &mut idx);
+                        assert!(n >= growing && n <= want.len(), "{len} {density} {level:?}");
+                        assert_eq!(
+                            idx[..n],
+                            want[..n],
+                            "len {len}, density {density}%, {level:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
 }

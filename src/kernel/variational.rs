@@ -307,8 +307,9 @@ fn shear_row(
                     shear_pass_wide(sh.shear_damage, energies, c, &r, &dk[a..b], s, e, fl)
                 );
             }
-            for_flagged(&flag[s0..s1], growing, |i| {
-                let i = s0 + i;
+            let n = flagged_indices_best(sh.simd, &flag[s0..s1], growing, &mut tmp.idx);
+            for &i in &tmp.idx[..n] {
+                let i = s0 + i as usize;
                 let c = &sh.classes[cls[i] as usize];
                 let d_old = dk[i];
                 let (d_new, t, e) = bond_shear_response(
@@ -327,7 +328,7 @@ fn shear_row(
                 sxy[i] = t[2];
                 energy[i] = 0.5 * (1.0 - d_new as f64) * e;
                 dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
-            });
+            }
             if energies {
                 se += wide!(sh.simd, lane_sum_wide(&energy[s0..s1]));
             }
