@@ -717,6 +717,30 @@ pub(crate) fn full_cluster_strain(
     [gxx, gyy, 0.5 * (gxy + gyx)]
 }
 
+/// Bit k set where site k of a row window (at most 64 sites) has not the full cluster.
+#[inline(always)]
+fn partial_clusters(mask: &[u8]) -> u64 {
+    debug_assert!(mask.len() <= 64);
+    #[cfg(target_arch = "x86_64")]
+    if let Ok(m) = <&[u8; 64]>::try_from(mask) {
+        use std::arch::x86_64::*;
+        // SSE2, which every x86_64 has: sixteen sites per compare and byte mask.
+        let mut full = 0u64;
+        for (q, c) in m.chunks_exact(16).enumerate() {
+            // SAFETY: `c` is sixteen bytes; SSE2 is part of x86_64.
+            let eq = unsafe {
+                let v = _mm_loadu_si128(c.as_ptr().cast());
+                _mm_movemask_epi8(_mm_cmpeq_epi8(v, _mm_set1_epi8(FULL_CLUSTER as i8)))
+            };
+            full |= (eq as u16 as u64) << (16 * q);
+        }
+        return !full;
+    }
+    mask.iter()
+        .enumerate()
+        .fold(0u64, |acc, (k, &x)| acc | ((x != FULL_CLUSTER) as u64) << k)
+}
+
 /// Cluster strain (εxx, εyy, εxy) of every site of row j into `out` (layout [comp][i]).
 #[inline(always)]
 fn strain_row(sh: &Shared, u: &Disp, j: usize, out: &mut [f64]) {
@@ -748,7 +772,6 @@ fn strain_row(sh: &Shared, u: &Disp, j: usize, out: &mut [f64]) {
     // Most sites have the full cluster: all of them with its constant weights first (a loop with
     // no branch and no table lookup), then the few others (faces, notch, cracks) again.
     let full = &w[FULL_CLUSTER as usize];
-    let all_full = u64::from_ne_bytes([FULL_CLUSTER; 8]);
     let mut custom = sh.custom.cursor(r0);
     for (a, b) in sh.spans.of(j) {
         let nbx_ab: [&[f64]; 6] = std::array::from_fn(|k| &nbx[k][a..b]);
@@ -764,26 +787,26 @@ fn strain_row(sh: &Shared, u: &Disp, j: usize, out: &mut [f64]) {
                 &mut exy[a..b]
             )
         );
+        // The sites without the full cluster, 64 at a time as a bit mask: a branch per site (or
+        // per eight) mispredicted about once per such site, and a crack puts several in a word.
         let mut i = a;
         while i < b {
-            if i + 8 <= b && u64::from_ne_bytes(mask[i..i + 8].try_into().unwrap()) == all_full {
-                i += 8;
-                continue;
+            let w = (b - i).min(64);
+            let mut bits = partial_clusters(&mask[i..i + w]);
+            while bits != 0 {
+                let s = i + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let e = if mat[s] == ABSENT {
+                    [0.0; 3]
+                } else {
+                    let ws = sh.model.weights(&mut custom, r0 + s, mask[s]);
+                    cluster_strain(ws, &nbx, &nby, ux0[s], uy0[s], s)
+                };
+                exx[s] = e[0];
+                eyy[s] = e[1];
+                exy[s] = e[2];
             }
-            i += 1;
-            let i = i - 1;
-            if mask[i] == FULL_CLUSTER {
-                continue;
-            }
-            let e = if mat[i] == ABSENT {
-                [0.0; 3]
-            } else {
-                let wi = sh.model.weights(&mut custom, r0 + i, mask[i]);
-                cluster_strain(wi, &nbx, &nby, ux0[i], uy0[i], i)
-            };
-            exx[i] = e[0];
-            eyy[i] = e[1];
-            exy[i] = e[2];
+            i += w;
         }
     }
 }
@@ -2113,6 +2136,32 @@ fn bonds_energy(model: &Model, classes: &[KClass], st: &State, bonds: &[usize]) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The SSE2 mask of partial clusters against a site-by-site test, in full and short windows.
+    #[test]
+    fn partial_cluster_bits_mark_exactly_the_sites_without_a_full_cluster() {
+        let mut x = 12345u32;
+        for len in [0usize, 1, 15, 16, 17, 63, 64] {
+            for density in [0u32, 3, 30, 100] {
+                let mask: Vec<u8> = (0..len)
+                    .map(|_| {
+                        x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                        if (x >> 8) % 100 < density {
+                            (x >> 24) as u8 & 62
+                        } else {
+                            FULL_CLUSTER
+                        }
+                    })
+                    .collect();
+                let want = (0..len).fold(0u64, |a, k| a | ((mask[k] != FULL_CLUSTER) as u64) << k);
+                assert_eq!(
+                    partial_clusters(&mask),
+                    want,
+                    "len {len}, density {density}%"
+                );
+            }
+        }
+    }
 
     /// Every build's flag scan against the plain list of nonzero flags, for windows shorter and
     /// longer than a vector, flags packed and sparse, and `growing` both exact and short of the

@@ -478,7 +478,6 @@ fn force_row(
     let full = &w[FULL_CLUSTER as usize];
     let n_real = nx - 2;
     let r0 = j * nx + 1;
-    let all_full = u64::from_ne_bytes([FULL_CLUSTER; 8]);
     for k in k0..3 {
         let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
         let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
@@ -508,17 +507,13 @@ fn force_row(
             partial.clear();
             let mut i = s0;
             while i < s1 {
-                if i + 8 <= s1
-                    && u64::from_ne_bytes(mi[i..i + 8].try_into().unwrap()) == all_full
-                    && u64::from_ne_bytes(mj[i..i + 8].try_into().unwrap()) == all_full
-                {
-                    i += 8;
-                    continue;
+                let w = (s1 - i).min(64);
+                let mut bits = partial_clusters(&mi[i..i + w]) | partial_clusters(&mj[i..i + w]);
+                while bits != 0 {
+                    partial.push(i as u32 + bits.trailing_zeros());
+                    bits &= bits - 1;
                 }
-                if mi[i] != FULL_CLUSTER || mj[i] != FULL_CLUSTER {
-                    partial.push(i as u32);
-                }
-                i += 1;
+                i += w;
             }
             // Where they are many (a face along the row), every bond of the window takes its
             // weights from a row of them in the vector pass; where they are few, the full
