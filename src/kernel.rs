@@ -724,7 +724,8 @@ fn partial_clusters(mask: &[u8]) -> u64 {
     #[cfg(target_arch = "x86_64")]
     if let Ok(m) = <&[u8; 64]>::try_from(mask) {
         use std::arch::x86_64::*;
-        // SSE2, which every x86_64 has: sixteen sites per compare and byte mask.
+        // SSE2, which every x86_64 has: sixteen sites per compare and byte mask (simd128 the
+        // same on wasm32, below).
         let mut full = 0u64;
         for (q, c) in m.chunks_exact(16).enumerate() {
             // SAFETY: `c` is sixteen bytes; SSE2 is part of x86_64.
@@ -733,6 +734,18 @@ fn partial_clusters(mask: &[u8]) -> u64 {
                 _mm_movemask_epi8(_mm_cmpeq_epi8(v, _mm_set1_epi8(FULL_CLUSTER as i8)))
             };
             full |= (eq as u16 as u64) << (16 * q);
+        }
+        return !full;
+    }
+    #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
+    if let Ok(m) = <&[u8; 64]>::try_from(mask) {
+        use std::arch::wasm32::*;
+        let mut full = 0u64;
+        for (q, c) in m.chunks_exact(16).enumerate() {
+            // SAFETY: `c` is sixteen bytes (v128_load has no alignment requirement).
+            let v = unsafe { v128_load(c.as_ptr().cast()) };
+            let eq = u8x16_bitmask(u8x16_eq(v, u8x16_splat(FULL_CLUSTER)));
+            full |= (eq as u64) << (16 * q);
         }
         return !full;
     }
