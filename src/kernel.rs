@@ -721,37 +721,48 @@ pub(crate) fn full_cluster_strain(
 #[inline(always)]
 fn partial_clusters(mask: &[u8]) -> u64 {
     debug_assert!(mask.len() <= 64);
-    #[cfg(target_arch = "x86_64")]
     if let Ok(m) = <&[u8; 64]>::try_from(mask) {
-        use std::arch::x86_64::*;
-        // SSE2, which every x86_64 has: sixteen sites per compare and byte mask (simd128 the
-        // same on wasm32, below).
-        let mut full = 0u64;
-        for (q, c) in m.chunks_exact(16).enumerate() {
-            // SAFETY: `c` is sixteen bytes; SSE2 is part of x86_64.
-            let eq = unsafe {
-                let v = _mm_loadu_si128(c.as_ptr().cast());
-                _mm_movemask_epi8(_mm_cmpeq_epi8(v, _mm_set1_epi8(FULL_CLUSTER as i8)))
-            };
-            full |= (eq as u16 as u64) << (16 * q);
-        }
-        return !full;
+        return !full_cluster_bits(m);
     }
-    #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
-    if let Ok(m) = <&[u8; 64]>::try_from(mask) {
-        use std::arch::wasm32::*;
-        let mut full = 0u64;
-        for (q, c) in m.chunks_exact(16).enumerate() {
-            // SAFETY: `c` is sixteen bytes (v128_load has no alignment requirement).
-            let v = unsafe { v128_load(c.as_ptr().cast()) };
-            let eq = u8x16_bitmask(u8x16_eq(v, u8x16_splat(FULL_CLUSTER)));
-            full |= (eq as u64) << (16 * q);
-        }
-        return !full;
+    // A row's last window (and every window of a row shorter than 64 sites): padded with full
+    // clusters, so that it takes the same compares.
+    let mut m = [FULL_CLUSTER; 64];
+    m[..mask.len()].copy_from_slice(mask);
+    !full_cluster_bits(&m)
+}
+
+/// Bit k set where site k has the full cluster: sixteen sites per byte compare and mask, in SSE2
+/// (which every x86_64 has) or simd128; a branch per site (or per eight) mispredicted about once
+/// per site without the full cluster.
+#[inline(always)]
+fn full_cluster_bits(m: &[u8; 64]) -> u64 {
+    let mut full = 0u64;
+    for (q, c) in m.chunks_exact(16).enumerate() {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `c` is sixteen bytes; SSE2 is part of x86_64.
+        let eq = unsafe {
+            use std::arch::x86_64::*;
+            let v = _mm_loadu_si128(c.as_ptr().cast());
+            _mm_movemask_epi8(_mm_cmpeq_epi8(v, _mm_set1_epi8(FULL_CLUSTER as i8))) as u16
+        };
+        #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
+        // SAFETY: `c` is sixteen bytes (v128_load has no alignment requirement).
+        let eq = unsafe {
+            use std::arch::wasm32::*;
+            let v = v128_load(c.as_ptr().cast());
+            u8x16_bitmask(u8x16_eq(v, u8x16_splat(FULL_CLUSTER)))
+        };
+        #[cfg(not(any(
+            target_arch = "x86_64",
+            all(target_arch = "wasm32", target_feature = "simd128")
+        )))]
+        let eq = c
+            .iter()
+            .enumerate()
+            .fold(0u16, |a, (k, &x)| a | ((x == FULL_CLUSTER) as u16) << k);
+        full |= (eq as u64) << (16 * q);
     }
-    mask.iter()
-        .enumerate()
-        .fold(0u64, |acc, (k, &x)| acc | ((x != FULL_CLUSTER) as u64) << k)
+    full
 }
 
 /// Cluster strain (εxx, εyy, εxy) of every site of row j into `out` (layout [comp][i]).
