@@ -1311,11 +1311,16 @@ fn flagged_indices(flag: &[u64], growing: u64, idx: &mut [u32]) -> usize {
             return n;
         }
         if g.iter().fold(0, |a, &b| a | b) != 0 {
-            for (k, &x) in g.iter().enumerate() {
-                if x != 0 {
-                    idx[n] = (i + k) as u32;
-                    n += 1;
-                }
+            // The group's flags as bits, walked: a branch per flag mispredicted about once
+            // per group (a group has one flagged bond, at no telling where).
+            let mut bits = g
+                .iter()
+                .enumerate()
+                .fold(0u32, |a, (k, &x)| a | ((x != 0) as u32) << k);
+            while bits != 0 {
+                idx[n] = (i + bits.trailing_zeros() as usize) as u32;
+                n += 1;
+                bits &= bits - 1;
             }
         }
         i += 8;
