@@ -765,6 +765,15 @@ fn full_cluster_bits(m: &[u8; 64]) -> u64 {
     full
 }
 
+/// Calls `f(base + k)` for each set bit k of `bits`, lowest first.
+#[inline(always)]
+fn for_bits(mut bits: u64, base: usize, mut f: impl FnMut(usize)) {
+    while bits != 0 {
+        f(base + bits.trailing_zeros() as usize);
+        bits &= bits - 1;
+    }
+}
+
 /// Cluster strain (εxx, εyy, εxy) of every site of row j into `out` (layout [comp][i]).
 #[inline(always)]
 fn strain_row(sh: &Shared, u: &Disp, j: usize, out: &mut [f64]) {
@@ -816,10 +825,7 @@ fn strain_row(sh: &Shared, u: &Disp, j: usize, out: &mut [f64]) {
         let mut i = a;
         while i < b {
             let w = (b - i).min(64);
-            let mut bits = partial_clusters(&mask[i..i + w]);
-            while bits != 0 {
-                let s = i + bits.trailing_zeros() as usize;
-                bits &= bits - 1;
+            for_bits(partial_clusters(&mask[i..i + w]), i, |s| {
                 let e = if mat[s] == ABSENT {
                     [0.0; 3]
                 } else {
@@ -829,7 +835,7 @@ fn strain_row(sh: &Shared, u: &Disp, j: usize, out: &mut [f64]) {
                 exx[s] = e[0];
                 eyy[s] = e[1];
                 exy[s] = e[2];
-            }
+            });
             i += w;
         }
     }
@@ -1313,15 +1319,14 @@ fn flagged_indices(flag: &[u64], growing: u64, idx: &mut [u32]) -> usize {
         if g.iter().fold(0, |a, &b| a | b) != 0 {
             // The group's flags as bits, walked: a branch per flag mispredicted about once
             // per group (a group has one flagged bond, at no telling where).
-            let mut bits = g
+            let bits = g
                 .iter()
                 .enumerate()
-                .fold(0u32, |a, (k, &x)| a | ((x != 0) as u32) << k);
-            while bits != 0 {
-                idx[n] = (i + bits.trailing_zeros() as usize) as u32;
+                .fold(0u64, |a, (k, &x)| a | ((x != 0) as u64) << k);
+            for_bits(bits, i, |b| {
+                idx[n] = b as u32;
                 n += 1;
-                bits &= bits - 1;
-            }
+            });
         }
         i += 8;
     }

@@ -508,11 +508,8 @@ fn force_row(
             let mut i = s0;
             while i < s1 {
                 let w = (s1 - i).min(64);
-                let mut bits = partial_clusters(&mi[i..i + w]) | partial_clusters(&mj[i..i + w]);
-                while bits != 0 {
-                    partial.push(i as u32 + bits.trailing_zeros());
-                    bits &= bits - 1;
-                }
+                let bits = partial_clusters(&mi[i..i + w]) | partial_clusters(&mj[i..i + w]);
+                for_bits(bits, i, |b| partial.push(b as u32));
                 i += w;
             }
             // Where they are many (a face along the row), every bond of the window takes its
