@@ -94,6 +94,10 @@ pub struct KClass {
     pub sd2: f64,
     /// 1/(2l) with second-order bond kinematics, 0 with linear ones: u_n = Δu·n + rot (Δu·t)².
     pub rot: f64,
+    /// Crack closure (`model::Contact`): a damaged bond in compression keeps its normal stiffness.
+    pub closure: bool,
+    /// μ: a broken bond in compression carries shear up to μ |F_n|.
+    pub friction: f64,
 }
 
 pub fn kernel_classes(model: &Model) -> Vec<KClass> {
@@ -113,6 +117,9 @@ pub fn kernel_classes(model: &Model) -> Vec<KClass> {
                 BondKinematics::SecondOrder => 0.5 / model.lattice.d,
                 BondKinematics::Linear => 0.0,
             },
+            // The void class of missing bonds has nothing to close.
+            closure: model.contact.closure && c.kn > 0.0,
+            friction: model.contact.friction,
         })
         .collect()
 }
@@ -233,6 +240,43 @@ pub(crate) fn grown_damage(
     }
 }
 
+/// The fractions of the intact normal and shear stiffness that a damaged bond in compression
+/// keeps under crack closure, or `None` where the bond is not closed (intact, in tension, or
+/// closure off): then both are 1 − D.
+///
+/// Damage softens a bond in tension only: closed, its faces are in contact and carry the intact
+/// k_n u_n. Its shear spring keeps 1 − D of k_s, or more where friction holds the faces together:
+/// the shear force may reach μ |F_n| = μ k_n |u_n| (capped there, so a broken bond's shear is
+/// friction's alone). Both are continuous at u_n = 0 and at D → 1, so the force has no jump for
+/// the explicit step to ring with.
+#[inline(always)]
+pub fn closed_keeps(c: &KClass, keep: f64, un: f64, us2: f64) -> Option<(f64, f64)> {
+    if !(c.closure && un < 0.0 && keep < 1.0) {
+        return None;
+    }
+    let cap = c.friction * (c.kn * -un);
+    let fs = c.ks * us2.sqrt();
+    let friction = if fs <= cap { 1.0 } else { cap / fs };
+    Some((1.0, if friction > keep { friction } else { keep }))
+}
+
+/// A bond's stored energy ½ (κ_n k_n u_n² + κ_s k_s |u_s|²) with the kept fractions κ of
+/// `closed_keeps` (both 1 − D where the bond is not closed), and the measure that a damage
+/// increment dissipates a half of: the parts that damage softens (`damage_grew`).
+#[inline(always)]
+pub fn bond_energy(c: &KClass, keep: f64, un: f64, us2: f64) -> (f64, f64) {
+    let e = c.kn * un * un + c.ks * us2;
+    match closed_keeps(c, keep, un, us2) {
+        None => (0.5 * keep * e, e),
+        Some((kn_keep, ks_keep)) => (
+            0.5 * (kn_keep * (c.kn * un * un) + ks_keep * (c.ks * us2)),
+            // Closed, the normal spring is whole whatever D: only a shear spring that softens
+            // with D (not held by friction) gives up energy as D grows.
+            if ks_keep == keep { c.ks * us2 } else { 0.0 },
+        ),
+    }
+}
+
 /// The shear-spring tensor S = (1 − D) k_s l sym(u_s ⊗ n) (layout xx, yy, xy): the shear energy
 /// ½ (1 − D) k_s |u_s|² changes by S : δε_b with the bond strain ε_b. It is the same seen from
 /// either end (reversing n reverses u_s).
@@ -246,8 +290,19 @@ fn shear_tensor(keep: f64, ks_len: f64, us: [f64; 2], n: [f64; 2]) -> [f64; 3] {
     ]
 }
 
-/// With variational shear: a bond's new damage, its shear tensor S and its elastic energy measure
-/// k_n u_n² + k_s |u_s|².
+/// What the bond law gives a bond in one step with variational shear.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShearResponse {
+    /// The new stored damage.
+    pub damage: f32,
+    /// The shear tensor S with the kept shear stiffness.
+    pub s: [f64; 3],
+    /// Stored energy and dissipation measure (`bond_energy`).
+    pub energy: f64,
+    pub dissipation: f64,
+}
+
+/// With variational shear: a bond's new damage, its shear tensor S and its energies.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn bond_shear_response(
@@ -259,15 +314,18 @@ pub fn bond_shear_response(
     es: [f64; 3],
     len: f64,
     shear_damage: bool,
-) -> (f32, [f64; 3], f64) {
+) -> ShearResponse {
     let (un, us, us2, _) = deformation(n, du, es, len, c.rot);
     let d32 = grown_damage(c, zeta, d_old, un, us2, shear_damage);
     let keep = 1.0 - d32 as f64;
-    (
-        d32,
-        shear_tensor(keep, c.ks * len, us, n),
-        c.kn * un * un + c.ks * us2,
-    )
+    let ks_keep = closed_keeps(c, keep, un, us2).map_or(keep, |k| k.1);
+    let (energy, dissipation) = bond_energy(c, keep, un, us2);
+    ShearResponse {
+        damage: d32,
+        s: shear_tensor(ks_keep, c.ks * len, us, n),
+        energy,
+        dissipation,
+    }
 }
 
 /// T w: the force a cluster's tensor T (xx, yy, xy) exerts through a member's weight w.
@@ -277,7 +335,8 @@ fn t_dot_w(t: [f64; 3], w: [f64; 2]) -> [f64; 2] {
 }
 
 /// With variational shear: the force on a bond's owner i (the other end j gets the opposite) with
-/// stored damage. Normal part (1 − D) k_n u_n along the bond, shear part T_i w_i→j − T_j w_j→i:
+/// stored damage. Normal part (1 − D) k_n u_n along the bond (k_n u_n when closed: `closure` and
+/// u_n < 0, `closed_keeps`), shear part T_i w_i→j − T_j w_j→i:
 /// the shear energy is Σ_i T_i : ε_i with T_i = ½ Σ S over i's bonds, and ε_i = sym Σ_k w_k ⊗
 /// (u_k − u_i), so −∂Φ_s/∂u summed per neighbour pair gives exactly this antisymmetric pair force.
 #[inline(always)]
@@ -285,6 +344,7 @@ fn t_dot_w(t: [f64; 3], w: [f64; 2]) -> [f64; 2] {
 pub fn variational_force(
     kn: f64,
     rot: f64,
+    closure: bool,
     keep: f64,
     n: [f64; 2],
     du: [f64; 2],
@@ -294,6 +354,8 @@ pub fn variational_force(
     wj: [f64; 2],
 ) -> [f64; 2] {
     let (un, dir) = normal_part(n, du, rot);
+    // An intact bond keeps 1 either way, so closure moves no bit of it.
+    let keep = if closure & (un < 0.0) { 1.0 } else { keep };
     let qi = t_dot_w(ti, wi);
     let qj = t_dot_w(tj, wj);
     [
@@ -302,8 +364,9 @@ pub fn variational_force(
     ]
 }
 
-/// Whether a bond is at or past its peak (normal, or shear where shear damages) and not yet
-/// broken: only then can `bond_response` give it more damage than it has.
+/// Whether a bond needs the full law (`bond_response`) rather than the branch-free pass: it is
+/// at or past its peak (normal, or shear where shear damages) and not yet broken, so its damage
+/// may grow; or it is damaged and in compression under crack closure (`closed_keeps`).
 #[inline(always)]
 fn may_grow<const SHEAR: bool>(c: &KClass, zeta: f64, keep: f64, un: f64, us2: f64) -> bool {
     let mut grows = un >= c.d1 * (zeta * c.uu);
@@ -312,11 +375,22 @@ fn may_grow<const SHEAR: bool>(c: &KClass, zeta: f64, keep: f64, un: f64, us2: f
     }
     // Not yet broken: 1 − D > 0 is D < 1 (both exact for a stored damage in [0, 1]), tested on
     // the f64 lanes the other comparisons use, so the mask needs no repacking from f32 lanes.
-    grows & (keep > 0.0)
+    (grows & (keep > 0.0)) | (c.closure & (un < 0.0) & (keep < 1.0))
 }
 
-/// The response of one bond: force on its owner (the reaction on the other end is the opposite),
-/// its new stored damage, the elastic energy measure kn·un² + ks·|us|².
+/// What the bond law gives a bond in one step with the published shear force.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Response {
+    /// Force on the bond's owner (the other end gets the opposite).
+    pub f: [f64; 2],
+    /// The new stored damage.
+    pub damage: f32,
+    /// Stored energy and dissipation measure (`bond_energy`).
+    pub energy: f64,
+    pub dissipation: f64,
+}
+
+/// The response of one bond: force on its owner, its new stored damage and its energies.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn bond_response(
@@ -328,7 +402,7 @@ pub fn bond_response(
     es: [f64; 3],
     len: f64,
     shear_damage: bool,
-) -> ([f64; 2], f32, f64) {
+) -> Response {
     let (un, dir) = normal_part(n, du, c.rot);
     response_of(
         c,
@@ -351,14 +425,26 @@ fn response_of(
     dir: [f64; 2],
     ([usx, usy], us2): ([f64; 2], f64),
     shear_damage: bool,
-) -> ([f64; 2], f32, f64) {
+) -> Response {
     let d32 = grown_damage(c, zeta, d_old, un, us2, shear_damage);
     let keep = 1.0 - d32 as f64;
-    let f = [
-        keep * (c.kn * un * dir[0] + c.ks * usx),
-        keep * (c.kn * un * dir[1] + c.ks * usy),
-    ];
-    (f, d32, c.kn * un * un + c.ks * us2)
+    let f = match closed_keeps(c, keep, un, us2) {
+        None => [
+            keep * (c.kn * un * dir[0] + c.ks * usx),
+            keep * (c.kn * un * dir[1] + c.ks * usy),
+        ],
+        Some((kn_keep, ks_keep)) => [
+            kn_keep * (c.kn * un * dir[0]) + ks_keep * (c.ks * usx),
+            kn_keep * (c.kn * un * dir[1]) + ks_keep * (c.ks * usy),
+        ],
+    };
+    let (energy, dissipation) = bond_energy(c, keep, un, us2);
+    Response {
+        f,
+        damage: d32,
+        energy,
+        dissipation,
+    }
 }
 
 #[inline(always)]
@@ -1291,12 +1377,19 @@ fn grow_flagged(
             ((du[0] * r.n[0] + du[1] * r.n[1]) + 0.0, r.n)
         };
         let us = shear_by_map(map, r.strain_sum(i));
-        let (f, d_new, e) = response_of(c, r.zeta[i] as f64, d_old, un, dir, us, sh.shear_damage);
-        dk[i] = d_new;
-        fx[i] = f[0];
-        fy[i] = f[1];
-        energy[i] = 0.5 * (1.0 - d_new as f64) * e;
-        dd += damage_grew(d_old, d_new, e, fade, b0 + i as u32, events);
+        let rsp = response_of(c, r.zeta[i] as f64, d_old, un, dir, us, sh.shear_damage);
+        dk[i] = rsp.damage;
+        fx[i] = rsp.f[0];
+        fy[i] = rsp.f[1];
+        energy[i] = rsp.energy;
+        dd += damage_grew(
+            d_old,
+            rsp.damage,
+            rsp.dissipation,
+            fade,
+            b0 + i as u32,
+            events,
+        );
     }
     dd
 }
@@ -2128,7 +2221,7 @@ fn site_strain<'a>(
     [gxx, gyy, 0.5 * (gxy + gyx)]
 }
 
-/// Σ ½ (1 − D)(k_n u_n² + k_s |u_s|²) over `bonds`, at the state's displacements and clusters.
+/// Σ ½ (1 − D)(k_n u_n² + k_s |u_s|²) (closed bonds: `bond_energy`) over `bonds`, at the state's displacements and clusters.
 fn bonds_energy(model: &Model, classes: &[KClass], st: &State, bonds: &[usize]) -> f64 {
     let lat = &model.lattice;
     let ns = lat.sites();
@@ -2162,7 +2255,7 @@ fn bonds_energy(model: &Model, classes: &[KClass], st: &State, bonds: &[usize]) 
             let du = [st.ux[j] - st.ux[s], st.uy[j] - st.uy[s]];
             let c = &classes[model.bond_class[b] as usize];
             let (un, _, us2, _) = deformation(DIRS[k], du, es, lat.d, c.rot);
-            0.5 * (1.0 - st.damage[b] as f64) * (c.kn * un * un + c.ks * us2)
+            bond_energy(c, 1.0 - st.damage[b] as f64, un, us2).0
         })
         .sum()
 }

@@ -56,6 +56,16 @@ pub struct Model {
     pub fade: Fade,
     pub bond_kinematics: crate::spec::BondKinematics,
     pub shear_force: crate::spec::ShearForce,
+    /// What a damaged bond carries in compression (`law.crack_closure`, `law.friction`).
+    pub contact: Contact,
+}
+
+/// Crack closure: a damaged or broken bond whose normal deformation is compressive carries the
+/// intact normal force k_n u_n, and a broken one in compression carries shear up to μ |F_n|.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    pub closure: bool,
+    pub friction: f64,
 }
 
 impl Model {

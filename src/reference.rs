@@ -182,17 +182,17 @@ impl ReferenceSim {
             let d_old = self.damage[b];
             let c = &self.class[self.bond_class[b]];
             let (z, l, sd) = (self.zeta[b], self.d, self.shear_damage);
-            let (d_new, e) = if self.variational {
-                let (d_new, sten, e) = bond_shear_response(c, z, d_old, DIRS[k], du, es, l, sd);
-                sb[b] = sten;
-                (d_new, e)
+            let (d_new, energy, e) = if self.variational {
+                let r = bond_shear_response(c, z, d_old, DIRS[k], du, es, l, sd);
+                sb[b] = r.s;
+                (r.damage, r.energy, r.dissipation)
             } else {
-                let (f, d_new, e) = bond_response(c, z, d_old, DIRS[k], du, es, l, sd);
-                fb[b] = f;
-                (d_new, e)
+                let r = bond_response(c, z, d_old, DIRS[k], du, es, l, sd);
+                fb[b] = r.f;
+                (r.damage, r.energy, r.dissipation)
             };
             self.damage[b] = d_new;
-            sums.strain += 0.5 * (1.0 - d_new as f64) * e;
+            sums.strain += energy;
             if d_new > d_old {
                 sums.damage += 0.5 * (d_new as f64 - d_old as f64) * e;
             }
@@ -273,6 +273,7 @@ impl ReferenceSim {
             fb[b] = variational_force(
                 c.kn,
                 c.rot,
+                c.closure,
                 1.0 - self.damage[b] as f64,
                 DIRS[k],
                 du,

@@ -49,6 +49,112 @@ pub struct Probes {
     pub ring: Option<RingWatch>,
     /// Beam: the ligament as the lattice cut it (see [`lattice_ligament`]).
     pub lattice_ligament: Option<LatticeLigament>,
+    /// Lining in rock: how the boundary holds σ_h / σ_v at λ.
+    pub stress_ratio: Option<StressRatio>,
+}
+
+/// The lining in rock's boundary rules for face velocities `vx` (left and right faces, inward)
+/// and `vy` (bottom and top): rule index 3·(x: 0 free, 1 +vx, 2 −vx) + (y: 0 free, 1 +vy, 2 −vy).
+pub fn in_situ_rules(vx: f64, vy: f64) -> Vec<BcRule> {
+    let dof = |k: usize, vel: f64| match k {
+        0 => Dof::Free,
+        1 => Dof::Velocity(vel),
+        _ => Dof::Velocity(-vel),
+    };
+    (0..9)
+        .map(|r| BcRule {
+            x: dof(r / 3, vx),
+            y: dof(r % 3, vy),
+        })
+        .collect()
+}
+
+/// λ as the ratio of the in-situ stresses, σ_h / σ_v, held by the face velocities.
+///
+/// The faces of the major stress move at the scenario's velocity; the minor faces at a fraction
+/// q of it. A block pressed on both axes answers dσ_minor / dσ_major = (β + q) / (1 + β q) with
+/// β = ν / (1 − ν) in plane strain (ν in plane stress) of the rock, so a velocity ratio of λ gives
+/// a stress ratio of (β + λ)/(1 + βλ): 0.60 at λ = 0.5 for granite, not 0.5. The controller
+/// (`next_q`) takes q from that relation, aimed at the increment that brings the measured ratio
+/// back to λ over the next few per cent of load: the relation is the rock's, and the measured
+/// ratio corrects what the lining and the lattice add.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StressRatio {
+    /// λ = σ_h / σ_v asked for.
+    pub lambda: f64,
+    /// Velocity of the major faces (m/s).
+    pub v_major_m_s: f64,
+    /// Whether σ_h is the major stress (λ > 1).
+    pub horizontal_major: bool,
+    /// β of the relation above.
+    pub beta: f64,
+    /// q for a purely elastic, hole-free block: the run's start.
+    pub feed_forward: f64,
+}
+
+impl StressRatio {
+    /// Share of the current major stress over which `next_q` brings the ratio back.
+    pub const HORIZON: f64 = 0.05;
+
+    pub fn new(lambda: f64, v_major_m_s: f64, rock_nu: f64, plane: Plane) -> StressRatio {
+        let beta = match plane {
+            Plane::Strain => rock_nu / (1.0 - rock_nu),
+            Plane::Stress => rock_nu,
+        };
+        let mut r = StressRatio {
+            lambda,
+            v_major_m_s,
+            horizontal_major: lambda > 1.0,
+            beta,
+            feed_forward: 1.0,
+        };
+        r.feed_forward = r.q_for(r.minor_ratio());
+        r
+    }
+
+    /// σ_minor / σ_major asked for: min(λ, 1/λ).
+    pub fn minor_ratio(&self) -> f64 {
+        if self.horizontal_major {
+            1.0 / self.lambda
+        } else {
+            self.lambda
+        }
+    }
+
+    /// The velocity ratio q whose stress increments have the ratio ρ (dσ_minor / dσ_major).
+    pub fn q_for(&self, rho: f64) -> f64 {
+        let b = self.beta;
+        // ρ → 1/β asks for an infinite q; the cap lets the minor faces catch up at twice the
+        // major's speed at most.
+        ((rho - b) / (1.0 - rho * b).max(1e-3)).clamp(0.0, 2.0)
+    }
+
+    /// Face velocities (vx, vy) at minor velocity ratio q.
+    pub fn velocities(&self, q: f64) -> (f64, f64) {
+        let (major, minor) = (self.v_major_m_s, q * self.v_major_m_s);
+        if self.horizontal_major {
+            (major, minor)
+        } else {
+            (minor, major)
+        }
+    }
+
+    /// The next q from the measured boundary stresses (compression positive): the increment
+    /// ratio that brings σ_minor to λ_minor σ_major once σ_major has grown by `HORIZON`.
+    pub fn next_q(&self, sigma_v: f64, sigma_h: f64) -> f64 {
+        let (major, minor) = if self.horizontal_major {
+            (sigma_h, sigma_v)
+        } else {
+            (sigma_v, sigma_h)
+        };
+        if !(major > 0.0) || !minor.is_finite() {
+            return self.feed_forward;
+        }
+        let target = self.minor_ratio();
+        let k = Self::HORIZON;
+        let rho = target + (target * major - minor) / (k * major);
+        self.q_for(rho)
+    }
 }
 
 /// A notched beam's ligament as the lattice has it. A lattice can only cut a notch at the levels
@@ -241,7 +347,8 @@ fn regularise(env: Envelope, m: &MacroMaterial, plane: Plane, d: f64, thickness:
     Envelope::quasi_brittle(uun, u1 / uun, u2n / uun)
 }
 
-/// Bond classes for every pair of materials: sum-of-halves stiffness, the weaker one's law.
+/// Bond classes for every pair of materials: sum-of-halves stiffness, the weaker one's law; then
+/// the void class of missing bonds.
 fn bond_classes(mats: &[LatticeMaterial], plane: Plane, thickness: f64) -> Vec<BondClass> {
     let n = mats.len();
     let mut classes = Vec::with_capacity(n * n);
@@ -272,6 +379,13 @@ fn bond_classes(mats: &[LatticeMaterial], plane: Plane, thickness: f64) -> Vec<B
             });
         }
     }
+    // The void class of missing bonds (`assemble`), last.
+    classes.push(BondClass {
+        kn: 0.0,
+        ks: 0.0,
+        normal: Envelope::ELASTIC,
+        shear: Envelope::ELASTIC,
+    });
     classes
 }
 
@@ -297,7 +411,11 @@ fn assemble(
     }
     let ns = lat.sites();
     let nm = mats.len();
-    let mut bond_class = vec![0u8; 3 * ns];
+    // A missing bond (to no particle, across a notch or an opening) is of the void class, which
+    // has no stiffness: stored broken, it carries nothing in tension, and being of no material,
+    // nothing in compression either when crack closure makes broken bonds carry contact.
+    let void = (nm * nm) as u8;
+    let mut bond_class = vec![void; 3 * ns];
     let mut zeta = vec![1f32; 3 * ns];
     let mut weib = spec
         .heterogeneity
@@ -336,6 +454,10 @@ fn assemble(
         ),
         bond_kinematics: spec.solver.bond_kinematics,
         shear_force: spec.solver.shear_force,
+        contact: {
+            let (closure, friction) = spec.law.contact();
+            crate::model::Contact { closure, friction }
+        },
         lattice: lat,
     };
     Ok((model, mats))
@@ -889,7 +1011,8 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
     let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
     let lat = model.lattice.clone();
     let v = t.load_velocity_mm_s * mm;
-    let vh = t.lambda * v;
+    let ratio = StressRatio::new(t.lambda, v, rock_m.poisson_ratio, spec.plane());
+    let (vx, vy) = ratio.velocities(ratio.feed_forward);
     let (jmin, jmax) = row_range(&lat);
     // Outermost particles of each row form the left/right faces.
     let mut first = vec![usize::MAX; lat.ny];
@@ -899,19 +1022,7 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
         first[j] = first[j].min(s);
         last[j] = last[j].max(s);
     }
-    // Rule index = 3·(x: 0 free, 1 +vh, 2 −vh) + (y: 0 free, 1 +v, 2 −v).
-    let dof = |k: usize, vel: f64| match k {
-        0 => Dof::Free,
-        1 => Dof::Velocity(vel),
-        _ => Dof::Velocity(-vel),
-    };
-    let rules: Vec<BcRule> = (0..9)
-        .map(|r| BcRule {
-            x: dof(r / 3, vh),
-            y: dof(r % 3, v),
-        })
-        .collect();
-    model.set_bcs(rules, |s| {
+    model.set_bcs(in_situ_rules(vx, vy), |s| {
         let j = row_of(&lat, s);
         let xk = if s == first[j] {
             1
@@ -955,6 +1066,7 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
         }),
         stress_area_m2: area,
         ring: Some(RingWatch::new(c, ri, ro, 0, spec.particle_size_mm * mm)),
+        stress_ratio: Some(ratio),
         ..Default::default()
     };
     let _ = ABSENT;

@@ -34,7 +34,9 @@ pub mod col {
     pub const BALANCE: &str = "energy_balance_error";
     pub const RATE: &str = "loading_rate";
     pub const STRESS: &str = "stress_MPa";
-    pub const H_STRESS: &str = "horizontal_stress_MPa";
+    /// Lining in rock: the boundary stresses, compression positive; `stress_MPa` is σ_v.
+    pub const SIGMA_V: &str = "sigma_v_MPa";
+    pub const SIGMA_H: &str = "sigma_h_MPa";
     pub const AXIAL: &str = "axial_strain";
     pub const LATERAL: &str = "lateral_strain";
 }
@@ -43,7 +45,13 @@ pub mod col {
 #[allow(non_snake_case)]
 pub struct CrackEvent {
     pub location: Location,
+    /// The scenario's stress (`stress_MPa`): the pad stress, or the lining in rock's σ_v.
     pub stress_MPa: f64,
+    /// Lining in rock: both boundary stresses at the event.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_v_MPa: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_h_MPa: Option<f64>,
     pub step: u64,
 }
 
@@ -207,6 +215,8 @@ pub struct Simulation {
     settle_s: f64,
     /// The quasi-static solver of `loading.control = "static"` (None: explicit steps).
     statics: Option<Box<StaticSolver>>,
+    /// Lining in rock: the minor faces' velocity over the major's (`StressRatio`).
+    stress_ratio_q: f64,
 }
 
 /// Largest stiffness profile the static solver factors (8 bytes an entry: 1.6 GB).
@@ -248,6 +258,7 @@ impl Simulation {
             10.0 * box_m / (mat.youngs_modulus_pa / mat.density_kg_m3).sqrt()
         };
         let n_bc = model.bc_sites.len();
+        let built_q = built.probes.stress_ratio.map_or(1.0, |r| r.feed_forward);
         let statics = if spec.loading.control == LoadingControl::Static {
             // The boundary displacement is the control, as the explicit run's velocity is: a
             // curve that snaps back in it is followed by neither.
@@ -296,6 +307,7 @@ impl Simulation {
             last_snapshot_step: None,
             progress: 0.0,
             settle_s,
+            stress_ratio_q: built_q,
             statics,
         })
     }
@@ -471,6 +483,8 @@ impl Simulation {
                     self.cracks.push(CrackEvent {
                         location: loc,
                         stress_MPa: 0.0,
+                        sigma_v_MPa: None,
+                        sigma_h_MPa: None,
                         step: self.state.step,
                     });
                 }
@@ -479,8 +493,11 @@ impl Simulation {
         }
         if broke_ring {
             let stress = self.stress_mpa();
+            let in_situ = self.in_situ_mpa();
             for c in self.cracks.iter_mut().filter(|c| c.step == self.state.step) {
                 c.stress_MPa = stress;
+                c.sigma_v_MPa = in_situ.map(|s| s.0);
+                c.sigma_h_MPa = in_situ.map(|s| s.1);
             }
             if self.failure_stress.is_none()
                 && matches!(self.spec.scenario, ScenarioSpec::LiningInRock(_))
@@ -569,19 +586,47 @@ impl Simulation {
             ScenarioSpec::LiningTest(_) => {
                 p.reaction.force(&self.report.bc_force) / p.stress_area_m2 / 1e6
             }
-            ScenarioSpec::LiningInRock(_) => {
-                let v = p.reaction.force(&self.report.bc_force) / p.stress_area_m2 / 1e6;
-                let h = p
-                    .horizontal
-                    .as_ref()
-                    .map(|h| h.force(&self.report.bc_force))
-                    .unwrap_or(0.0)
-                    / p.stress_area_m2
-                    / 1e6;
-                v.max(h)
-            }
+            ScenarioSpec::LiningInRock(_) => self.in_situ_mpa().map_or(f64::NAN, |s| s.0),
             ScenarioSpec::ThreePointBending(_) => f64::NAN,
         }
+    }
+
+    /// Lining in rock: the vertical and horizontal boundary stresses (σ_v, σ_h), MPa, compression
+    /// positive: the reactions on the top and right faces over the faces' areas.
+    fn in_situ_mpa(&self) -> Option<(f64, f64)> {
+        let p = &self.built.probes;
+        let h = p.horizontal.as_ref()?;
+        let to_mpa = |f: f64| f / p.stress_area_m2 / 1e6;
+        Some((
+            to_mpa(p.reaction.force(&self.report.bc_force)),
+            to_mpa(h.force(&self.report.bc_force)),
+        ))
+    }
+
+    /// The stress the `stress_MPa` stop reads: the lining in rock's major in-situ stress (the
+    /// paper's cap of 60 MPa is on the larger one), else the scenario's stress.
+    fn stop_stress_mpa(&self) -> f64 {
+        match self.in_situ_mpa() {
+            Some((v, h)) => v.max(h),
+            None => self.stress_mpa(),
+        }
+    }
+
+    /// λ held as σ_h / σ_v: the minor faces' velocity from the measured stresses (every check).
+    fn hold_stress_ratio(&mut self) {
+        let (Some(ratio), Some((sv, sh))) = (self.built.probes.stress_ratio, self.in_situ_mpa())
+        else {
+            return;
+        };
+        // Until the ramp is over the faces' reactions are the start-up wave's, not stresses.
+        if self.state.step <= self.spec.loading.ramp_steps {
+            return;
+        }
+        let target = ratio.next_q(sv, sh);
+        // Filtered: a reaction rings for a few transits after every crack.
+        self.stress_ratio_q += 0.2 * (target - self.stress_ratio_q);
+        let (vx, vy) = ratio.velocities(self.stress_ratio_q);
+        self.built.model.bc_rules = crate::scenario::in_situ_rules(vx, vy);
     }
 
     fn energy_error(&self) -> f64 {
@@ -618,14 +663,8 @@ impl Simulation {
             col::BALANCE => self.energy_error(),
             col::RATE => self.rate,
             col::STRESS => self.stress_mpa(),
-            col::H_STRESS => {
-                p.horizontal
-                    .as_ref()
-                    .map(|h| h.force(&self.report.bc_force))
-                    .unwrap_or(f64::NAN)
-                    / p.stress_area_m2
-                    / 1e6
-            }
+            col::SIGMA_V => self.in_situ_mpa().map_or(f64::NAN, |s| s.0),
+            col::SIGMA_H => self.in_situ_mpa().map_or(f64::NAN, |s| s.1),
             col::AXIAL => p.axial.map(|q| q.value(st)).unwrap_or(f64::NAN),
             col::LATERAL => p.lateral.map(|q| q.value(st)).unwrap_or(f64::NAN),
             _ => f64::NAN,
@@ -709,6 +748,7 @@ impl Simulation {
         if self.spec.loading.control == LoadingControl::Adaptive {
             self.adapt(gap, separate_supports);
         }
+        self.hold_stress_ratio();
         // Stop criteria.
         let stop = self.stop.clone();
         let mut prog: f64 = 0.0;
@@ -735,7 +775,7 @@ impl Simulation {
             }
         }
         if let Some(lim) = stop.stress_MPa {
-            let s = self.stress_mpa();
+            let s = self.stop_stress_mpa();
             if s.is_finite() {
                 prog = prog.max(s / lim);
                 if s >= lim {
@@ -981,7 +1021,7 @@ fn columns_for(s: &ScenarioSpec) -> Vec<&'static str> {
         ScenarioSpec::ThreePointBending(_) => &[CMOD, GAUGE],
         ScenarioSpec::Uniaxial(_) => &[STRESS, AXIAL, LATERAL],
         ScenarioSpec::LiningTest(_) => &[STRESS],
-        ScenarioSpec::LiningInRock(_) => &[STRESS, H_STRESS],
+        ScenarioSpec::LiningInRock(_) => &[STRESS, SIGMA_V, SIGMA_H],
     };
     head.iter().chain(mid).chain(tail.iter()).copied().collect()
 }

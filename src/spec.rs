@@ -310,6 +310,10 @@ pub struct BrittleSpec {
     /// Ultimate shear deformation u_s* (mm); none by default (only the normal spring fails).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub u_shear_ultimate_mm: Option<f64>,
+    /// A damaged or broken bond in compression carries the intact k_n u_n (docs/model.md).
+    pub crack_closure: bool,
+    /// Friction coefficient μ across a broken bond in compression (with `crack_closure`).
+    pub friction: f64,
 }
 
 impl Default for BrittleSpec {
@@ -317,9 +321,15 @@ impl Default for BrittleSpec {
         BrittleSpec {
             u_ultimate_mm: 6e-4,
             u_shear_ultimate_mm: None,
+            crack_closure: true,
+            friction: DEFAULT_FRICTION,
         }
     }
 }
+
+/// μ of a closed crack's faces: concrete on concrete, rough (0.6 is the usual design value for
+/// a cast joint, e.g. Eurocode 2's "rough" interface).
+pub const DEFAULT_FRICTION: f64 = 0.6;
 
 /// The paper's quasi-brittle law with the micro-parameters computed from the material.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -335,6 +345,10 @@ pub struct QuasiBrittleSpec {
     pub shear_damage: bool,
     /// Rescale the softening so that a straight crack dissipates exactly G_F.
     pub energy_regularised: bool,
+    /// A damaged or broken bond in compression carries the intact k_n u_n (docs/model.md).
+    pub crack_closure: bool,
+    /// Friction coefficient μ across a broken bond in compression (with `crack_closure`).
+    pub friction: f64,
 }
 
 impl Default for QuasiBrittleSpec {
@@ -345,6 +359,18 @@ impl Default for QuasiBrittleSpec {
             gamma: 0.8,
             shear_damage: false,
             energy_regularised: false,
+            crack_closure: true,
+            friction: DEFAULT_FRICTION,
+        }
+    }
+}
+
+impl LawSpec {
+    /// Crack closure and its friction coefficient: `(crack_closure, friction)`.
+    pub fn contact(&self) -> (bool, f64) {
+        match self {
+            LawSpec::Brittle(b) => (b.crack_closure, b.friction),
+            LawSpec::QuasiBrittle(q) => (q.crack_closure, q.friction),
         }
     }
 }
@@ -903,13 +929,16 @@ impl Spec {
                     "mm",
                 );
                 let outer = s.inner_radius_mm + s.lining_thickness_mm;
+                // The rock must reach at least one lining radius past the lining on every side:
+                // closer, the boundary's own stress field is what the lining feels.
+                let margin = 4.0 * outer;
                 c.range(
                     "scenario.block_size_mm",
                     s.block_size_mm,
-                    2.0 * outer + 4.0 * d.max(0.0),
+                    margin,
                     1e7,
-                    false,
-                    "mm (more than the lining's outer diameter)",
+                    true,
+                    &format!("mm (twice the lining's outer diameter, {margin} mm, leaves one lining radius of rock on each side)"),
                 );
                 c.range(
                     "scenario.thickness_mm",
@@ -958,6 +987,14 @@ impl Spec {
                 c.range("law.gamma", q.gamma, 0.0, 100.0, false, "");
             }
         }
+        c.range(
+            "law.friction",
+            self.law.contact().1,
+            0.0,
+            2.0,
+            true,
+            "(friction coefficient μ of a closed crack)",
+        );
         if let Some(m) = self.heterogeneity.weibull_m {
             c.range("heterogeneity.weibull_m", m, 0.5, 1000.0, true, "");
         }

@@ -41,7 +41,9 @@ pub mod skyline;
 mod zone;
 
 use crate::cluster::{cluster_weights, Fade, Weights};
-use crate::kernel::{grown_damage, kernel_classes, normal_part, BondEvent, KClass};
+use crate::kernel::{
+    bond_energy, closed_keeps, grown_damage, kernel_classes, normal_part, BondEvent, KClass,
+};
 use crate::lattice::DIRS;
 use crate::model::{Dof, Model, State, NO_BC};
 use skyline::{lane_dot, Skyline};
@@ -545,25 +547,33 @@ impl StaticSolver {
         }
     }
 
+    /// The fractions of k_n and k_s that bond b keeps at its last evaluated deformation: 1 − D,
+    /// or crack closure's (`kernel::closed_keeps`) where it is damaged and in compression.
+    #[inline]
+    fn keeps(&self, b: usize, c: &KClass) -> (f64, f64) {
+        let keep = 1.0 - self.trial[b] as f64;
+        closed_keeps(c, keep, self.un[b], self.us2[b]).unwrap_or((keep, keep))
+    }
+
     /// y += K_b(D) x for bond b (first-order normal term).
     #[inline]
     fn apply_bond(&self, b: usize, x: &[f64], y: &mut [f64]) {
         let bd = &self.bonds[b];
-        let keep = 1.0 - self.trial[b] as f64;
-        if keep == 0.0 {
+        let c = &self.classes[bd.class as usize];
+        let (kn_keep, ks_keep) = self.keeps(b, c);
+        if kn_keep == 0.0 && ks_keep == 0.0 {
             return;
         }
-        let c = &self.classes[bd.class as usize];
         let n = DIRS[bd.k as usize];
         let (i, j) = (bd.i as usize, bd.j as usize);
         let dn = n[0] * (x[2 * j] - x[2 * i]) + n[1] * (x[2 * j + 1] - x[2 * i + 1]);
-        let f = keep * c.kn * dn;
+        let f = kn_keep * c.kn * dn;
         y[2 * j] += f * n[0];
         y[2 * j + 1] += f * n[1];
         y[2 * i] -= f * n[0];
         y[2 * i + 1] -= f * n[1];
         let us = self.us_of(b, x);
-        let a = keep * c.ks;
+        let a = ks_keep * c.ks;
         self.scatter_shear(b, [a * us[0], a * us[1]], y);
     }
 
@@ -606,17 +616,18 @@ impl StaticSolver {
         let us2 = us[0] * us[0] + us[1] * us[1];
         self.un[b] = un;
         self.us2[b] = us2;
-        if keep == 0.0 {
+        let (kn_keep, ks_keep) = closed_keeps(c, keep, un, us2).unwrap_or((keep, keep));
+        if kn_keep == 0.0 && ks_keep == 0.0 {
             return 0.0;
         }
-        let f = keep * c.kn * un;
+        let f = kn_keep * c.kn * un;
         g[2 * j] += f * dir[0];
         g[2 * j + 1] += f * dir[1];
         g[2 * i] -= f * dir[0];
         g[2 * i + 1] -= f * dir[1];
-        let a = keep * c.ks;
+        let a = ks_keep * c.ks;
         self.scatter_shear(b, [a * us[0], a * us[1]], g);
-        0.5 * keep * (c.kn * un * un + c.ks * us2)
+        bond_energy(c, keep, un, us2).0
     }
 
     /// ∂Φ/∂u at the current displacements and trial damage (exact second-order normal term);
@@ -647,11 +658,11 @@ impl StaticSolver {
         mut add: impl FnMut(usize, usize, f64),
     ) {
         let bd = &self.bonds[b];
-        let keep = 1.0 - self.trial[b] as f64;
-        if keep == 0.0 {
+        let c = &self.classes[bd.class as usize];
+        let (kn_keep, ks_keep) = self.keeps(b, c);
+        if kn_keep == 0.0 && ks_keep == 0.0 {
             return;
         }
-        let c = &self.classes[bd.class as usize];
         let (s0, s1) = (self.g_start[b] as usize, self.g_start[b + 1] as usize);
         dofs.clear();
         gcol.clear();
@@ -667,8 +678,8 @@ impl StaticSolver {
         // The normal spring on the ends, which are the set's first two particles.
         let n = DIRS[bd.k as usize];
         let nvec = [-n[0], -n[1], n[0], n[1]];
-        let kn = keep * c.kn;
-        let ks = keep * c.ks;
+        let kn = kn_keep * c.kn;
+        let ks = ks_keep * c.ks;
         for x in 0..dofs.len() {
             let rx = dofs[x];
             if rx == NONE {
@@ -1113,7 +1124,7 @@ impl StaticSolver {
             let (d_old, d_new) = (self.committed[b], self.trial[b]);
             if d_new > d_old {
                 let c = &self.classes[bd.class as usize];
-                let mut e = c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b];
+                let mut e = bond_energy(c, 1.0 - d_new as f64, self.un[b], self.us2[b]).1;
                 // A bond that broke within the increment broke at its ultimate stretch, not at
                 // the stretch it reached after it (which carries no force): its energy there.
                 let ultimate = bd.zeta * c.uu;
@@ -1136,7 +1147,8 @@ impl StaticSolver {
         self.committed.clone_from(&self.trial);
         for (b, bd) in self.bonds.iter().enumerate() {
             let c = &self.classes[bd.class as usize];
-            self.e_committed[b] = c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b];
+            let keep = 1.0 - self.committed[b] as f64;
+            self.e_committed[b] = bond_energy(c, keep, self.un[b], self.us2[b]).1;
         }
         if snap {
             // Along a snap-through there is no equilibrium path to integrate ½ e dD on (the
@@ -1164,7 +1176,7 @@ impl StaticSolver {
         for (b, bd) in self.bonds.iter().enumerate() {
             let keep = 1.0 - self.committed[b] as f64;
             let c = &self.classes[bd.class as usize];
-            e += 0.5 * keep * (c.kn * self.un[b] * self.un[b] + c.ks * self.us2[b]);
+            e += bond_energy(c, keep, self.un[b], self.us2[b]).0;
         }
         e
     }

@@ -24,13 +24,16 @@ fn class() -> (KClass, f64, f64, f64) {
         sd1: 1.0,
         sd2: 1.0,
         rot: 0.0,
+        closure: false,
+        friction: 0.0,
     };
     (k, p.u_ultimate_m, p.delta1, p.delta2)
 }
 
 /// Normal force of a bond at normal deformation u, with stored damage d.
 fn force(c: &KClass, u: f64, d: f32) -> (f64, f32) {
-    let (f, dn, _) = bond_response(c, 1.0, d, [1.0, 0.0], [u, 0.0], [0.0; 3], 0.01, false);
+    let r = bond_response(c, 1.0, d, [1.0, 0.0], [u, 0.0], [0.0; 3], 0.01, false);
+    let (f, dn) = (r.f, r.damage);
     (f[0], dn)
 }
 
@@ -109,10 +112,11 @@ fn second_order_kinematics_read_no_deformation_in_a_rigid_rotation() {
     let l = 0.01;
     let theta: f64 = 0.02;
     let du = [l * (theta.cos() - 1.0), l * theta.sin()];
-    let linear = bond_response(&c, 1.0, 0.0, [1.0, 0.0], du, [0.0; 3], l, false).0;
+    let linear = bond_response(&c, 1.0, 0.0, [1.0, 0.0], du, [0.0; 3], l, false).f;
     assert!((linear[0] / c.kn - l * (theta.cos() - 1.0)).abs() < 1e-15);
     c.rot = 0.5 / l;
-    let (f, d, e) = bond_response(&c, 1.0, 0.0, [1.0, 0.0], du, [0.0; 3], l, false);
+    let r = bond_response(&c, 1.0, 0.0, [1.0, 0.0], du, [0.0; 3], l, false);
+    let (f, d, e) = (r.f, r.damage, r.dissipation);
     let un = (f[0] * f[0] + f[1] * f[1]).sqrt() / c.kn;
     assert!(un < 1e-3 * l * theta * theta / 2.0, "reads {un} m");
     assert!(un < 1e-3 * uu);
@@ -122,7 +126,7 @@ fn second_order_kinematics_read_no_deformation_in_a_rigid_rotation() {
     // terms of order θ².
     let s = 0.5 * d1 * uu;
     let du = [du[0] + s * theta.cos(), du[1] + s * theta.sin()];
-    let (f, _, _) = bond_response(&c, 1.0, 0.0, [1.0, 0.0], du, [0.0; 3], l, false);
+    let f = bond_response(&c, 1.0, 0.0, [1.0, 0.0], du, [0.0; 3], l, false).f;
     let mag = (f[0] * f[0] + f[1] * f[1]).sqrt();
     assert!(
         (mag / (c.kn * s) - 1.0).abs() < 1e-3,

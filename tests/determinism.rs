@@ -107,12 +107,20 @@ fn the_same_seed_repeats_and_another_seed_differs() {
 /// Drive the fast kernel (each of its builds that this CPU runs: AVX-512, AVX2, portable) and the
 /// reference with the same model for `steps` steps. Returns the most sites seen at once with a
 /// fractional cluster member (a bond whose damage is inside the fade band).
-fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) -> usize {
+fn compare_with_reference(spec: serde_json::Value, steps: usize, chunks: usize) -> Seen {
     [Simd::Avx512, Simd::Avx2, Simd::Portable]
         .into_iter()
         .map(|simd| compare_build_with_reference(spec.clone(), steps, chunks, simd, Recut::Never))
-        .max()
-        .unwrap_or(0)
+        .fold(
+            Seen {
+                fading: 0,
+                closed: 0,
+            },
+            |a, b| Seen {
+                fading: a.fading.max(b.fading),
+                closed: a.closed.max(b.closed),
+            },
+        )
 }
 
 /// Energy sums are taken in another order by the kernel (in lanes, so that they vectorise): they
@@ -159,7 +167,7 @@ fn compare_build_with_reference(
     chunks: usize,
     simd: Simd,
     recut: Recut,
-) -> usize {
+) -> Seen {
     let spec = common::spec(spec).filled();
     let built = build(&spec).unwrap();
     let m = &built.model;
@@ -173,6 +181,7 @@ fn compare_build_with_reference(
     let mut rep = StepReport::default();
     let mut damaged = false;
     let mut fading = 0;
+    let mut closed = 0;
     for n in 0..steps {
         // A fast ramp so that bonds soften and break within the comparison.
         let p = StepParams {
@@ -186,6 +195,7 @@ fn compare_build_with_reference(
         let sums = reference.step(p);
         assert_sums_close(&rep, &sums, n);
         fading = fading.max(st.custom.len());
+        closed = closed.max(closed_bonds(&reference));
         if recut == Recut::EveryStep {
             // Times that single out a different chunk as the slow one from step to step.
             let busy: Vec<f64> = (0..chunks)
@@ -232,7 +242,28 @@ fn compare_build_with_reference(
         damaged |= reference.damage[b] > 0.0;
     }
     assert!(damaged, "the comparison should include damage");
-    fading
+    Seen { fading, closed }
+}
+
+/// What a comparison went through: the most sites with fading cluster members, and the most
+/// damaged bonds in compression (crack closure's contact), at any step.
+struct Seen {
+    fading: usize,
+    closed: usize,
+}
+
+/// Damaged bonds of the reference whose normal deformation is compressive: with crack closure
+/// (the default) they carry the intact normal force, on the full law's path of the kernel.
+fn closed_bonds(r: &ReferenceSim) -> usize {
+    r.bonds
+        .iter()
+        .enumerate()
+        .filter(|&(b, &(i, j, k))| {
+            let n = dlsm::lattice::DIRS[k];
+            let du = [r.u[j][0] - r.u[i][0], r.u[j][1] - r.u[i][1]];
+            r.damage[b] > 0.0 && du[0] * n[0] + du[1] * n[1] < 0.0
+        })
+        .count()
 }
 
 #[test]
@@ -242,7 +273,8 @@ fn fast_kernel_matches_the_reference_step_on_a_weibull_beam() {
                "particle_size_mm": 4, "heterogeneity": {"weibull_m": 3.0}}),
         3000,
         3,
-    );
+    )
+    .fading;
     // The kept weights of fading clusters are what the reference recomputes every step.
     assert!(
         fading > 0,
@@ -263,16 +295,20 @@ fn fast_kernel_matches_the_reference_step_with_aggregates_shear_damage_and_a_bri
 
 #[test]
 fn fast_kernel_matches_the_reference_step_on_a_lining_in_rock() {
-    let fading = compare_with_reference(
-        json!({"scenario": {"kind": "lining_in_rock", "block_size_mm": 9000, "lambda": 0.5},
+    let seen = compare_with_reference(
+        json!({"scenario": {"kind": "lining_in_rock", "block_size_mm": 9000, "inner_radius_mm": 1950, "lambda": 0.5},
                "material": {"grade": "C60"}, "particle_size_mm": 150,
                "law": {"kind": "quasi_brittle", "shear_damage": true}}),
         2000,
         2,
     );
     assert!(
-        fading > 0,
+        seen.fading > 0,
         "the comparison should include fading cluster members"
+    );
+    assert!(
+        seen.closed > 0,
+        "the comparison should include closed cracks (damaged bonds in compression)"
     );
 }
 

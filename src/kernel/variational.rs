@@ -312,7 +312,7 @@ fn shear_row(
                 let i = s0 + i as usize;
                 let c = &sh.classes[cls[i] as usize];
                 let d_old = dk[i];
-                let (d_new, t, e) = bond_shear_response(
+                let rsp = bond_shear_response(
                     c,
                     run.zeta[i] as f64,
                     d_old,
@@ -322,12 +322,20 @@ fn shear_row(
                     run.len,
                     sh.shear_damage,
                 );
+                let (d_new, t) = (rsp.damage, rsp.s);
                 dk[i] = d_new;
                 sxx[i] = t[0];
                 syy[i] = t[1];
                 sxy[i] = t[2];
-                energy[i] = 0.5 * (1.0 - d_new as f64) * e;
-                dd += damage_grew(d_old, d_new, e, fade, (b0 + i) as u32, &mut events);
+                energy[i] = rsp.energy;
+                dd += damage_grew(
+                    d_old,
+                    d_new,
+                    rsp.dissipation,
+                    fade,
+                    (b0 + i) as u32,
+                    &mut events,
+                );
             }
             if energies {
                 se += wide!(sh.simd, lane_sum_wide(&energy[s0..s1]));
@@ -429,12 +437,13 @@ pub(crate) fn force_pass<W: BondWeights>(
     let (us, ut) = (us.map(|s| &s[..m]), ut.map(|s| &s[..m]));
     let (ti, tj) = (ti.map(|s| &s[..m]), tj.map(|s| &s[..m]));
     let (wi, wj) = (wi.cut(m), wj.cut(m));
-    let (kn, rot) = (c.kn, c.rot);
+    let (kn, rot, closure) = (c.kn, c.rot, c.closure);
     for i in 0..m {
         let du = [ut[0][i] - us[0][i], ut[1][i] - us[1][i]];
         let f = variational_force(
             kn,
             rot,
+            closure,
             1.0 - dk[i] as f64,
             n,
             du,
@@ -573,6 +582,7 @@ fn force_row(
                 let f = variational_force(
                     c.kn,
                     c.rot,
+                    c.closure,
                     1.0 - dk[i] as f64,
                     n,
                     [ut[0][i] - us[0][i], ut[1][i] - us[1][i]],

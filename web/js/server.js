@@ -148,7 +148,7 @@ export class ServerRuns {
         if (run.inferKind) {
           // A job not submitted from this page: its curve columns tell the scenario.
           const c = m.columns;
-          const kind = c.includes('cmod_mm') ? 'three_point_bending' : c.includes('horizontal_stress_MPa') ? 'lining_in_rock'
+          const kind = c.includes('cmod_mm') ? 'three_point_bending' : c.includes('sigma_h_MPa') ? 'lining_in_rock'
             : c.includes('axial_strain') ? 'uniaxial' : 'lining_test';
           run.kind = kind;
           run.spec = { ...run.spec, scenario: { kind } };
