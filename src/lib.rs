@@ -13,6 +13,7 @@
 
 pub mod bench;
 pub mod calibrate;
+pub mod closed_form;
 pub mod cluster;
 pub mod export;
 pub mod frame;

@@ -7,6 +7,7 @@
 //! - `lining_in_rock`: a ring in an elastic rock block whose faces are driven inward, horizontal
 //!   over vertical velocity λ (Fig. 14c).
 
+use crate::closed_form::{LinedOpening, PlaneElastic};
 use crate::cluster::{ClusterTable, Fade};
 use crate::geometry::{Geometry, Region, Shape};
 use crate::heterogeneity::{place_aggregates, weibull, Uniform};
@@ -16,7 +17,7 @@ use crate::material::{MacroMaterial, Plane};
 use crate::model::{BcRule, BondClass, Dof, Model};
 use crate::params::{micro_params, stiffness_half, QuasiBrittleFactors};
 use crate::probe::{Pair, RingWatch, SlotSet};
-use crate::spec::{LawSpec, ScenarioSpec, Spec, SpecError, StopSpec, UniaxialMode};
+use crate::spec::{InSituBoundary, LawSpec, ScenarioSpec, Spec, SpecError, StopSpec, UniaxialMode};
 
 /// A material as the lattice uses it: elastic constants and failure envelopes.
 #[derive(Clone, Debug)]
@@ -51,6 +52,10 @@ pub struct Probes {
     pub lattice_ligament: Option<LatticeLigament>,
     /// Lining in rock: how the boundary holds σ_h / σ_v at λ.
     pub stress_ratio: Option<StressRatio>,
+    /// Lining in rock with the far-field boundary: the far field per unit of the top and right
+    /// faces' mean stress in the elastic solution (a face's reaction times this is the in-situ
+    /// stress it carries; the opening's perturbation leaves the faces ~10% below it at 15 m).
+    pub far_field: Option<[f64; 2]>,
 }
 
 /// The lining in rock's boundary rules for face velocities `vx` (left and right faces, inward)
@@ -1012,7 +1017,6 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
     let lat = model.lattice.clone();
     let v = t.load_velocity_mm_s * mm;
     let ratio = StressRatio::new(t.lambda, v, rock_m.poisson_ratio, spec.plane());
-    let (vx, vy) = ratio.velocities(ratio.feed_forward);
     let (jmin, jmax) = row_range(&lat);
     // Outermost particles of each row form the left/right faces.
     let mut first = vec![usize::MAX; lat.ny];
@@ -1022,7 +1026,8 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
         first[j] = first[j].min(s);
         last[j] = last[j].max(s);
     }
-    model.set_bcs(in_situ_rules(vx, vy), |s| {
+    // Per face particle: 3·(x: 0 none, 1 left, 2 right) + (y: 0 none, 1 bottom, 2 top).
+    let face = |s: usize| {
         let j = row_of(&lat, s);
         let xk = if s == first[j] {
             1
@@ -1038,10 +1043,86 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
         } else {
             0
         };
-        (xk + yk > 0).then_some((3 * xk + yk) as u16)
+        (xk, yk)
+    };
+    let faces: Vec<(usize, usize, usize)> = lat
+        .particles()
+        .map(|s| (s, face(s)))
+        .filter(|(_, (xk, yk))| xk + yk > 0)
+        .map(|(s, (xk, yk))| (s, xk, yk))
+        .collect();
+    let mut far_field = None;
+    let stress_ratio = match t.boundary {
+        InSituBoundary::Uniform => {
+            let (vx, vy) = ratio.velocities(ratio.feed_forward);
+            model.set_bcs(in_situ_rules(vx, vy), |s| {
+                let (xk, yk) = face(s);
+                (xk + yk > 0).then_some((3 * xk + yk) as u16)
+            });
+            Some(ratio)
+        }
+        InSituBoundary::FarField => {
+            let lining = spec.material.resolve();
+            let plane = spec.plane();
+            let opening = LinedOpening {
+                inner_radius_m: ri,
+                outer_radius_m: ro,
+                lining: PlaneElastic::new(lining.youngs_modulus_pa, lining.poisson_ratio, plane),
+                rock: PlaneElastic::new(rock_m.youngs_modulus_pa, rock_m.poisson_ratio, plane),
+            };
+            // Per unit p_v, scaled so that the top face's middle moves at the velocity.
+            let unit = opening.solve(1.0, t.lambda);
+            let top_mid = unit.displacement_xy(0.0, b / 2.0)[1].abs();
+            let scale = if top_mid > 0.0 { v / top_mid } else { 0.0 };
+            let rules: Vec<BcRule> = faces
+                .iter()
+                .map(|&(s, _, _)| {
+                    let p = lat.position(s);
+                    let u = unit.displacement_xy(p[0] - c[0], p[1] - c[1]);
+                    BcRule {
+                        x: Dof::Velocity(scale * u[0]),
+                        y: Dof::Velocity(scale * u[1]),
+                    }
+                })
+                .collect();
+            if rules.len() > u16::MAX as usize {
+                return Err(SpecError::single(
+                    "particle_size_mm",
+                    format!(
+                        "the block's faces hold {} particles, more than the far-field boundary takes ({}); use a larger particle_size_mm or a smaller block_size_mm",
+                        rules.len(),
+                        u16::MAX
+                    ),
+                ));
+            }
+            let index: std::collections::HashMap<usize, u16> = faces
+                .iter()
+                .enumerate()
+                .map(|(k, &(s, _, _))| (s, k as u16))
+                .collect();
+            model.set_bcs(rules, |s| index.get(&s).copied());
+            // The faces' mean stresses per unit far field, at the rows and columns the face
+            // particles sit on: what turns a face's reaction into the far field it carries.
+            let top_y = lat.position(faces.iter().map(|f| f.0).max().unwrap())[1] - c[1];
+            let right_x = faces
+                .iter()
+                .map(|f| lat.position(f.0)[0] - c[0])
+                .fold(f64::MIN, f64::max);
+            let [fv, fh] = unit.face_means(b / 2.0, top_y, right_x);
+            far_field = Some([1.0 / fv, t.lambda / fh]);
+            None
+        }
+    };
+    let face_of: std::collections::HashMap<u32, (usize, usize)> = faces
+        .iter()
+        .map(|&(s, xk, yk)| (s as u32, (xk, yk)))
+        .collect();
+    let top = slots_where(&model, |s, _| {
+        face_of.get(&(s as u32)).is_some_and(|f| f.1 == 2)
     });
-    let top = slots_where(&model, |_, r| r % 3 == 2);
-    let right = slots_where(&model, |_, r| r / 3 == 2);
+    let right = slots_where(&model, |s, _| {
+        face_of.get(&(s as u32)).is_some_and(|f| f.0 == 2)
+    });
     let area = b * spec.thickness_m();
     let probes = Probes {
         applied: SlotSet {
@@ -1066,7 +1147,8 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
         }),
         stress_area_m2: area,
         ring: Some(RingWatch::new(c, ri, ro, 0, spec.particle_size_mm * mm)),
-        stress_ratio: Some(ratio),
+        stress_ratio,
+        far_field,
         ..Default::default()
     };
     let _ = ABSENT;

@@ -591,15 +591,17 @@ impl Simulation {
         }
     }
 
-    /// Lining in rock: the vertical and horizontal boundary stresses (σ_v, σ_h), MPa, compression
-    /// positive: the reactions on the top and right faces over the faces' areas.
+    /// Lining in rock: the vertical and horizontal in-situ stresses (σ_v, σ_h), MPa, compression
+    /// positive, from the reactions on the top and right faces over the faces' areas; with the
+    /// far-field boundary, the far field those reactions carry (`Probes::far_field`).
     fn in_situ_mpa(&self) -> Option<(f64, f64)> {
         let p = &self.built.probes;
         let h = p.horizontal.as_ref()?;
+        let [kv, kh] = p.far_field.unwrap_or([1.0, 1.0]);
         let to_mpa = |f: f64| f / p.stress_area_m2 / 1e6;
         Some((
-            to_mpa(p.reaction.force(&self.report.bc_force)),
-            to_mpa(h.force(&self.report.bc_force)),
+            kv * to_mpa(p.reaction.force(&self.report.bc_force)),
+            kh * to_mpa(h.force(&self.report.bc_force)),
         ))
     }
 

@@ -181,11 +181,29 @@ pub struct LiningInRockSpec {
     /// Side of the square rock block (mm).
     pub block_size_mm: f64,
     pub thickness_mm: f64,
-    /// Horizontal / vertical velocity ratio on the outer boundaries (≈ in-situ stress ratio).
+    /// λ = σ_h / σ_v, the ratio of the horizontal to the vertical in-situ stress.
     pub lambda: f64,
-    /// Vertical boundary velocity (mm/s); the horizontal one is λ times it.
+    /// Velocity of the faces of the major in-situ stress (mm/s); with `far_field`, of the top
+    /// face's middle.
     pub load_velocity_mm_s: f64,
     pub rock: MaterialSpec,
+    /// How the block's faces are driven (docs/model.md, "Lining in rock").
+    pub boundary: InSituBoundary,
+}
+
+/// The lining in rock's outer boundary.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InSituBoundary {
+    /// Every face particle moves as the infinite rock around the elastic lined opening would
+    /// under far-field stresses p_v and λ p_v (`closed_form`): the block answers as an infinite
+    /// one while the lining is elastic, whatever its size.
+    #[default]
+    FarField,
+    /// Each face moves as a whole, inward on rollers, the minor faces' speed adjusted from the
+    /// reactions to hold σ_h / σ_v at λ (the paper's velocity boundary): the hole softens a
+    /// finite block, so the lining feels more than the faces' stress (1.8× at 15 m).
+    Uniform,
 }
 
 impl Default for LiningInRockSpec {
@@ -201,6 +219,7 @@ impl Default for LiningInRockSpec {
                 grade: Some(Grade::Granite),
                 ..MaterialSpec::empty()
             },
+            boundary: InSituBoundary::FarField,
         }
     }
 }
@@ -1065,16 +1084,13 @@ impl Spec {
         if let Some(share) = l.max_dissipation_share {
             c.range("loading.max_dissipation_share", share, 0.0, 1.0, false, "");
         }
-        if l.control == LoadingControl::Static
-            && matches!(
-                self.scenario,
-                ScenarioSpec::LiningTest(_) | ScenarioSpec::LiningInRock(_)
-            )
-        {
-            c.err(
-                "loading.control",
-                "\"static\" is for three_point_bending and uniaxial: a lining cracks in a sequence of snap-throughs that the equilibrium iteration settles only slowly (docs/performance.md, \"Static loading\"); use \"adaptive\" or \"constant\"".to_string(),
-            );
+        if let ScenarioSpec::LiningInRock(r) = &self.scenario {
+            if l.control == LoadingControl::Static && r.boundary == InSituBoundary::Uniform {
+                c.err(
+                    "loading.control",
+                    "\"static\" needs the lining in rock's far-field boundary (scenario.boundary \"far_field\"): the uniform one holds σ_h / σ_v at λ by adjusting its velocities from the reactions as the run goes, which an equilibrium increment cannot".to_string(),
+                );
+            }
         }
         if l.control == LoadingControl::Static && self.solver.shear_force != ShearForce::Variational
         {
