@@ -253,3 +253,43 @@ fn an_unknown_kind_or_mode_names_the_field_that_holds_it() {
         "loading.control",
     );
 }
+
+#[test]
+fn a_friction_outside_zero_to_two_is_refused_naming_the_field() {
+    for mu in ["-0.1", "2.5"] {
+        assert_field(
+            &format!(r#"{{{BEAM}, "law": {{"kind": "quasi_brittle", "friction": {mu}}}}}"#),
+            "law.friction",
+        );
+    }
+    assert_field(
+        &format!(r#"{{{BEAM}, "law": {{"kind": "brittle", "friction": 3}}}}"#),
+        "law.friction",
+    );
+}
+
+#[test]
+fn a_lining_in_rock_with_a_bad_lambda_or_a_block_without_a_lining_radius_of_rock_is_refused() {
+    for lambda in ["0", "-1", "11"] {
+        assert_field(
+            &format!(r#"{{"scenario": {{"kind": "lining_in_rock", "lambda": {lambda}}}}}"#),
+            "scenario.lambda",
+        );
+    }
+    // The default lining's outer radius is 3 m: 12 m is the smallest block with 3 m of rock round it.
+    assert_field(
+        r#"{"scenario": {"kind": "lining_in_rock", "block_size_mm": 11000}}"#,
+        "scenario.block_size_mm",
+    );
+    assert!(
+        errors(r#"{"scenario": {"kind": "lining_in_rock", "block_size_mm": 12000}}"#).is_empty()
+    );
+}
+
+#[test]
+fn static_loading_of_the_uniform_in_situ_boundary_is_refused_naming_the_field() {
+    assert_field(
+        r#"{"scenario": {"kind": "lining_in_rock", "boundary": "uniform"}, "loading": {"control": "static"}}"#,
+        "loading.control",
+    );
+}

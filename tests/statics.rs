@@ -199,11 +199,32 @@ fn static_loading_with_the_papers_pair_shear_force_is_refused_naming_loading_con
     assert_refused(spec, "loading.control", "variational");
 }
 
+/// The linings take equilibrium increments too: the lining load test's pad load at its first
+/// (crown and invert) cracks is the constant-rate run's, in a few increments.
 #[test]
-fn static_loading_of_a_lining_is_refused_naming_loading_control() {
-    let spec = json!({"scenario": {"kind": "lining_test"}, "particle_size_mm": 100,
-        "loading": {"control": "static"}});
-    assert_refused(spec, "loading.control", "adaptive");
+fn static_loading_of_the_lining_test_peaks_where_the_constant_rate_run_does() {
+    let run = |control: &str| {
+        run_plain(
+            json!({"scenario": {"kind": "lining_test"}, "material": {"grade": "C60"},
+            "particle_size_mm": 100, "loading": {"control": control}}),
+        )
+    };
+    let (stat, explicit) = std::thread::scope(|s| {
+        let h = s.spawn(|| run("static"));
+        (h.join().unwrap(), run("constant"))
+    });
+    println!(
+        "static {:.3} kN in {} increments; constant rate {:.3} kN in {} steps",
+        stat.peak_load_kN, stat.steps, explicit.peak_load_kN, explicit.steps
+    );
+    assert!(stat.error.is_none() && explicit.error.is_none());
+    assert!(
+        (stat.peak_load_kN / explicit.peak_load_kN - 1.0).abs() < 0.02,
+        "static peak {} kN against the constant-rate {} kN",
+        stat.peak_load_kN,
+        explicit.peak_load_kN
+    );
+    assert!(stat.steps < 100, "{} increments", stat.steps);
 }
 
 #[test]

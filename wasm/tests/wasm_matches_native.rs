@@ -22,6 +22,13 @@ const SPEC_STATIC: &str = r#"{"scenario":{"kind":"three_point_bending"},"particl
     "heterogeneity":{"weibull_m":6},"seed":5,"loading":{"control":"static"},
     "stop":{"cmod_mm":0.3}}"#;
 
+/// A lining in rock past its first cracks, with crack closure (the default): damaged bonds in
+/// compression take the full law's path in both builds, and the far-field boundary's velocities
+/// come from the closed form (`libm`'s trigonometry on both targets).
+const SPEC_LINING: &str = r#"{"scenario":{"kind":"lining_in_rock","lambda":0.5,"block_size_mm":9000,
+    "inner_radius_mm":1950},"material":{"grade":"C60"},"particle_size_mm":100,
+    "law":{"kind":"quasi_brittle","shear_damage":true},"stop":{"stress_MPa":16}}"#;
+
 fn web_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../web")
 }
@@ -41,6 +48,11 @@ fn default_ramp_agrees() {
 #[test]
 fn static_loading_agrees() {
     compare(SPEC_STATIC);
+}
+
+#[test]
+fn a_cracking_lining_in_rock_with_crack_closure_agrees() {
+    compare(SPEC_LINING);
 }
 
 fn compare(spec: &str) {
@@ -86,7 +98,7 @@ fn compare(spec: &str) {
         native.peak_load_kN, native.broken_bonds, native.steps,
         wasm["peak_load_kN"], wasm["broken_bonds"], wasm["steps"]
     );
-    assert!(native.broken_bonds > 0, "the beam should crack");
+    assert!(native.broken_bonds > 0, "the specimen should crack");
     assert_eq!(wasm["peak_load_kN"].as_f64(), Some(native.peak_load_kN));
     assert_eq!(
         wasm["broken_bonds"].as_u64(),

@@ -453,7 +453,9 @@ function refreshCharts() {
     $(`chart${i + 1}-title`).textContent = d.title;
     charts[i].update(d, [current, ...others], events);
   });
-  $('events').innerHTML = events.slice(0, 12).map((e) => `<span class="ev">${e.location} · ${fmt(e.stress_MPa)} MPa · step ${e.step}</span>`).join('');
+  const stresses = (e) => (e.sigma_h_MPa == null ? `${fmt(e.stress_MPa)} MPa`
+    : `σ_v ${fmt(e.sigma_v_MPa)} · σ_h ${fmt(e.sigma_h_MPa)} MPa`);
+  $('events').innerHTML = events.slice(0, 12).map((e) => `<span class="ev">${e.location} · ${stresses(e)} · step ${e.step}</span>`).join('');
 }
 
 function onHover(step) {

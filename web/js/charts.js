@@ -15,8 +15,8 @@ export const CHARTS = {
     { title: 'Load–displacement', x: 'load_point_displacement_mm', y: 'load_kN', xl: 'crown displacement (mm)', yl: 'load (kN)' },
   ],
   lining_in_rock: [
-    { title: 'In-situ stress vs broken bonds', x: 'broken_bonds', y: 'stress_MPa', xl: 'broken bonds', yl: 'in-situ stress (MPa)', events: true },
-    { title: 'Stress–boundary displacement', x: 'load_point_displacement_mm', y: 'stress_MPa', xl: 'boundary displacement (mm)', yl: 'stress (MPa)' },
+    { title: 'In-situ stress vs broken bonds', x: 'broken_bonds', y: 'stress_MPa', xl: 'broken bonds', yl: 'σ_v, in-situ stress (MPa)', events: true },
+    { title: 'σ_h against σ_v (the slope is λ)', x: 'sigma_v_MPa', y: 'sigma_h_MPa', xl: 'σ_v, vertical in-situ stress (MPa)', yl: 'σ_h, horizontal (MPa)' },
   ],
   uniaxial: [
     { title: 'Stress–strain', x: 'axial_strain', y: 'stress_MPa', xl: 'axial strain (µε)', yl: 'stress (MPa)', xs: 1e6 },
