@@ -208,14 +208,36 @@ impl LinedSolution {
         ]
     }
 
-    /// The mean compressive stress on the top face (σ_yy along y = `top_m`, |x| ≤ `half_m`)
-    /// and on the right face (σ_xx along x = `right_m`, |y| ≤ `half_m`) of a block around the
-    /// opening: below the far field, by what the opening's perturbation puts beyond the faces.
-    pub fn face_means(&self, half_m: f64, top_m: f64, right_m: f64) -> [f64; 2] {
+    /// The Cartesian stress at (x, y) of a frame turned by `phi` against this solution's (the
+    /// lattice's frame, when the specimen's axes are turned by φ against the lattice's rows).
+    pub fn stress_turned(&self, x: f64, y: f64, phi: f64) -> [f64; 3] {
+        let (c, s) = (libm::cos(phi), libm::sin(phi));
+        let [sxx, syy, sxy] = self.stress_xy(c * x + s * y, c * y - s * x);
+        // R σ Rᵀ with R the turn by φ.
+        [
+            c * c * sxx + s * s * syy - 2.0 * c * s * sxy,
+            s * s * sxx + c * c * syy + 2.0 * c * s * sxy,
+            c * s * (sxx - syy) + (c * c - s * s) * sxy,
+        ]
+    }
+
+    /// The displacement at (x, y) of a frame turned by `phi` against this solution's, in that
+    /// frame's axes.
+    pub fn displacement_turned(&self, x: f64, y: f64, phi: f64) -> [f64; 2] {
+        let (c, s) = (libm::cos(phi), libm::sin(phi));
+        let u = self.displacement_xy(c * x + s * y, c * y - s * x);
+        [c * u[0] - s * u[1], s * u[0] + c * u[1]]
+    }
+
+    /// The mean compressive stress on the top face (σ_yy along y = `top_m`, |x| ≤ `half_m`),
+    /// on the right face (σ_xx along x = `right_m`, |y| ≤ `half_m`) and the top face's mean
+    /// shear (−σ_xy) of a block around the opening whose axes are turned by `phi` against the
+    /// solution's: below the far field, by what the opening's perturbation puts beyond the faces.
+    pub fn face_means(&self, half_m: f64, top_m: f64, right_m: f64, phi: f64) -> [f64; 3] {
         // Simpson's rule on a fine grid: the integrands are smooth there.
         let n = 400;
         let h = 2.0 * half_m / n as f64;
-        let mut sums = [0.0; 2];
+        let mut sums = [0.0; 3];
         for i in 0..=n {
             let t = -half_m + i as f64 * h;
             let w = if i == 0 || i == n {
@@ -225,8 +247,10 @@ impl LinedSolution {
             } else {
                 2.0
             };
-            sums[0] -= w * self.stress_xy(t, top_m)[1];
-            sums[1] -= w * self.stress_xy(right_m, t)[0];
+            let top = self.stress_turned(t, top_m, phi);
+            sums[0] -= w * top[1];
+            sums[1] -= w * self.stress_turned(right_m, t, phi)[0];
+            sums[2] -= w * top[2];
         }
         sums.map(|s| s * h / 3.0 / (2.0 * half_m))
     }

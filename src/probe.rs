@@ -105,6 +105,8 @@ pub struct RingWatch {
     pub bins: usize,
     pub layers: usize,
     pub hit: Vec<u64>,
+    /// The specimen's x axis against the lattice's (rad): angles are read in the specimen's frame.
+    pub orientation_rad: f64,
 }
 
 impl RingWatch {
@@ -123,6 +125,7 @@ impl RingWatch {
             bins,
             layers,
             hit: vec![0; bins],
+            orientation_rad: 0.0,
         }
     }
 
@@ -139,7 +142,7 @@ impl RingWatch {
             (a[1] + b[1]) / 2.0 - self.centre[1],
         ];
         let r = (m[0] * m[0] + m[1] * m[1]).sqrt();
-        let ang = libm::atan2(m[1], m[0]).to_degrees();
+        let ang = (libm::atan2(m[1], m[0]) - self.orientation_rad).to_degrees();
         let loc = Location::of_angle(ang);
         let bin =
             (((ang.rem_euclid(360.0)) / 360.0 * self.bins as f64) as usize).min(self.bins - 1);

@@ -52,10 +52,20 @@ pub struct Probes {
     pub lattice_ligament: Option<LatticeLigament>,
     /// Lining in rock: how the boundary holds σ_h / σ_v at λ.
     pub stress_ratio: Option<StressRatio>,
-    /// Lining in rock with the far-field boundary: the far field per unit of the top and right
-    /// faces' mean stress in the elastic solution (a face's reaction times this is the in-situ
-    /// stress it carries; the opening's perturbation leaves the faces ~10% below it at 15 m).
-    pub far_field: Option<[f64; 2]>,
+    /// Lining in rock with the far-field boundary: how the faces' reactions read as the far field.
+    pub far_field: Option<FarField>,
+    /// Lining in rock: the top face's reaction across it (the shear a turned far field puts on it).
+    pub top_shear: Option<SlotSet>,
+}
+
+/// The far field per unit of a face's mean stress in the elastic solution, for σ_xx (right
+/// face), σ_yy (top face) and σ_xy (top face, across it) in the lattice's frame: a face's reaction
+/// times this is the in-situ stress it carries (the opening's perturbation leaves the faces ~10%
+/// below it at 15 m); and the specimen's axes against the lattice's (rad).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FarField {
+    pub per_face_mean: [f64; 3],
+    pub orientation_rad: f64,
 }
 
 /// The lining in rock's boundary rules for face velocities `vx` (left and right faces, inward)
@@ -1070,15 +1080,19 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
                 lining: PlaneElastic::new(lining.youngs_modulus_pa, lining.poisson_ratio, plane),
                 rock: PlaneElastic::new(rock_m.youngs_modulus_pa, rock_m.poisson_ratio, plane),
             };
-            // Per unit p_v, scaled so that the top face's middle moves at the velocity.
+            // Per unit p_v, scaled so that the top face's middle moves at the velocity. With the
+            // lattice turned by φ against the specimen, the far field turns by −φ against the
+            // lattice, whose frame the block and its faces keep (the far-field boundary does
+            // not care for the block's shape).
             let unit = opening.solve(1.0, t.lambda);
+            let phi = spec.lattice.orientation_deg.to_radians();
             let top_mid = unit.displacement_xy(0.0, b / 2.0)[1].abs();
             let scale = if top_mid > 0.0 { v / top_mid } else { 0.0 };
             let rules: Vec<BcRule> = faces
                 .iter()
                 .map(|&(s, _, _)| {
                     let p = lat.position(s);
-                    let u = unit.displacement_xy(p[0] - c[0], p[1] - c[1]);
+                    let u = unit.displacement_turned(p[0] - c[0], p[1] - c[1], phi);
                     BcRule {
                         x: Dof::Velocity(scale * u[0]),
                         y: Dof::Velocity(scale * u[1]),
@@ -1108,8 +1122,22 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
                 .iter()
                 .map(|f| lat.position(f.0)[0] - c[0])
                 .fold(f64::MIN, f64::max);
-            let [fv, fh] = unit.face_means(b / 2.0, top_y, right_x);
-            far_field = Some([1.0 / fv, t.lambda / fh]);
+            let [fv, fh, fs] = unit.face_means(b / 2.0, top_y, right_x, phi);
+            // The far field in the lattice's frame (compression positive), R diag(λ, 1) Rᵀ.
+            let (cp, sp) = (libm::cos(phi), libm::sin(phi));
+            let f = [
+                t.lambda * cp * cp + sp * sp,
+                t.lambda * sp * sp + cp * cp,
+                (t.lambda - 1.0) * cp * sp,
+            ];
+            far_field = Some(FarField {
+                per_face_mean: [
+                    f[0] / fh,
+                    f[1] / fv,
+                    if fs.abs() > 1e-9 { f[2] / fs } else { 1.0 },
+                ],
+                orientation_rad: phi,
+            });
             None
         }
     };
@@ -1123,6 +1151,11 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
     let right = slots_where(&model, |s, _| {
         face_of.get(&(s as u32)).is_some_and(|f| f.0 == 2)
     });
+    let top_shear = SlotSet {
+        slots: top.clone(),
+        axis: 0,
+        sign: 1.0,
+    };
     let area = b * spec.thickness_m();
     let probes = Probes {
         applied: SlotSet {
@@ -1146,9 +1179,13 @@ fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
             sign: 1.0,
         }),
         stress_area_m2: area,
-        ring: Some(RingWatch::new(c, ri, ro, 0, spec.particle_size_mm * mm)),
+        ring: Some(RingWatch {
+            orientation_rad: spec.lattice.orientation_deg.to_radians(),
+            ..RingWatch::new(c, ri, ro, 0, spec.particle_size_mm * mm)
+        }),
         stress_ratio,
         far_field,
+        top_shear: Some(top_shear),
         ..Default::default()
     };
     let _ = ABSENT;

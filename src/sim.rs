@@ -597,11 +597,22 @@ impl Simulation {
     fn in_situ_mpa(&self) -> Option<(f64, f64)> {
         let p = &self.built.probes;
         let h = p.horizontal.as_ref()?;
-        let [kv, kh] = p.far_field.unwrap_or([1.0, 1.0]);
+        let bc = &self.report.bc_force;
         let to_mpa = |f: f64| f / p.stress_area_m2 / 1e6;
+        let Some(ff) = p.far_field else {
+            return Some((to_mpa(p.reaction.force(bc)), to_mpa(h.force(bc))));
+        };
+        let [kx, ky, kxy] = ff.per_face_mean;
+        let (sxx, syy) = (kx * to_mpa(h.force(bc)), ky * to_mpa(p.reaction.force(bc)));
+        if ff.orientation_rad == 0.0 {
+            return Some((syy, sxx));
+        }
+        let sxy = kxy * p.top_shear.as_ref().map_or(0.0, |t| to_mpa(t.force(bc)));
+        // Into the specimen's axes: e_v = (−sin φ, cos φ), e_h = (cos φ, sin φ).
+        let (c, s) = (libm::cos(ff.orientation_rad), libm::sin(ff.orientation_rad));
         Some((
-            kv * to_mpa(p.reaction.force(&self.report.bc_force)),
-            kh * to_mpa(h.force(&self.report.bc_force)),
+            s * s * sxx + c * c * syy - 2.0 * c * s * sxy,
+            c * c * sxx + s * s * syy + 2.0 * c * s * sxy,
         ))
     }
 
@@ -767,6 +778,11 @@ impl Simulation {
             }
         }
         if let Some(f) = stop.load_drop_fraction {
+            // Past the first broken bond, the load's fall from its peak toward the stop.
+            if self.peak.0 > 0.0 && self.broken > 0 && f < 1.0 {
+                let fall = (self.peak.0 - load_median) / ((1.0 - f) * self.peak.0);
+                prog = prog.max(fall.clamp(0.0, 1.0));
+            }
             // The median, as the peak: a raw dip in a crack's ringing is not a failure.
             if self.peak.0 > 0.0
                 && load_median < f * self.peak.0

@@ -36,6 +36,18 @@ pub struct Spec {
     pub solver: SolverSpec,
     #[serde(default)]
     pub output: OutputSpec,
+    #[serde(default)]
+    pub lattice: LatticeSpec,
+}
+
+/// The lattice against the specimen.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LatticeSpec {
+    /// The lattice's rows turned by this angle (degrees, [0, 60)) against the specimen's x axis.
+    /// The lining in rock with the far-field boundary only: there the far field, the crack
+    /// sectors and the in-situ stresses turn instead of the lattice (same thing, other frame).
+    pub orientation_deg: f64,
 }
 
 fn default_particle_size() -> f64 {
@@ -1083,6 +1095,23 @@ impl Spec {
         c.range("loading.min_speedup", l.min_speedup, 0.0, 1.0, false, "");
         if let Some(share) = l.max_dissipation_share {
             c.range("loading.max_dissipation_share", share, 0.0, 1.0, false, "");
+        }
+        let phi = self.lattice.orientation_deg;
+        if !(phi.is_finite() && (0.0..60.0).contains(&phi)) {
+            c.err(
+                "lattice.orientation_deg",
+                format!(
+                    "must be a number in [0, 60) degrees (the lattice repeats every 60°); got {}",
+                    shown(phi)
+                ),
+            );
+        } else if phi != 0.0
+            && !matches!(&self.scenario, ScenarioSpec::LiningInRock(r) if r.boundary == InSituBoundary::FarField)
+        {
+            c.err(
+                "lattice.orientation_deg",
+                "a turned lattice is for the lining in rock with the far-field boundary (scenario.kind \"lining_in_rock\", boundary \"far_field\"), where the far field turns instead; the other specimens' faces lie along the lattice rows".to_string(),
+            );
         }
         if let ScenarioSpec::LiningInRock(r) = &self.scenario {
             if l.control == LoadingControl::Static && r.boundary == InSituBoundary::Uniform {

@@ -293,3 +293,20 @@ fn static_loading_of_the_uniform_in_situ_boundary_is_refused_naming_the_field() 
         "loading.control",
     );
 }
+
+#[test]
+fn a_lattice_turned_outside_zero_to_sixty_degrees_or_under_a_beam_is_refused_naming_the_field() {
+    for phi in ["-1", "60", "90"] {
+        assert_field(
+            &format!(
+                r#"{{"scenario": {{"kind": "lining_in_rock"}}, "lattice": {{"orientation_deg": {phi}}}}}"#
+            ),
+            "lattice.orientation_deg",
+        );
+    }
+    assert_field(
+        &format!(r#"{{{BEAM}, "lattice": {{"orientation_deg": 15}}}}"#),
+        "lattice.orientation_deg",
+    );
+    assert!(errors(r#"{"scenario": {"kind": "lining_in_rock"}, "particle_size_mm": 100, "lattice": {"orientation_deg": 30}}"#).is_empty());
+}

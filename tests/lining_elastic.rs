@@ -155,3 +155,36 @@ fn the_elastic_lining_in_rock_has_the_closed_form_hoop_strain_at_crown_and_sprin
         );
     }
 }
+
+/// A lattice turned against the specimen (`lattice.orientation_deg`): the far field turns
+/// against the lattice instead, and the faces' reactions, turned back into the specimen's axes,
+/// still read σ_v and σ_h = λ σ_v.
+#[test]
+fn a_turned_lattice_reads_the_same_in_situ_stresses_in_the_specimens_axes() {
+    for phi in [15.0, 30.0] {
+        let spec = common::spec(json!({
+            "scenario": {"kind": "lining_in_rock", "lambda": 0.5, "block_size_mm": 12000},
+            "material": {"grade": "C60", "elastic": true},
+            "particle_size_mm": 100,
+            "lattice": {"orientation_deg": phi},
+            "loading": {"control": "static"},
+            "stop": {"stress_MPa": 10.0}
+        }));
+        let mut sim = Simulation::new(&spec, &Limits::default(), 1).expect("valid spec");
+        sim.run();
+        let c = sim.curve();
+        let sv = *c.column("sigma_v_MPa").unwrap().last().unwrap();
+        let sh = *c.column("sigma_h_MPa").unwrap().last().unwrap();
+        println!("φ = {phi}°: σ_v {sv:.3}, σ_h {sh:.3} MPa");
+        // The stop reads the larger stress, σ_v here, past 10 MPa by at most an increment's step.
+        assert!(
+            (10.0..10.6).contains(&sv),
+            "φ = {phi}°: σ_v {sv} at the 10 MPa stop"
+        );
+        assert!(
+            (sh / sv / 0.5 - 1.0).abs() < 0.02,
+            "φ = {phi}°: σ_h/σ_v = {}",
+            sh / sv
+        );
+    }
+}

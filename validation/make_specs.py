@@ -53,9 +53,12 @@ def lining_test(d, grade, vel=5.0):
             "material": {"grade": grade}, "particle_size_mm": d,
             "law": qb(), "loading": {"control": "constant"}}
 
-def rock(d, grade, lam):
-    return {"scenario": {"kind": "lining_in_rock", "lambda": lam},
-            "material": {"grade": grade}, "particle_size_mm": d, "law": qb()}
+def rock(d, grade, lam, turn=0.0):
+    s = {"scenario": {"kind": "lining_in_rock", "lambda": lam},
+         "material": {"grade": grade}, "particle_size_mm": d, "law": qb()}
+    if turn:
+        s["lattice"] = {"orientation_deg": turn}
+    return s
 
 SMALL = {"length_mm": 200, "depth_mm": 40, "span_mm": 160, "notch_depth_mm": 16,
          "notch_width_mm": 1, "gauge_offset_mm": 4, "gauge_length_mm": 8}
@@ -137,6 +140,11 @@ def studies(quick):
         for g in ["C60", "C100"]:
             for lam in [0.5, 1.0, 2.0]:
                 cases[f"rock_{g}_lambda{lam:.1f}"] = rock(100, g, lam)
+        # The lattice turned against the specimen: what of the λ = 0.5 / 2 mirror difference
+        # and of where the ring cracks first is the lattice's directions.
+        for turn in [15.0, 30.0]:
+            for lam in [0.5, 1.0, 2.0]:
+                cases[f"rock_C60_lambda{lam:.1f}_turn{turn:.0f}"] = rock(100, "C60", lam, turn)
     s["9-linings"] = cases
     return s
 
