@@ -299,12 +299,12 @@ fn solve_linear<const N: usize>(f: impl Fn(&[f64; N]) -> [f64; N]) -> [f64; N] {
     // The conditions mix stresses (~p) and displacements (~p r/μ), the coefficients r⁴ and
     // r⁻⁴ terms: rows and columns scaled to unit size before the (fully pivoted) LU.
     let rows: Vec<f64> = (0..N).map(|i| m.row(i).amax().max(1e-300)).collect();
-    for i in 0..N {
-        m.row_mut(i).scale_mut(1.0 / rows[i]);
+    for (i, r) in rows.iter().enumerate() {
+        m.row_mut(i).scale_mut(1.0 / r);
     }
     let cols: Vec<f64> = (0..N).map(|j| m.column(j).amax().max(1e-300)).collect();
-    for j in 0..N {
-        m.column_mut(j).scale_mut(1.0 / cols[j]);
+    for (j, c) in cols.iter().enumerate() {
+        m.column_mut(j).scale_mut(1.0 / c);
     }
     let rhs = DVector::from_fn(N, |i, _| -r0[i] / rows[i]);
     let x = m

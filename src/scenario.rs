@@ -162,7 +162,7 @@ impl StressRatio {
         } else {
             (sigma_v, sigma_h)
         };
-        if !(major > 0.0) || !minor.is_finite() {
+        if major.is_nan() || major <= 0.0 || !minor.is_finite() {
             return self.feed_forward;
         }
         let target = self.minor_ratio();
