@@ -48,12 +48,10 @@ struct Face {
 fn hoop_strain(sim: &Simulation, sol: &LinedSolution, theta: f64) -> (Face, f64) {
     let lat = &sim.built.model.lattice;
     let st = &sim.state;
-    let (xs, ys) = lat
+    let ys = lat
         .particles()
-        .map(|s| lat.position(s))
-        .fold((0.0f64, 0.0f64), |(a, b), p| (a.max(p[0]), b.max(p[1])));
-    let c = [0.5 * (xs + lat.d / 2.0), 0.5 * (ys + lat.h / 2.0)];
-    let _ = c;
+        .map(|s| lat.position(s)[1])
+        .fold(0.0f64, f64::max);
     // The block is centred on the opening: the box's centre.
     let c = [
         0.5 * (lat.x0 + lat.x0 + (lat.nx - 1) as f64 * lat.d),
