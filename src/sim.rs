@@ -125,6 +125,9 @@ pub struct Summary {
     pub failure_stress_MPa: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub crack_sequence: Option<Vec<CrackEvent>>,
+    /// Linings: what `stress_MPa`, the first-crack and the failure stresses are.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stress_measure: Option<String>,
     pub error: Option<String>,
 }
 
@@ -912,6 +915,16 @@ impl Simulation {
             first_crack_stress_MPa: None,
             failure_stress_MPa: None,
             crack_sequence: None,
+            stress_measure: match &self.spec.scenario {
+                ScenarioSpec::LiningTest(_) => Some(
+                    "the pad stress: the invert's reaction over the pad's chord × thickness".into(),
+                ),
+                ScenarioSpec::LiningInRock(r) => Some(match r.boundary {
+                    crate::spec::InSituBoundary::FarField => "sigma_v_MPa, the vertical in-situ stress (the paper's hρg): the far field the top face's reaction carries; sigma_h_MPa beside it".into(),
+                    crate::spec::InSituBoundary::Uniform => "sigma_v_MPa, the vertical in-situ stress (the paper's hρg): the top face's reaction over its area; sigma_h_MPa beside it".into(),
+                }),
+                _ => None,
+            },
             error: self.error.clone(),
         };
         if is_beam {
