@@ -365,7 +365,18 @@ impl StaticSolver {
             nb,
             bond_of,
             bonds,
-            classes: kernel_classes(m),
+            // Without crack closure: a crack whose faces touch and part from one iteration to the
+            // next makes the secant iteration cycle (the brittle D = 10 mm beam to CMOD 0.1 mm
+            // took over 120 s with closure where it takes 0.08 s without), so an equilibrium
+            // increment treats damaged bonds in compression as the paper's law does. Contact
+            // under static loading needs an active-set iteration of its own.
+            classes: kernel_classes(m)
+                .into_iter()
+                .map(|c| KClass {
+                    closure: false,
+                    ..c
+                })
+                .collect(),
             len: r.d,
             fade: m.fade,
             shear_damage: r.shear_damage,
