@@ -61,7 +61,7 @@ impl Envelope {
     }
 }
 
-/// D(u) of MODEL.md for an ultimate deformation `uu` (already scaled by ζ).
+/// D(u) of docs/equations.md for an ultimate deformation `uu` (already scaled by ζ).
 ///
 /// Written with comparisons in a fixed order so that every target gives the same bits.
 #[inline(always)]

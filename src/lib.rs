@@ -1,7 +1,7 @@
 //! # dlsm — the distinct lattice spring model for quasi-brittle crack propagation in concrete
 //!
 //! The core of DLSM Lab: a 2D DLSM (Li, Zhao & Lian) with the paper's misprints corrected as in
-//! `MODEL.md`. It has no I/O runtime and builds for `wasm32-unknown-unknown` as well as natively
+//! docs/equations.md. It has no I/O runtime and builds for `wasm32-unknown-unknown` as well as natively
 //! (the `parallel` feature adds row-chunked step threads, `workers`).
 //!
 //! The modules follow what things are:

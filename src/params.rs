@@ -1,4 +1,4 @@
-//! Micro-parameters of the lattice from macroscopic ones: spring stiffness (MODEL.md's corrected
+//! Micro-parameters of the lattice from macroscopic ones: spring stiffness (docs/equations.md's corrected
 //! Eqs. 27–31) and the quasi-brittle bond law (corrected Eqs. 4–7, 32–35).
 
 use crate::material::{MacroMaterial, Plane};
@@ -74,7 +74,7 @@ pub struct MicroParams {
 /// Smallest ξ for which the bilinear law exists (u_f > (1 − β) u_1).
 pub const XI_MIN: f64 = 0.375;
 
-/// Corrected Eqs. 33–35 (MODEL.md): with s = ϑ σ_t,
+/// Corrected Eqs. 33–35 (docs/equations.md): with s = ϑ σ_t,
 /// u_n* = γ D s / E, u_f = (8 − 2.4/ξ) G_F / s, u' = u_n* + u_f, δ1 = u_n*/u',
 /// δ2 = (u_n* + 0.6 G_F / (ξ s)) / u'.
 pub fn micro_params(

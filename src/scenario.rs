@@ -340,7 +340,7 @@ fn material_envelopes(
 /// A straight crack along the lattice rows cuts the NE and NW bonds of one row: 2 bonds per D of
 /// length, each taken through its whole envelope (its normal deformation reaches u′ whatever its
 /// angle), so it dissipates 2 k_n A / (D t) per area, with A the area under the envelope per unit
-/// stiffness. With the paper's law that is 1.17 G_F for C20 at ν = 0.2 (MODEL.md's estimate
+/// stiffness. With the paper's law that is 1.17 G_F for C20 at ν = 0.2 (docs/equations.md's estimate
 /// (4/3)·γ/(1 − ν) gives 1.33; measured on a notched tension block: 1.17, docs/model.md). Only the
 /// elastic part is tied to the particle size, so the post-peak deformations are stretched or
 /// shrunk about the peak by the factor that brings the total to G_F. A crack across the rows cuts

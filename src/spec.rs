@@ -117,7 +117,7 @@ impl Default for UniaxialSpec {
     }
 }
 
-/// The paper's notched beam (Dong et al. 2016 geometry, MODEL.md defaults).
+/// The paper's notched beam (Dong et al. 2016 geometry, docs/equations.md defaults).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BeamSpec {
@@ -519,7 +519,7 @@ pub struct SolverSpec {
     /// Fraction of the estimated critical time step used when `time_step_s` is not given.
     pub time_step_safety: f64,
     /// A bond leaves the strain clusters of its particles once its damage reaches this value
-    /// (1 = only when fully broken, MODEL.md; lower values keep the softening tail stable).
+    /// (1 = only when fully broken, docs/equations.md; lower values keep the softening tail stable).
     pub cluster_exit_damage: f64,
     /// Width of the damage band, centred on `cluster_exit_damage` and cut to [0, 1], over which a
     /// bond's weight in its ends' clusters fades linearly from 1 to 0 (0 = a sharp exit). A sharp exit changes the
@@ -542,7 +542,7 @@ pub enum ShearForce {
     #[default]
     Variational,
     /// The paper's: (1 − D) k_s u_s on the bond's two ends only. It derives from no potential and
-    /// creates or absorbs energy (MODEL.md, "Known numerical pitfalls").
+    /// creates or absorbs energy (docs/equations.md, "Known numerical pitfalls").
     Published,
 }
 

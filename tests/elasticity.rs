@@ -1,4 +1,4 @@
-//! The lattice reproduces the input elastic constants (MODEL.md: corrected Eqs. 27–31).
+//! The lattice reproduces the input elastic constants (docs/equations.md: corrected Eqs. 27–31).
 mod common;
 use serde_json::json;
 

@@ -59,7 +59,7 @@ fn a_straight_crack_breaks_every_ligament_bond_and_dissipates_the_lattice_predic
         (g / expected - 1.0).abs() < 0.02,
         "dissipated {g} N/m against 2 k_n A/(D t) = {expected} N/m"
     );
-    // The published law over-dissipates: 1.17 G_F here (MODEL.md's estimate says 1.33).
+    // The published law over-dissipates: 1.17 G_F here (docs/equations.md's estimate says 1.33).
     assert!(g > 1.1 * 127.9, "{g}");
 }
 

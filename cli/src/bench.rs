@@ -35,7 +35,7 @@ pub struct BenchArgs {
     shear_force: String,
     /// Bond kinematics: second-order (the default) or linear (the paper's Eq. 13). With
     /// `--shear-force published --bond-kinematics linear --cluster-fade-width 0` the step is
-    /// exactly the model of MODEL.md.
+    /// exactly the model of docs/equations.md.
     #[arg(long, default_value = "second-order", value_parser = ["second-order", "linear"])]
     bond_kinematics: String,
     /// Width of the damage band over which a bond fades out of its ends' clusters (0 = a sharp

@@ -639,7 +639,7 @@ fn tables(ctx: &Ctx, _: &Runs) -> Result<StudyOut> {
         pts.push((u_p, u_mm));
     }
     so.text.push(
-        "Corrected Eqs. 33–35 (MODEL.md). Table 4 (D = 50 mm) is computed from Table 1 as printed. \
+        "Corrected Eqs. 33–35 (docs/equations.md). Table 4 (D = 50 mm) is computed from Table 1 as printed. \
          Tables 2 and 3 reproduce their δ1 and δ2 only with the fracture energy that their printed \
          u' implies, not with Table 1's G_F: the paper must have used other inputs there. The \
          formulas were not tuned to them; the table lists the G_F each printed u' needs (Table 3 \
@@ -1334,7 +1334,7 @@ fn particle_size(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
         let end_frac = last / p;
         if end_frac <= 0.1 {
             // Run (nearly) to separation: compare with what the published law dissipates per
-            // crack area, (4/3) γ/(1 − ν) G_F ≈ 1.33 G_F (MODEL.md).
+            // crack area, (4/3) γ/(1 − ν) G_F ≈ 1.33 G_F (docs/equations.md).
             let expect = 4.0 / 3.0 * 0.8 / (1.0 - 0.2) * gf;
             so.checks.push(
                 Check::new(
@@ -1391,7 +1391,7 @@ fn particle_size(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
         "The C20 beam with ϑ = 1.5, ξ = 0.5 at D = {}. u'_n, δ1, δ2 follow D (Eq. 33: the peak \
          deformation scales with D, the final opening does not), so the softening is meant to be \
          mesh-objective. The published law dissipates (4/3)γ/(1−ν) G_F ≈ 1.33 G_F per crack area \
-         for a straight crack (MODEL.md), not G_F. The lattice cuts the notch only where its \
+         for a straight crack (docs/equations.md), not G_F. The lattice cuts the notch only where its \
          bonds cross the notch's mid-line (levels ~h/2 apart; a removed particle takes its bonds \
          up to h above it) and its top face is the top row's strip, so the ligament it carries \
          is not the drawn 60 mm: the table gives it, and the peak scaled by (drawn/lattice)², \
