@@ -211,6 +211,8 @@ pub struct Simulation {
     /// (reaction, peak abscissa, external work) at the last [`PEAK_WINDOW_CHECKS`] checks.
     recent: VecDeque<(f64, f64, f64)>,
     last_snapshot_step: Option<u64>,
+    /// The step of the curve's last row: a step is recorded once, however it ends.
+    last_point_step: Option<u64>,
     progress: f64,
     /// Simulated time before which a load drop is not a failure: ten P-wave transits of the
     /// lattice's box, the start-up transient in which the reaction still rings around a small
@@ -240,7 +242,8 @@ impl Simulation {
         chunks: Option<usize>,
     ) -> Result<Simulation, SpecError> {
         spec.validate(limits)?;
-        let spec = spec.filled();
+        let defaulted = spec.loading.control.is_none();
+        let mut spec = spec.filled();
         let built = build(&spec)?;
         let model = &built.model;
         let dt = spec
@@ -262,13 +265,19 @@ impl Simulation {
         };
         let n_bc = model.bc_sites.len();
         let built_q = built.probes.stress_ratio.map_or(1.0, |r| r.feed_forward);
-        let statics = if spec.loading.control == LoadingControl::Static {
+        let statics = if spec.loading_control() == LoadingControl::Static {
             // The boundary displacement is the control, as the explicit run's velocity is: a
             // curve that snaps back in it is followed by neither.
-            let solver = StaticSolver::new(model, MAX_PROFILE_ENTRIES)
-                .map_err(|e| SpecError::single("loading.control", e))?
-                .with_threads(threads);
-            Some(Box::new(solver))
+            match StaticSolver::new(model, MAX_PROFILE_ENTRIES) {
+                Ok(solver) => Some(Box::new(solver.with_threads(threads))),
+                // A lattice too large to factor runs explicitly when the spec did not ask for
+                // the static path; the saved spec says so.
+                Err(_) if defaulted => {
+                    spec.loading.control = Some(LoadingControl::Adaptive);
+                    None
+                }
+                Err(e) => return Err(SpecError::single("loading.control", e)),
+            }
         } else {
             None
         };
@@ -308,6 +317,7 @@ impl Simulation {
             frames: VecDeque::new(),
             recent: VecDeque::with_capacity(PEAK_WINDOW_CHECKS + 1),
             last_snapshot_step: None,
+            last_point_step: None,
             progress: 0.0,
             settle_s,
             stress_ratio_q: built_q,
@@ -688,11 +698,10 @@ impl Simulation {
     }
 
     fn record_point(&mut self) {
-        if self.curve.rows.last().map(|r| r[1] as u64) == Some(self.state.step)
-            && self.state.step > 0
-        {
+        if self.last_point_step == Some(self.state.step) {
             return;
         }
+        self.last_point_step = Some(self.state.step);
         let row: Vec<f64> = self.columns.iter().map(|c| self.value(c)).collect();
         self.curve.rows.push(row);
         self.points += 1;
@@ -761,7 +770,7 @@ impl Simulation {
         } else {
             0.0
         };
-        if self.spec.loading.control == LoadingControl::Adaptive {
+        if self.spec.loading_control() == LoadingControl::Adaptive {
             self.adapt(gap, separate_supports);
         }
         self.hold_stress_ratio();
@@ -1020,13 +1029,21 @@ impl Simulation {
         };
         let sig: Vec<f64> = sig.iter().map(|s| along * s).collect();
         let peak = sig.iter().cloned().fold(f64::MIN, |a, b| a.max(b.abs()));
-        let ax_max = ax.iter().cloned().fold(0.0, |a: f64, b| a.max(b.abs()));
+        // The elastic part lies before the peak: the strain scale is the strain at the peak, not
+        // the run's largest (which lies on the softening branch, where a window from 20 % of it
+        // took softened points and gave C20's E 1.5 % low).
+        let i_peak = (0..sig.len())
+            .max_by(|&a, &b| sig[a].abs().total_cmp(&sig[b].abs()))
+            .unwrap_or(0);
+        let ax_peak = ax.get(i_peak).map_or(0.0, |a| a.abs());
         let (mut sxy, mut sxx, mut sly) = (0.0, 0.0, 0.0);
-        let broke_at = self.curve.column(col::BROKEN).unwrap_or_default();
-        for i in 0..sig.len() {
-            // The linear part: past the start-up, before damage, below half the peak.
-            let undamaged = broke_at.get(i).map(|b| *b == 0.0).unwrap_or(true);
-            if ax[i].abs() < 0.2 * ax_max || sig[i].abs() > 0.5 * peak || !undamaged {
+        let broken = self.curve.column(col::BROKEN).unwrap_or_default();
+        let dissipated = self.curve.column(col::DAMAGE_E).unwrap_or_default();
+        for i in 0..=i_peak.min(sig.len().saturating_sub(1)) {
+            // The linear part: past the start-up, before any damage, below half the peak.
+            let undamaged = broken.get(i).is_none_or(|b| *b == 0.0)
+                && dissipated.get(i).is_none_or(|d| *d == 0.0);
+            if ax[i].abs() < 0.2 * ax_peak || sig[i].abs() > 0.5 * peak || !undamaged {
                 continue;
             }
             let e = ax[i] * 1.0;
@@ -1068,4 +1085,29 @@ pub fn critical_time_step(b: &Built) -> f64 {
         .fold(0.0, f64::max);
     let mmin = m.mass.iter().cloned().fold(f64::INFINITY, f64::min);
     2.0 / (6.0 * kmax / mmin).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The run records a step where it ends (a stop, a failure) as well as on its cadence: the
+    /// guard must see the step, not a column that only looks like one.
+    #[test]
+    fn a_step_recorded_twice_gives_one_curve_row() {
+        let spec = Spec::from_json(
+            r#"{"scenario": {"kind": "uniaxial"}, "particle_size_mm": 10,
+                "loading": {"control": "constant"}}"#,
+        )
+        .unwrap();
+        let mut sim = Simulation::new(&spec, &Limits::default(), 1).unwrap();
+        sim.advance(250);
+        let rows = sim.curve().rows.len();
+        sim.record_point();
+        sim.record_point();
+        assert_eq!(sim.curve().rows.len(), rows + 1);
+        sim.advance(1);
+        sim.record_point();
+        assert_eq!(sim.curve().rows.len(), rows + 2);
+    }
 }

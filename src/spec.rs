@@ -477,7 +477,10 @@ pub enum LoadingControl {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LoadingSpec {
-    pub control: LoadingControl,
+    /// How the boundary is driven. Absent: the scenario's default (`Spec::default_control`), the
+    /// fastest control whose answer stays within 2 % of the constant-rate run's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub control: Option<LoadingControl>,
     /// Adaptive: largest tolerated gap between applied load and support reaction, as a fraction.
     pub max_load_gap: f64,
     /// Adaptive: the boundary speed never exceeds this multiple of the scenario's velocity.
@@ -498,7 +501,7 @@ pub struct LoadingSpec {
 impl Default for LoadingSpec {
     fn default() -> Self {
         LoadingSpec {
-            control: LoadingControl::Adaptive,
+            control: None,
             max_load_gap: 0.005,
             max_speedup: 1000.0,
             min_speedup: 0.1,
@@ -716,6 +719,41 @@ impl Spec {
         Ok(spec)
     }
 
+    /// The loading control the run uses: the spec's, or the scenario's default.
+    pub fn loading_control(&self) -> LoadingControl {
+        self.loading
+            .control
+            .unwrap_or_else(|| self.default_control())
+    }
+
+    /// The fastest control whose answer stays within 2 % of the constant-rate run's
+    /// (docs/performance.md, "Which control a spec gets"): the equilibrium increments for the
+    /// quasi-brittle beam and lining test (3.4 s instead of 142 s for the default beam, 12 s
+    /// instead of ~19 min for the default lining test, the peaks within 0.5 %); the adaptive
+    /// explicit run where the static path is slower or answers differently: the uniaxial block
+    /// (no damage zone: 3.9 s static against 2.7 s adaptive at D = 5 mm), the lining in rock (its
+    /// whole block is iterated), the brittle law (an equilibrium path has no stress waves: the
+    /// brittle beam peaks 9 % higher), Weibull m below 6 (scattered bonds that break one by one:
+    /// the D = 5 mm beam's static peak is 3.3 % under the adaptive run's at m = 4, 0.3 % at m = 6;
+    /// at m = 2.5 static takes 95 s against ~40 s explicit), aggregates (not measured) and the
+    /// paper's pair shear force (no energy to minimise).
+    pub fn default_control(&self) -> LoadingControl {
+        let scenario_has_it = matches!(
+            self.scenario,
+            ScenarioSpec::ThreePointBending(_) | ScenarioSpec::LiningTest(_)
+        );
+        if scenario_has_it
+            && matches!(self.law, LawSpec::QuasiBrittle(_))
+            && self.heterogeneity.weibull_m.is_none_or(|m| m >= 6.0)
+            && self.heterogeneity.aggregates.is_none()
+            && self.solver.shear_force == ShearForce::Variational
+        {
+            LoadingControl::Static
+        } else {
+            LoadingControl::Adaptive
+        }
+    }
+
     pub fn plane(&self) -> Plane {
         self.plane.unwrap_or(match self.scenario {
             ScenarioSpec::Uniaxial(_) | ScenarioSpec::ThreePointBending(_) => Plane::Stress,
@@ -762,6 +800,7 @@ impl Spec {
             r.rock = r.rock.filled();
         }
         s.stop = crate::scenario::default_stop(self);
+        s.loading.control = Some(self.loading_control());
         s
     }
 
@@ -1114,14 +1153,15 @@ impl Spec {
             );
         }
         if let ScenarioSpec::LiningInRock(r) = &self.scenario {
-            if l.control == LoadingControl::Static && r.boundary == InSituBoundary::Uniform {
+            if l.control == Some(LoadingControl::Static) && r.boundary == InSituBoundary::Uniform {
                 c.err(
                     "loading.control",
                     "\"static\" needs the lining in rock's far-field boundary (scenario.boundary \"far_field\"): the uniform one holds σ_h / σ_v at λ by adjusting its velocities from the reactions as the run goes, which an equilibrium increment cannot".to_string(),
                 );
             }
         }
-        if l.control == LoadingControl::Static && self.solver.shear_force != ShearForce::Variational
+        if l.control == Some(LoadingControl::Static)
+            && self.solver.shear_force != ShearForce::Variational
         {
             c.err(
                 "loading.control",

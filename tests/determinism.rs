@@ -14,7 +14,8 @@ fn beam() -> serde_json::Value {
         "particle_size_mm": 5,
         "heterogeneity": {"weibull_m": 4.0},
         "stop": {"cmod_mm": 0.15},
-        "seed": 7
+        "seed": 7,
+        "loading": {"control": "adaptive"}
     })
 }
 

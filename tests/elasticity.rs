@@ -49,3 +49,26 @@ fn without_shear_springs_the_elastic_energy_balance_closes() {
     let s = uniaxial("stress", 1.0 / 3.0, "tension");
     assert!(s.energy_balance_error < 1e-3, "{}", s.energy_balance_error);
 }
+
+/// The summary's E and ν of a block that cracks come from its elastic part, whatever the stop: the
+/// default uniaxial test (C20, the quasi-brittle law, run past its peak to the load drop) gives
+/// the elastic block's E and ν. A window scaled by the run's largest strain (past the peak) took
+/// points of the softening branch: E 1.5 % low.
+#[test]
+fn a_cracking_block_reports_the_elastic_blocks_e_and_nu() {
+    let block = |elastic: bool, stop: serde_json::Value| {
+        common::run(json!({
+            "scenario": {"kind": "uniaxial"},
+            "material": {"grade": "C20", "elastic": elastic},
+            "particle_size_mm": 5,
+            "stop": stop
+        }))
+        .summary()
+    };
+    let cracked = block(false, json!({}));
+    let elastic = block(true, json!({"strain": 0.0002}));
+    assert!(cracked.stop_reason.contains("load fell"), "{}", cracked.stop_reason);
+    assert!(cracked.broken_bonds > 0, "the block cracked");
+    assert_close("E", cracked.E_GPa.unwrap(), elastic.E_GPa.unwrap(), 0.003);
+    assert_close("nu", cracked.nu.unwrap(), elastic.nu.unwrap(), 0.01);
+}

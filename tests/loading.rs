@@ -16,8 +16,8 @@ fn beam(velocity_mm_s: f64, loading: serde_json::Value) -> dlsm::Summary {
 
 #[test]
 fn halving_the_loading_rate_changes_the_adaptive_peak_by_less_than_two_percent() {
-    let fast = beam(1.0, json!({}));
-    let slow = beam(0.5, json!({}));
+    let fast = beam(1.0, json!({"control": "adaptive"}));
+    let slow = beam(0.5, json!({"control": "adaptive"}));
     let change = (slow.peak_load_kN / fast.peak_load_kN - 1.0).abs();
     assert!(
         change < 0.02,
@@ -31,7 +31,7 @@ fn halving_the_loading_rate_changes_the_adaptive_peak_by_less_than_two_percent()
 /// the support reaction at every curve point past half the peak: D = 10 mm measured 0.8%.
 #[test]
 fn adaptive_loading_keeps_the_load_gap_under_one_percent_at_every_point() {
-    let s = beam(1.0, json!({}));
+    let s = beam(1.0, json!({"control": "adaptive"}));
     assert!(
         s.load_gap_max < 0.01,
         "largest load gap {} (peak {} kN)",
@@ -50,7 +50,7 @@ fn a_sharp_cluster_exit_spikes_the_load_gap_and_a_fading_one_does_not() {
             "scenario": {"kind": "three_point_bending", "load_velocity_mm_s": 1.0},
             "particle_size_mm": 10,
             "law": {"kind": "quasi_brittle", "theta": 1.5, "xi": 0.5},
-            "loading": {"min_speedup": 0.2, "max_dissipation_share": 0.1},
+            "loading": {"control": "adaptive", "min_speedup": 0.2, "max_dissipation_share": 0.1},
             "solver": {"cluster_fade_width": width},
             "stop": {"cmod_mm": 0.15}
         }))

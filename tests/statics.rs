@@ -256,3 +256,51 @@ fn run_plain(spec: serde_json::Value) -> dlsm::Summary {
     sim.run();
     sim.summary()
 }
+
+/// A spec that does not choose its loading gets the scenario's fastest control: static increments
+/// for the quasi-brittle beam and lining test, the adaptive explicit run where static is slower or
+/// answers otherwise (the brittle law, the uniaxial block, Weibull m below 6, the lining in rock).
+/// The saved spec names the control the run took; a spec that chooses keeps its choice.
+#[test]
+fn a_spec_without_a_loading_control_gets_the_scenarios_fastest_one() {
+    use dlsm::spec::LoadingControl::{Adaptive, Static};
+    let control = |v: serde_json::Value| {
+        let sim = dlsm::Simulation::new(&common::spec(v), &dlsm::Limits::default(), 1).unwrap();
+        (sim.spec.loading.control, sim.spec.loading_control())
+    };
+    let beam = json!({"scenario": {"kind": "three_point_bending"}, "particle_size_mm": 10});
+    assert_eq!(control(beam.clone()), (Some(Static), Static));
+    let ring = json!({"scenario": {"kind": "lining_test"}, "particle_size_mm": 100});
+    assert_eq!(control(ring), (Some(Static), Static));
+    let mut weibull = beam.clone();
+    weibull["heterogeneity"] = json!({"weibull_m": 6.0});
+    assert_eq!(control(weibull.clone()), (Some(Static), Static));
+    weibull["heterogeneity"] = json!({"weibull_m": 4.0});
+    assert_eq!(control(weibull), (Some(Adaptive), Adaptive));
+    let mut brittle = beam.clone();
+    brittle["law"] = json!({"kind": "brittle"});
+    assert_eq!(control(brittle), (Some(Adaptive), Adaptive));
+    let block = json!({"scenario": {"kind": "uniaxial"}, "particle_size_mm": 10});
+    assert_eq!(control(block), (Some(Adaptive), Adaptive));
+    let rock = json!({"scenario": {"kind": "lining_in_rock"}, "particle_size_mm": 100});
+    assert_eq!(control(rock), (Some(Adaptive), Adaptive));
+    let mut chosen = beam;
+    chosen["loading"] = json!({"control": "constant"});
+    assert_eq!(
+        control(chosen),
+        (
+            Some(dlsm::spec::LoadingControl::Constant),
+            dlsm::spec::LoadingControl::Constant
+        )
+    );
+    // And the default beam runs as increments: far fewer than the explicit run's steps.
+    let s = run_plain(
+        json!({"scenario": {"kind": "three_point_bending"}, "particle_size_mm": 10,
+        "stop": {"cmod_mm": 0.1}}),
+    );
+    let st = s
+        .static_solver
+        .expect("the default beam runs static increments");
+    assert_eq!(st.increments, s.steps);
+    assert!(s.steps < 1000, "{} increments", s.steps);
+}

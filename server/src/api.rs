@@ -384,7 +384,7 @@ pub async fn job_vtk(State(state): State<AppState>, Path(id): Path<String>) -> A
 
 #[derive(Serialize, ToSchema)]
 pub struct Presets {
-    /// Each grade with its macroscopic properties (SI units as in the core).
+    /// Each grade with its macroscopic properties, named as a spec's `material` names them.
     pub grades: Vec<serde_json::Value>,
     /// Each scenario with its default spec, every field filled in.
     pub scenarios: Vec<serde_json::Value>,
@@ -395,7 +395,16 @@ pub struct Presets {
 pub async fn presets() -> ApiResult<Json<Presets>> {
     let grades = Grade::ALL
         .iter()
-        .map(|g| serde_json::json!({"name": g.name(), "properties": g.properties()}))
+        .map(|g| {
+            // In the spec's own names and units (`E_GPa`, `nu`, `fracture_energy_N_m`, …): the
+            // object is a spec's `material` as it stands.
+            let properties = dlsm::spec::MaterialSpec {
+                grade: Some(*g),
+                ..dlsm::spec::MaterialSpec::empty()
+            }
+            .filled();
+            serde_json::json!({"name": g.name(), "properties": properties})
+        })
         .collect();
     let mut scenarios = Vec::new();
     for (kind, grade, d) in [

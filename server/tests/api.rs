@@ -162,11 +162,20 @@ async fn jobs_are_accepted_listed_and_cancelled() {
             "lining_in_rock"
         ]
     );
-    assert!(p["grades"]
+    let c60 = p["grades"]
         .as_array()
         .unwrap()
         .iter()
-        .any(|g| g["name"] == "C60"));
+        .find(|g| g["name"] == "C60")
+        .expect("C60 is a preset");
+    // The properties are named as the spec names them, and read back as a spec's material.
+    let props = &c60["properties"];
+    for field in ["E_GPa", "nu", "tensile_strength_MPa", "fracture_energy_N_m"] {
+        assert!(props[field].as_f64().unwrap() > 0.0, "{field}: {props}");
+    }
+    assert!(props.get("youngs_modulus_pa").is_none(), "{props}");
+    let as_spec = format!(r#"{{"scenario": {{"kind": "uniaxial"}}, "material": {props}}}"#);
+    assert_eq!(post_json(a, "/api/jobs", &as_spec).await.status, 201, "{as_spec}");
     // A preset spec is itself a valid job.
     let spec = p["scenarios"][0]["spec"].to_string();
     assert_eq!(post_json(a, "/api/jobs", &spec).await.status, 201);

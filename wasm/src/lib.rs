@@ -307,15 +307,18 @@ pub fn check_spec(spec_json: &str) -> String {
 
 /// The native side of [`check_spec`].
 pub fn check_spec_json(spec_json: &str) -> String {
-    let (sites, errors) = match Spec::from_json(spec_json) {
+    let (sites, control, errors) = match Spec::from_json(spec_json) {
         Ok(spec) => (
             spec.estimated_sites(),
+            Some(spec.loading_control()),
             spec.validate(&browser_limits()).err().map(|e| e.errors),
         ),
-        Err(e) => (f64::NAN, Some(e.errors)),
+        Err(e) => (f64::NAN, None, Some(e.errors)),
     };
     serde_json::json!({
         "sites": if sites.is_finite() { sites } else { 0.0 },
+        // The loading control the run gets (the spec's, or the scenario's default).
+        "control": control,
         "max_sites": BROWSER_MAX_SITES,
         "fits": errors.is_none(),
         "errors": errors.unwrap_or_default(),

@@ -12,10 +12,10 @@ const GRADES = ['C20', 'C40', 'C60', 'C80', 'C100'];
 /** Per scenario: particle-size range (mm), default size and rate, share of the bounding box that
  *  is specimen, and the steps a run takes at D = dRef (measured; steps grow as 1/D). */
 const SCN = {
-  three_point_bending: { name: 'Three-point bending', d: [2.5, 20], dDefault: 10, rate: 1, fill: 0.99, dRef: 10, stepsRef: 220000, plane: 'stress', thickness: 100 },
-  lining_test: { name: 'Lining load test', d: [10, 100], dDefault: 50, rate: 5, fill: 0.149, dRef: 50, stepsRef: 400000, plane: 'strain', thickness: 1000 },
-  lining_in_rock: { name: 'Lining in rock', d: [30, 100], dDefault: 100, rate: 5, fill: 0.9, dRef: 100, stepsRef: 400000, plane: 'strain', thickness: 1000 },
-  uniaxial: { name: 'Uniaxial test', d: [2, 25], dDefault: 5, rate: 10, fill: 1, dRef: 5, stepsRef: 150000, plane: 'stress', thickness: 100 },
+  three_point_bending: { name: 'Three-point bending', d: [2.5, 20], dDefault: 10, grade: 'C20', rate: 1, fill: 0.99, dRef: 10, stepsRef: 220000, staticRef: [1667, 0.9, 0.73], plane: 'stress', thickness: 100 },
+  lining_test: { name: 'Lining load test', d: [10, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.149, dRef: 50, stepsRef: 400000, staticRef: [1460, 1.0, 1.87], plane: 'strain', thickness: 1000 },
+  lining_in_rock: { name: 'Lining in rock', d: [30, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.9, dRef: 100, stepsRef: 400000, plane: 'strain', thickness: 1000 },
+  uniaxial: { name: 'Uniaxial test', d: [2, 25], dDefault: 5, grade: 'C20', rate: 10, fill: 1, dRef: 5, stepsRef: 150000, staticRef: [2629, 6.7, 1.5], plane: 'stress', thickness: 100 },
 };
 
 const ui = {
@@ -27,7 +27,10 @@ const ui = {
   uult: 6,
   d: 10,
   weibull: 0,
-  statics: false,
+  /** Static increments: true / false when the user chose, null for the scenario's default. */
+  statics: null,
+  /** The user moved the grade slider: a scenario switch keeps the grade. */
+  gradeChosen: false,
   seed: 1,
   lambda: 1,
   rate: 1,
@@ -56,10 +59,13 @@ function buildSpec() {
   if (ui.weibull > 0) s.heterogeneity.weibull_m = ui.weibull; else delete s.heterogeneity.weibull_m;
   if (!Object.keys(s.heterogeneity).length) delete s.heterogeneity;
   s.seed = ui.seed;
-  // Static loading (no time steps, each increment solved to equilibrium): beams and blocks only.
+  // Static loading (no time steps, each increment solved to equilibrium). Left out, the core picks
+  // the scenario's fastest control (static for the beams, the tension block and the lining test
+  // with the quasi-brittle law): the checkbox shows what the run gets.
   const loading = { ...(s.loading || {}) };
-  if (ui.statics && staticAllowed()) loading.control = 'static';
-  else if (loading.control === 'static') delete loading.control;
+  if (ui.statics === true && staticAllowed()) loading.control = 'static';
+  else if (ui.statics === false && staticAllowed()) { if (loading.control !== 'constant') loading.control = 'adaptive'; }
+  else if (loading.control === 'static' || loading.control === 'adaptive') delete loading.control;
   if (Object.keys(loading).length) s.loading = loading; else delete s.loading;
   void c;
   return s;
@@ -87,11 +93,22 @@ function specToUi(s) {
   ui.seed = s.seed ?? 1;
   ui.lambda = (s.scenario && s.scenario.lambda) || 1;
   ui.rate = (s.scenario && s.scenario.load_velocity_mm_s) || c.rate;
-  ui.statics = !!(s.loading && s.loading.control === 'static');
+  const ctl = s.loading && s.loading.control;
+  ui.statics = ctl === 'static' ? true : ctl ? false : null;
 }
 
-/** The core refuses static loading for the linings (their snap-throughs do not settle). */
-const staticAllowed = () => ui.kind === 'three_point_bending' || ui.kind === 'uniaxial';
+/** The page offers static increments where they are the fast path; the lining in rock's whole
+ * block is iterated at every increment (minutes), so it stays explicit here. */
+const staticAllowed = () => ui.kind !== 'lining_in_rock';
+
+/** Whether the run the page would start takes static increments (the core's choice included). */
+function runsStatic() {
+  try {
+    return JSON.parse(checkSpec(JSON.stringify(buildSpec()))).control === 'static';
+  } catch (e) {
+    return false;
+  }
+}
 
 function writeUrl() {
   const spec = buildSpec();
@@ -129,7 +146,6 @@ function syncControls() {
   $('lambda').value = ui.lambda;
   $('rate').value = Math.log10(ui.rate / SCN[ui.kind].rate);
   for (const r of document.querySelectorAll('input[name=where]')) r.checked = r.value === ui.where;
-  $('statics').checked = ui.statics && staticAllowed();
   showValues();
 }
 
@@ -154,6 +170,7 @@ function showValues() {
     ? `σh/σv = ${ui.lambda.toFixed(2)}: horizontal boundaries at ${fmt(ui.lambda * ui.rate)} mm/s, vertical at ${fmt(ui.rate)} mm/s`
     : 'only for the lining in rock';
   $('statics').disabled = !staticAllowed();
+  $('statics').checked = runsStatic();
   $('s-statics').classList.toggle('disabled', !staticAllowed());
   $('mag-out').textContent = `×${magValue()}`;
   updateParams();
@@ -187,10 +204,12 @@ function updateEstimate() {
   const bonds = 3 * particles;
   const learnt = Number(localStorage.getItem(`dlsm.steps.${ui.kind}`));
   const steps = (learnt || c.stepsRef) * (c.dRef / ui.d);
-  // Static increments (with the damage zone), measured in WebAssembly under Node.js: 0.9 s for
-  // the 1 667-bond C20 beam, 2.4 s for the 6 637-bond one (twice native, which has AVX2 and took
-  // 12-16 s on one thread for the 42 770-bond one; docs/performance.md): about linear in bonds.
-  const secs = ui.statics && staticAllowed() ? 0.9 * (bonds / 1667) : (steps * bonds) / measuredRate;
+  // Static increments, measured in WebAssembly under Node.js (web/test/run-node.mjs, process
+  // start included): the C20 beam 0.9 s at 1 667 bonds, 2.5 s at 6 637 (its damage zone keeps the
+  // cost nearly linear); the C60 lining test 1.0 s at 1 460 bonds, 17.4 s at 6 660 (more
+  // increments and iterations as the ring gets finer); the uniaxial block (no zone) 6.7 s at 2 629.
+  const [refBonds, refSecs, power] = c.staticRef || [1, 0, 1];
+  const secs = chk.control === 'static' ? refSecs * (bonds / refBonds) ** power : (steps * bonds) / measuredRate;
   const t = secs < 90 ? `${Math.max(1, Math.round(secs))} s` : `${Math.round(secs / 60)} min`;
   const over = chk.sites > chk.max_sites;
   $('dsize-info').innerHTML = `≈ ${particles.toLocaleString()} particles, ${bonds.toLocaleString()} bonds · run ≈ ${t} in this browser` +
@@ -576,12 +595,16 @@ function wire() {
       const c = SCN[ui.kind];
       ui.d = c.dDefault;
       ui.rate = c.rate;
+      ui.statics = null;
+      // The paper's grade for the scenario (C60 for its linings), unless the user chose one.
+      if (!ui.gradeChosen) ui.grade = GRADES.indexOf(c.grade);
       syncControls();
       forceReload();
     };
   }
   const num = (id, key, f = Number) => $(id).addEventListener('input', () => { ui[key] = f($(id).value); changed(); });
   num('grade', 'grade');
+  $('grade').addEventListener('input', () => { ui.gradeChosen = true; });
   num('theta', 'theta');
   num('xi', 'xi');
   num('uult', 'uult');

@@ -175,12 +175,38 @@ try {
     `${st.s.stop_reason}: ${st.s.steps} increments, ${st.s.static_solver && st.s.static_solver.iterations} iterations, peak ${st.s.peak_load_kN.toFixed(3)} kN (explicit ${res.summary.peak_load_kN.toFixed(3)} kN)`);
   await p3.close();
 
+  // The lining test as the page offers it: the paper's grade, static increments, done in seconds.
+  const p4 = await context.newPage();
+  p4.on('pageerror', (e) => errors.push(String(e)));
+  await p4.goto(base);
+  await p4.waitForSelector('body[data-ready="1"]', { timeout: 30000 });
+  await p4.click('button[data-kind="lining_test"]');
+  await p4.waitForFunction(() => { const r = window.dlsmLab.current; return r && r.kind === 'lining_test' && r.lattice; }, null, { timeout: 30000 });
+  const offer = await p4.evaluate(() => ({ grade: document.getElementById('grade-out').textContent, statics: document.getElementById('statics').checked,
+    info: document.getElementById('dsize-info').textContent, control: window.dlsmLab.current.request.loading && window.dlsmLab.current.request.loading.control }));
+  const t4 = Date.now();
+  await p4.click('#play');
+  await p4.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
+  const secs4 = (Date.now() - t4) / 1000;
+  const lt = await p4.evaluate(() => window.dlsmLab.current.summary);
+  const est = Number((offer.info.match(/run ≈ (\d+) s/) || [])[1]);
+  check('the lining test runs by default as static increments at the paper\'s grade', offer.grade === 'C60' && offer.statics && offer.control === undefined &&
+    lt.status === 'done' && lt.static_solver && lt.static_solver.increments === lt.steps && lt.crack_sequence && lt.crack_sequence.length > 0,
+    `${offer.grade}, ${lt.steps} increments, ${lt.crack_sequence && lt.crack_sequence.length} crack events, peak ${lt.peak_load_kN && lt.peak_load_kN.toFixed(1)} kN in ${secs4.toFixed(1)} s (estimate ${est} s)`);
+  check('the estimate beside D is within a factor of 2 of the lining test\'s time', est > 0 && est / secs4 < 2 && secs4 / est < 2, `estimate ${est} s, measured ${secs4.toFixed(1)} s`);
+  await p4.close();
+
   // 4. On the server: a lining job watched over the websocket.
   if (withServer) {
     const avail = await page.evaluate(() => document.getElementById('server-state').textContent);
     check('the page finds the job server', avail.includes('connected'), avail);
     await page.click('button[data-kind="lining_test"]');
+    // A job long enough to watch and reconnect to: D = 50 mm with explicit steps (the default,
+    // static increments at D = 100 mm, ends within a second).
+    await page.locator('#dsize').fill('699');
+    if (await page.isChecked('#statics')) await page.click('#statics');
     await page.click('label:has(input[name=where][value=server])');
+    await page.waitForFunction(() => { const r = window.dlsmLab.current; return r && r.request.particle_size_mm === 50 && r.request.loading && r.request.loading.control === 'adaptive'; }, null, { timeout: 30000 });
     await page.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.source === 'server');
     await page.click('#play');
     await page.waitForFunction(() => (window.dlsmLab.current.wsFrames || 0) >= 3, null, { timeout: 120000 });

@@ -10,6 +10,7 @@ const port = Number(process.argv[2] || 8765);
 const TYPES = {
   '.html': 'text/html; charset=utf-8', '.js': 'text/javascript', '.mjs': 'text/javascript',
   '.css': 'text/css', '.wasm': 'application/wasm', '.json': 'application/json', '.png': 'image/png',
+  '.svg': 'image/svg+xml',
 };
 
 http.createServer(async (req, res) => {

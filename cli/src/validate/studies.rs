@@ -1449,7 +1449,7 @@ fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             "| {} | {} | {:?} | {} | {} | {} | {} |\n",
             r.name,
             r.spec.particle_size_mm,
-            r.spec.loading.control,
+            r.spec.loading_control(),
             r.summary
                 .first_crack_stress_MPa
                 .map(|v| format!("{v:.2}"))

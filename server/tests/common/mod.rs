@@ -8,9 +8,10 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
-/// A three-point bending beam at D = 10 mm stopped at CMOD 0.05 mm: ~60k steps, ~3 s.
+/// A three-point bending beam at D = 10 mm stopped at CMOD 0.05 mm, explicit (a job that runs
+/// for a while: ~60k steps, ~3 s; the beam's default, static increments, takes ~0.1 s).
 pub const BEAM_SPEC: &str = r#"{"scenario": {"kind": "three_point_bending"}, "material": {"grade": "C20"},
-  "particle_size_mm": 10, "stop": {"cmod_mm": 0.05}}"#;
+  "particle_size_mm": 10, "stop": {"cmod_mm": 0.05}, "loading": {"control": "adaptive"}}"#;
 /// A uniaxial tension block at D = 10 mm: well under a second.
 pub const UNIAXIAL_SPEC: &str =
     r#"{"scenario": {"kind": "uniaxial"}, "material": {"grade": "C20"}, "particle_size_mm": 10}"#;
