@@ -67,7 +67,11 @@ fn a_cracking_block_reports_the_elastic_blocks_e_and_nu() {
     };
     let cracked = block(false, json!({}));
     let elastic = block(true, json!({"strain": 0.0002}));
-    assert!(cracked.stop_reason.contains("load fell"), "{}", cracked.stop_reason);
+    assert!(
+        cracked.stop_reason.contains("load fell"),
+        "{}",
+        cracked.stop_reason
+    );
     assert!(cracked.broken_bonds > 0, "the block cracked");
     assert_close("E", cracked.E_GPa.unwrap(), elastic.E_GPa.unwrap(), 0.003);
     assert_close("nu", cracked.nu.unwrap(), elastic.nu.unwrap(), 0.01);

@@ -175,7 +175,11 @@ async fn jobs_are_accepted_listed_and_cancelled() {
     }
     assert!(props.get("youngs_modulus_pa").is_none(), "{props}");
     let as_spec = format!(r#"{{"scenario": {{"kind": "uniaxial"}}, "material": {props}}}"#);
-    assert_eq!(post_json(a, "/api/jobs", &as_spec).await.status, 201, "{as_spec}");
+    assert_eq!(
+        post_json(a, "/api/jobs", &as_spec).await.status,
+        201,
+        "{as_spec}"
+    );
     // A preset spec is itself a valid job.
     let spec = p["scenarios"][0]["spec"].to_string();
     assert_eq!(post_json(a, "/api/jobs", &spec).await.status, 201);
