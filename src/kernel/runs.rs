@@ -6,7 +6,8 @@
 //! so the runs are found once per stepper: scanning the keys on every step cost a compare per
 //! eight bonds, ~2% of the step.
 
-use super::{for_runs, RowSpans};
+use super::views::for_runs;
+use super::RowSpans;
 use crate::model::Model;
 
 /// `[a, b)` (indices of the row's real sites, column − 1) of one key.

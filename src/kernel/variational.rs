@@ -10,7 +10,17 @@
 //! recomputes the two rows below it and the one above it as halos, from copies of their damage
 //! taken before the step (their owners update the originals meanwhile).
 
-use super::*;
+use super::bond::{
+    bond_shear_response, deformation, may_grow, shear_tensor, variational_force, KClass,
+};
+use super::flagged::{damage_grew, flagged_indices_best};
+use super::integrate::integrate_row;
+use super::rows::{bond_run, clear_row_out};
+use super::runs::{Keys, Run};
+use super::strain::{for_bits, partial_clusters, strain_row};
+use super::views::{window, BondRun, ChunkMut, Disp, RowTmp, Shared};
+use super::{BondEvent, RowSums, FULL_CLUSTER};
+use crate::lattice::{Lattice, DIRS};
 
 /// Row buffers of the variational sweep (each `Scratch` has one).
 pub(super) struct VarRows {
