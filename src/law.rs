@@ -5,8 +5,10 @@
 //! β δ1 u' at δ2 u' and to zero at u'. Brittle is δ1 = δ2 = 1 (the force drops to zero at u');
 //! elastic is u' = ∞. Damage is D(u) = 1 − g(u)/u and never decreases.
 
-use crate::params::BETA;
 use serde::{Deserialize, Serialize};
+
+/// β of the bilinear cohesive law (Wittmann et al. 1988): the force at the turning point is β of the peak.
+pub const BETA: f64 = 0.25;
 
 /// The failure envelope of one bond class; the per-bond Weibull factor ζ scales `u_ultimate_m`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -4,17 +4,24 @@
 //! docs/equations.md. It has no I/O runtime and builds for `wasm32-unknown-unknown` as well as natively
 //! (the `parallel` feature adds row-chunked step threads, `workers`).
 //!
-//! The modules follow what things are:
-//! - [`material`], [`params`], [`law`]: macroscopic materials, micro-parameters, bond laws;
+//! The modules follow what things are, each layer using only the ones above it
+//! (`scripts/module-cycles.py` checks that no two modules import each other, however indirectly):
+//! - [`error`]: the one error type, a refused field;
+//! - [`material`], [`law`], [`params`]: macroscopic materials, bond laws, micro-parameters;
 //! - [`geometry`], [`lattice`], [`cluster`]: the specimen, the triangular lattice, cluster strains;
-//! - [`model`], [`kernel`], [`reference`]: flat-array model and state, the fused step, the plain step;
-//! - [`heterogeneity`], [`scenario`], [`probe`]: Weibull bonds and aggregates, the four tests, probes;
-//! - [`spec`], [`sim`], [`frame`], [`export`]: the JSON spec, a run, frames, CSV/VTK output.
+//! - [`model`], [`kernel`], [`reference`], [`statics`], [`workers`]: flat-array model and state,
+//!   the fused explicit step (and its threads), the plain step it is tested against, the static
+//!   (equilibrium) solver;
+//! - [`closed_form`], [`heterogeneity`], [`scenario`], [`probe`]: elastic solutions of the
+//!   linings, Weibull bonds and aggregates, the four tests, probes;
+//! - [`spec`], [`sim`], [`frame`], [`export`]: the JSON spec, a run, frames, CSV/VTK output;
+//! - [`calibrate`], [`bench`]: fitting ϑ and ξ to a target beam, the step's benchmark case.
 
 pub mod bench;
 pub mod calibrate;
 pub mod closed_form;
 pub mod cluster;
+pub mod error;
 pub mod export;
 pub mod frame;
 pub mod geometry;

@@ -6,6 +6,7 @@ use crate::cluster::{
 };
 use crate::lattice::{Lattice, ABSENT};
 use crate::law::Envelope;
+use serde::{Deserialize, Serialize};
 
 /// Stiffness and failure law shared by many bonds (one per pair of materials).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -54,8 +55,8 @@ pub struct Model {
     pub table: ClusterTable,
     /// How a damaged bond's weight in its ends' strain clusters fades.
     pub fade: Fade,
-    pub bond_kinematics: crate::spec::BondKinematics,
-    pub shear_force: crate::spec::ShearForce,
+    pub bond_kinematics: BondKinematics,
+    pub shear_force: ShearForce,
     /// What a damaged bond carries in compression (`law.crack_closure`, `law.friction`).
     pub contact: Contact,
 }
@@ -210,4 +211,31 @@ impl State {
         let ns = self.ux.len();
         (ns * (4 * 8 + 1), self.damage.len() * 4)
     }
+}
+
+/// The force of the shear springs, whose deformation u_s = l (ε n − (nᵀ ε n) n) comes from the
+/// least-squares strains ε of both ends' clusters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ShearForce {
+    /// −∂Φ_s/∂u of the shear energy Φ_s = Σ ½ (1 − D) k_s |u_s|², spread over the clusters that
+    /// define it: conservative, so the energy balance closes (docs/model.md).
+    #[default]
+    Variational,
+    /// The paper's: (1 − D) k_s u_s on the bond's two ends only. It derives from no potential and
+    /// creates or absorbs energy (docs/equations.md, "Known numerical pitfalls").
+    Published,
+}
+
+/// The normal deformation of a bond of length l whose far end moved by Δu relative to its owner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BondKinematics {
+    /// u_n = Δu·n + (Δu·t)²/(2l): the stretch to second order, so that a rigid rotation reads no
+    /// deformation (to O(θ⁴)); the normal force follows the turned bond. Small strains are
+    /// unchanged to first order (docs/model.md).
+    #[default]
+    SecondOrder,
+    /// u_n = Δu·n, the paper's Eq. 13: a rotation θ reads a compression l θ²/2.
+    Linear,
 }

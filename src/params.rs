@@ -139,9 +139,9 @@ pub struct ParamsReport {
 
 impl ParamsQuery<'_> {
     /// Check every argument (all problems at once, each naming its field), then compute.
-    pub fn report(&self) -> Result<ParamsReport, crate::spec::SpecError> {
+    pub fn report(&self) -> Result<ParamsReport, crate::error::SpecError> {
+        use crate::error::{FieldError, SpecError};
         use crate::material::Grade;
-        use crate::spec::{FieldError, SpecError};
         let mut errors = Vec::new();
         let mut err = |field: &str, message: String| {
             errors.push(FieldError {

@@ -17,7 +17,7 @@ use crate::material::{MacroMaterial, Plane};
 use crate::model::{BcRule, BondClass, Dof, Model};
 use crate::params::{micro_params, stiffness_half, QuasiBrittleFactors};
 use crate::probe::{Pair, RingWatch, SlotSet};
-use crate::spec::{InSituBoundary, LawSpec, ScenarioSpec, Spec, SpecError, StopSpec, UniaxialMode};
+use crate::spec::{InSituBoundary, LawSpec, ScenarioSpec, Spec, SpecError, UniaxialMode};
 
 /// A material as the lattice uses it: elastic constants and failure envelopes.
 #[derive(Clone, Debug)]
@@ -239,52 +239,7 @@ pub struct Built {
     pub plane: Plane,
 }
 
-/// The stop criteria a scenario uses when the spec leaves them out.
-pub fn default_stop(spec: &Spec) -> StopSpec {
-    let s = &spec.stop;
-    let mut out = s.clone();
-    match &spec.scenario {
-        ScenarioSpec::ThreePointBending(_) => {
-            if s.cmod_mm.is_none()
-                && s.load_point_displacement_mm.is_none()
-                && s.load_drop_fraction.is_none()
-            {
-                out.cmod_mm = Some(0.3);
-            }
-        }
-        ScenarioSpec::Uniaxial(u) => {
-            if s.strain.is_none() {
-                let m = spec.material.resolve();
-                let eps_peak = m.tensile_strength_pa / m.youngs_modulus_pa;
-                out.strain = Some(match u.mode {
-                    _ if m.elastic => 1e-4,
-                    UniaxialMode::Tension => 4.0 * eps_peak,
-                    UniaxialMode::Compression => 20.0 * eps_peak,
-                });
-            }
-            if s.load_drop_fraction.is_none() && !spec.material.resolve().elastic {
-                out.load_drop_fraction = Some(0.3);
-            }
-        }
-        ScenarioSpec::LiningTest(_) => {
-            if s.load_drop_fraction.is_none() {
-                out.load_drop_fraction = Some(0.5);
-            }
-            if s.stress_MPa.is_none() {
-                out.stress_MPa = Some(200.0);
-            }
-        }
-        ScenarioSpec::LiningInRock(_) => {
-            if s.stress_MPa.is_none() {
-                out.stress_MPa = Some(60.0);
-            }
-        }
-    }
-    if out.max_steps.is_none() {
-        out.max_steps = Some(50_000_000);
-    }
-    out
-}
+pub use crate::spec::default_stop;
 
 fn material_envelopes(
     spec: &Spec,

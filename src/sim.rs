@@ -119,6 +119,9 @@ pub struct Summary {
     pub nu: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tensile_strength_MPa: Option<f64>,
+    /// Uniaxial compression: the peak stress of a block that cracked (MPa).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compressive_strength_MPa: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub first_crack_stress_MPa: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -921,6 +924,7 @@ impl Simulation {
             E_GPa: None,
             nu: None,
             tensile_strength_MPa: None,
+            compressive_strength_MPa: None,
             first_crack_stress_MPa: None,
             failure_stress_MPa: None,
             crack_sequence: None,
@@ -959,7 +963,13 @@ impl Simulation {
             s.E_GPa = Some(e / 1e9);
             s.nu = Some(nu);
             // Only a block that cracked has shown its strength.
-            s.tensile_strength_MPa = (self.broken > 0).then_some(peak);
+            let strength = (self.broken > 0).then_some(peak);
+            match &self.spec.scenario {
+                ScenarioSpec::Uniaxial(u) if u.mode == crate::spec::UniaxialMode::Compression => {
+                    s.compressive_strength_MPa = strength
+                }
+                _ => s.tensile_strength_MPa = strength,
+            }
         }
         if is_lining {
             s.first_crack_stress_MPa = self.cracks.first().map(|c| c.stress_MPa);
@@ -1029,21 +1039,27 @@ impl Simulation {
         };
         let sig: Vec<f64> = sig.iter().map(|s| along * s).collect();
         let peak = sig.iter().cloned().fold(f64::MIN, |a, b| a.max(b.abs()));
-        // The elastic part lies before the peak: the strain scale is the strain at the peak, not
-        // the run's largest (which lies on the softening branch, where a window from 20 % of it
-        // took softened points and gave C20's E 1.5 % low).
-        let i_peak = (0..sig.len())
-            .max_by(|&a, &b| sig[a].abs().total_cmp(&sig[b].abs()))
-            .unwrap_or(0);
-        let ax_peak = ax.get(i_peak).map_or(0.0, |a| a.abs());
-        let (mut sxy, mut sxx, mut sly) = (0.0, 0.0, 0.0);
+        // The elastic part: before the first damage (and the peak), from 20 % of the largest
+        // strain reached before it (past the start-up), below half the peak. Scaled by the run's
+        // largest strain instead (on the softening branch), the window took softened points and
+        // gave C20's E 1.5 % low.
         let broken = self.curve.column(col::BROKEN).unwrap_or_default();
         let dissipated = self.curve.column(col::DAMAGE_E).unwrap_or_default();
-        for i in 0..=i_peak.min(sig.len().saturating_sub(1)) {
-            // The linear part: past the start-up, before any damage, below half the peak.
-            let undamaged = broken.get(i).is_none_or(|b| *b == 0.0)
-                && dissipated.get(i).is_none_or(|d| *d == 0.0);
-            if ax[i].abs() < 0.2 * ax_peak || sig[i].abs() > 0.5 * peak || !undamaged {
+        let n = sig.len();
+        let i_peak = (0..n)
+            .max_by(|&a, &b| sig[a].abs().total_cmp(&sig[b].abs()))
+            .unwrap_or(0);
+        let onset = (0..n)
+            .find(|&i| {
+                broken.get(i).is_some_and(|b| *b > 0.0)
+                    || dissipated.get(i).is_some_and(|d| *d > 0.0)
+            })
+            .unwrap_or(n);
+        let end = onset.min(i_peak + 1);
+        let ax_scale = ax[..end].iter().fold(0.0, |a: f64, b| a.max(b.abs()));
+        let (mut sxy, mut sxx, mut sly) = (0.0, 0.0, 0.0);
+        for i in 0..end {
+            if ax[i].abs() < 0.2 * ax_scale || sig[i].abs() > 0.5 * peak {
                 continue;
             }
             let e = ax[i] * 1.0;

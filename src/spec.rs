@@ -4,10 +4,11 @@
 //! simulation is built. Every field has a default (see `README.md`); unknown fields are refused.
 //! [`Spec::validate`] checks every field before any work and names the field in its errors.
 
+pub use crate::error::{FieldError, SpecError};
 use crate::material::{Grade, MacroMaterial, Plane};
+pub use crate::model::{BondKinematics, ShearForce};
 use crate::params::XI_MIN;
 use serde::{Deserialize, Serialize};
-use std::fmt;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -535,33 +536,6 @@ pub struct SolverSpec {
     pub shear_force: ShearForce,
 }
 
-/// The force of the shear springs, whose deformation u_s = l (ε n − (nᵀ ε n) n) comes from the
-/// least-squares strains ε of both ends' clusters.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum ShearForce {
-    /// −∂Φ_s/∂u of the shear energy Φ_s = Σ ½ (1 − D) k_s |u_s|², spread over the clusters that
-    /// define it: conservative, so the energy balance closes (docs/model.md).
-    #[default]
-    Variational,
-    /// The paper's: (1 − D) k_s u_s on the bond's two ends only. It derives from no potential and
-    /// creates or absorbs energy (docs/equations.md, "Known numerical pitfalls").
-    Published,
-}
-
-/// The normal deformation of a bond of length l whose far end moved by Δu relative to its owner.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum BondKinematics {
-    /// u_n = Δu·n + (Δu·t)²/(2l): the stretch to second order, so that a rigid rotation reads no
-    /// deformation (to O(θ⁴)); the normal force follows the turned bond. Small strains are
-    /// unchanged to first order (docs/model.md).
-    #[default]
-    SecondOrder,
-    /// u_n = Δu·n, the paper's Eq. 13: a rotation θ reads a compression l θ²/2.
-    Linear,
-}
-
 impl Default for SolverSpec {
     fn default() -> Self {
         SolverSpec {
@@ -611,44 +585,6 @@ impl Default for Limits {
         Limits {
             max_sites: 8_000_000,
             max_steps: 2_000_000_000,
-        }
-    }
-}
-
-/// One refused field.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct FieldError {
-    /// Dotted path, e.g. `scenario.notch_depth_mm`.
-    pub field: String,
-    /// What is wrong and what is allowed.
-    pub message: String,
-}
-
-/// Every problem found in a spec, each naming its field.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, thiserror::Error)]
-pub struct SpecError {
-    pub errors: Vec<FieldError>,
-}
-
-impl fmt::Display for SpecError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        for (i, e) in self.errors.iter().enumerate() {
-            if i > 0 {
-                writeln!(f)?;
-            }
-            write!(f, "{}: {}", e.field, e.message)?;
-        }
-        Ok(())
-    }
-}
-
-impl SpecError {
-    pub fn single(field: impl Into<String>, message: impl Into<String>) -> Self {
-        SpecError {
-            errors: vec![FieldError {
-                field: field.into(),
-                message: message.into(),
-            }],
         }
     }
 }
@@ -799,7 +735,7 @@ impl Spec {
         if let ScenarioSpec::LiningInRock(r) = &mut s.scenario {
             r.rock = r.rock.filled();
         }
-        s.stop = crate::scenario::default_stop(self);
+        s.stop = default_stop(self);
         s.loading.control = Some(self.loading_control());
         s
     }
@@ -1306,4 +1242,53 @@ fn json_error_field(e: &serde_json::Error) -> String {
         }
     }
     "spec".to_string()
+}
+
+/// The stop criteria a scenario uses when the spec leaves them out.
+pub fn default_stop(spec: &Spec) -> StopSpec {
+    let s = &spec.stop;
+    let mut out = s.clone();
+    match &spec.scenario {
+        ScenarioSpec::ThreePointBending(_) => {
+            if s.cmod_mm.is_none()
+                && s.load_point_displacement_mm.is_none()
+                && s.load_drop_fraction.is_none()
+            {
+                out.cmod_mm = Some(0.3);
+            }
+        }
+        ScenarioSpec::Uniaxial(u) => {
+            if s.strain.is_none() {
+                let m = spec.material.resolve();
+                let eps_peak = m.tensile_strength_pa / m.youngs_modulus_pa;
+                out.strain = Some(match u.mode {
+                    _ if m.elastic => 1e-4,
+                    UniaxialMode::Tension => 4.0 * eps_peak,
+                    // Without shear damage the lattice crushes near 125 MPa for C20 (strain
+                    // ~4e-3, docs/model.md "Compression"): 20 ε_t stopped it before its peak.
+                    UniaxialMode::Compression => 60.0 * eps_peak,
+                });
+            }
+            if s.load_drop_fraction.is_none() && !spec.material.resolve().elastic {
+                out.load_drop_fraction = Some(0.3);
+            }
+        }
+        ScenarioSpec::LiningTest(_) => {
+            if s.load_drop_fraction.is_none() {
+                out.load_drop_fraction = Some(0.5);
+            }
+            if s.stress_MPa.is_none() {
+                out.stress_MPa = Some(200.0);
+            }
+        }
+        ScenarioSpec::LiningInRock(_) => {
+            if s.stress_MPa.is_none() {
+                out.stress_MPa = Some(60.0);
+            }
+        }
+    }
+    if out.max_steps.is_none() {
+        out.max_steps = Some(50_000_000);
+    }
+    out
 }

@@ -76,3 +76,49 @@ fn a_through_crack_pulled_apart_carries_nothing_with_closure_on() {
         "stress across the pulled crack {pulled:.4} MPa against the intact {intact:.4} MPa"
     );
 }
+
+/// Uniaxial compression reports its strength as `compressive_strength_MPa` (not as a tensile
+/// one). With shear damage, closed cracks carry their normal force and the block is stronger with
+/// closure (14.5 against 9.9 MPa for C20 at D = 5 mm); with damage from the normal deformation
+/// only, the block carries 6× C20's 20 MPa whatever closure does (docs/model.md, "Compression").
+#[test]
+fn compression_reports_its_strength_and_closure_raises_it_where_shear_damages() {
+    let crush = |shear_damage: bool, closure: bool| {
+        common::run(json!({
+            "scenario": {"kind": "uniaxial", "mode": "compression"},
+            "material": {"grade": "C20"},
+            "particle_size_mm": 5,
+            "law": {"kind": "quasi_brittle", "shear_damage": shear_damage, "crack_closure": closure}
+        }))
+        .summary()
+    };
+    let (closed, open, normal_only) = std::thread::scope(|s| {
+        let closed = s.spawn(|| crush(true, true));
+        let open = s.spawn(|| crush(true, false));
+        (
+            closed.join().unwrap(),
+            open.join().unwrap(),
+            crush(false, true),
+        )
+    });
+    for s in [&closed, &open, &normal_only] {
+        assert!(
+            s.tensile_strength_MPa.is_none(),
+            "{:?}",
+            s.tensile_strength_MPa
+        );
+        assert!(s.broken_bonds > 0);
+    }
+    let fc = |s: &dlsm::Summary| s.compressive_strength_MPa.expect("a compressive strength");
+    assert!(
+        fc(&closed) > 1.2 * fc(&open),
+        "with shear damage: {:.2} MPa with closure, {:.2} without",
+        fc(&closed),
+        fc(&open)
+    );
+    assert!(
+        fc(&normal_only) > 80.0,
+        "normal damage only: {:.1} MPa",
+        fc(&normal_only)
+    );
+}

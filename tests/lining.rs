@@ -1,4 +1,5 @@
-//! The lining in granite (Section 4b): what its first cracks are.
+//! The linings (Section 4): what the lining in granite first cracks by, and the lining load test's
+//! crack sequence.
 mod common;
 use serde_json::json;
 
@@ -32,4 +33,40 @@ fn the_lining_in_rock_first_cracks_by_poisson_extension_at_a_stress_inverse_to_n
         0.1 * low,
         0.2 * high
     );
+}
+
+/// The lining load test's crack sequence does not hang on the pad's exact width: with the pad's
+/// (and so the bed's) half-angle at 5.5°, 8° and 10.5° (the width ±5°), the crown and the invert
+/// crack first, the springlines after them. Within a pair the order is the lattice's (the two
+/// are mirror images): measured at D = 100 mm, static, to a load drop of 0.2: top/bottom at
+/// increments 16/16, 17/29, 16/16, left/right at 45–89.
+#[test]
+fn the_lining_tests_crack_sequence_is_the_same_for_a_pad_five_degrees_wider_or_narrower() {
+    let sequence = |pad_half_angle_deg: f64| {
+        let sim = common::run(json!({
+            "scenario": {"kind": "lining_test", "pad_half_angle_deg": pad_half_angle_deg},
+            "material": {"grade": "C60"},
+            "particle_size_mm": 100,
+            "stop": {"load_drop_fraction": 0.2}
+        }));
+        let s = sim.summary();
+        assert!(s.static_solver.is_some(), "the default control is static");
+        s.crack_sequence
+            .expect("a lining has a crack sequence")
+            .iter()
+            .map(|c| (format!("{:?}", c.location).to_lowercase(), c.step))
+            .collect::<Vec<_>>()
+    };
+    for pad in [5.5, 8.0, 10.5] {
+        let seq = sequence(pad);
+        let names: Vec<&str> = seq.iter().map(|(l, _)| l.as_str()).collect();
+        assert_eq!(names.len(), 4, "pad {pad}°: {seq:?}");
+        let mut first: Vec<&str> = names[..2].to_vec();
+        let mut then: Vec<&str> = names[2..].to_vec();
+        first.sort_unstable();
+        then.sort_unstable();
+        assert_eq!(first, ["bottom", "top"], "pad {pad}°: {seq:?}");
+        assert_eq!(then, ["left", "right"], "pad {pad}°: {seq:?}");
+        assert!(seq[1].1 < seq[2].1, "pad {pad}°: {seq:?}");
+    }
 }

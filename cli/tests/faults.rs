@@ -163,7 +163,8 @@ fn sigterm_refuses_new_jobs_closes_streams_and_gives_running_jobs_back() {
     let server = Serve::start(&data, &["--jobs", "1"]);
     let addr = server.addr;
     // A beam run of a few seconds, and one queued behind it.
-    let beam = r#"{"scenario": {"kind": "three_point_bending"}, "particle_size_mm": 10, "stop": {"cmod_mm": 0.1}}"#;
+    let beam = r#"{"scenario": {"kind": "three_point_bending"}, "particle_size_mm": 10, "stop": {"cmod_mm": 0.1},
+        "loading": {"control": "adaptive"}}"#;
     let running = submit(addr, beam);
     let queued = submit(addr, &spec(1));
     wait_until("the beam runs", Duration::from_secs(60), || {
@@ -256,9 +257,11 @@ fn a_full_disk_or_an_unwritable_data_directory_fails_jobs_and_the_server_keeps_s
     let first = submit(addr, small);
     let v = wait_finished(addr, &first, Duration::from_secs(60));
     assert_eq!(v["status"], "done", "{v}");
-    // A frame at every curve point of a fine beam: far more than 8 MiB of frames.
+    // A frame at every curve point of a fine explicit beam (a point every 100 steps): far more
+    // than 8 MiB of frames.
     let big = r#"{"scenario": {"kind": "three_point_bending"}, "particle_size_mm": 4,
-        "stop": {"cmod_mm": 0.05}, "output": {"frame_every_points": 1}}"#;
+        "stop": {"cmod_mm": 0.05}, "output": {"frame_every_points": 1},
+        "loading": {"control": "adaptive"}}"#;
     let t0 = Instant::now();
     let id = submit(addr, big);
     let v = wait_finished(addr, &id, Duration::from_secs(120));

@@ -21,6 +21,7 @@ const TABLE_FIELDS: &[&str] = &[
     "failure_stress_MPa",
     "first_crack_stress_MPa",
     "tensile_strength_MPa",
+    "compressive_strength_MPa",
     "E_GPa",
     "broken_bonds",
     "dissipated_energy_J",
