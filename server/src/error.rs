@@ -86,7 +86,12 @@ impl From<std::io::Error> for ApiError {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = self.status();
-        if status.is_server_error() {
+        // An internal error's text (a database's or the file system's message) stays in the log;
+        // the client gets a reference to find it there.
+        let reference = matches!(self, ApiError::Internal(_)).then(uuid::Uuid::new_v4);
+        if let Some(r) = reference {
+            tracing::error!(reference = %r, "{self}");
+        } else if status.is_server_error() {
             tracing::error!("{self}");
         }
         let fields = match &self {
@@ -108,6 +113,10 @@ impl IntoResponse for ApiError {
                     .collect();
                 format!("invalid spec: {}", list.join("; "))
             }
+            ApiError::Internal(_) => format!(
+                "internal error (reference {}): the server's log has the details",
+                reference.unwrap_or_default()
+            ),
             other => other.to_string(),
         };
         let mut r = (status, Json(ErrorBody { error, fields })).into_response();
@@ -123,3 +132,20 @@ impl IntoResponse for ApiError {
 pub const RETRY_AFTER_SECONDS: u64 = 5;
 
 pub type ApiResult<T> = Result<T, ApiError>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 500 names no internals (here a database's message), only a reference into the log.
+    #[tokio::test]
+    async fn an_internal_error_answers_a_reference_not_its_text() {
+        let r = ApiError::Internal("database: no such table: jobs".into()).into_response();
+        assert_eq!(r.status(), StatusCode::INTERNAL_SERVER_ERROR);
+        let body = axum::body::to_bytes(r.into_body(), 1 << 16).await.unwrap();
+        let text = String::from_utf8(body.to_vec()).unwrap();
+        assert!(!text.contains("no such table"), "{text}");
+        assert!(!text.contains("database"), "{text}");
+        assert!(text.contains("internal error (reference "), "{text}");
+    }
+}
