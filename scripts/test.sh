@@ -9,9 +9,8 @@ step() { printf '\n=== %s ===\n' "$*"; }
 step "format and lints"
 cargo fmt --all -- --check
 cargo clippy --workspace --release --all-targets -- -D warnings
-# The core's modules are layered one way: no import circle between them (the server's
-# runner ↔ calibration circle is not broken yet, so it is not checked).
-python3 scripts/module-cycles.py src
+# The core's and the server's modules are layered one way: no import circle between them.
+python3 scripts/module-cycles.py src server/src
 
 step "dependencies: licences, bans, sources (cargo deny, deny.toml)"
 # A prebuilt cargo-deny from PyPI (building it with cargo install takes many minutes). The

@@ -1,13 +1,13 @@
 //! The HTTP API under `/api`: small handlers, typed extractors, one error type.
 
 use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::extract::JsonBody;
 use crate::files::{FrameReader, JobFiles};
 use crate::store::{now_ms, JobKind, JobRow, JobStatus, NewJob};
 use crate::AppState;
-use axum::body::{Body, Bytes};
-use axum::extract::rejection::BytesRejection;
+use axum::body::Body;
 use axum::extract::{Path, Query, State};
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use dlsm::material::Grade;
@@ -88,49 +88,6 @@ pub struct PageQuery {
     pub offset: Option<i64>,
 }
 
-/// The body of a request must be declared JSON: a browser cannot send `application/json`
-/// from a plain HTML form to another origin, so this also keeps cross-site form posts out.
-pub fn require_json(headers: &HeaderMap) -> ApiResult<()> {
-    let ct = headers
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("");
-    let essence = ct.split(';').next().unwrap_or("").trim();
-    if essence.eq_ignore_ascii_case("application/json") {
-        Ok(())
-    } else {
-        Err(ApiError::UnsupportedMediaType(format!(
-            "the body must be JSON sent with `Content-Type: application/json`; got {}",
-            if ct.is_empty() {
-                "no Content-Type".to_string()
-            } else {
-                format!("{ct:?}")
-            }
-        )))
-    }
-}
-
-/// A request body: not declared JSON is 415, over the limit 413, not valid JSON 400 (nesting
-/// deeper than serde_json's limit of 128 levels included).
-pub fn json_body(
-    headers: &HeaderMap,
-    body: Result<Bytes, BytesRejection>,
-    limit_bytes: usize,
-) -> ApiResult<(String, serde_json::Value)> {
-    require_json(headers)?;
-    let bytes = body.map_err(|r| {
-        if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
-            ApiError::PayloadTooLarge { limit_bytes }
-        } else {
-            ApiError::BadRequest(r.body_text())
-        }
-    })?;
-    let text =
-        String::from_utf8(bytes.to_vec()).map_err(|e| ApiError::MalformedJson(e.to_string()))?;
-    let value = serde_json::from_str(&text).map_err(|e| ApiError::MalformedJson(e.to_string()))?;
-    Ok((text, value))
-}
-
 /// Parse and validate a spec under the server's limits (422 with the fields otherwise).
 pub fn checked_spec(text: &str, state: &AppState) -> ApiResult<Spec> {
     let spec = Spec::from_json(text)?;
@@ -209,10 +166,8 @@ fn finished_result(job: &JobRow, what: &str) -> ApiResult<()> {
         (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
 pub async fn create_job(
     State(state): State<AppState>,
-    headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    JsonBody { text, .. }: JsonBody,
 ) -> ApiResult<Response> {
-    let (text, _) = json_body(&headers, body, state.config.limits.max_body_bytes)?;
     checked_spec(&text, &state)?;
     check_queue_room(&state, 1).await?;
     let id = uuid::Uuid::new_v4().to_string();
@@ -476,11 +431,8 @@ fn field_error(field: &str, message: String) -> ApiError {
     responses((status = 200, body = dlsm::params::ParamsReport), (status = 400, body = ErrorBody),
         (status = 422, body = ErrorBody)))]
 pub async fn params(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    JsonBody { value, .. }: JsonBody,
 ) -> ApiResult<Json<dlsm::params::ParamsReport>> {
-    let (_, value) = json_body(&headers, body, state.config.limits.max_body_bytes)?;
     let r: ParamsRequest =
         serde_json::from_value(value).map_err(|e| field_error("body", e.to_string()))?;
     let q = dlsm::params::ParamsQuery {

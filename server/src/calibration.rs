@@ -7,15 +7,14 @@
 //! writes the trials so far to the row after each one. Its result (`summary`) is the search's
 //! [`Calibration`] as JSON.
 
-use crate::api::{check_queue_room, checked_spec, job_row, json_body, PageQuery};
+use crate::api::{check_queue_room, checked_spec, job_row, PageQuery};
 use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::extract::JsonBody;
 use crate::runner::{Outcome, Published, Runner, BATCH_STEPS, HEARTBEAT_EVERY};
 use crate::store::{now_ms, Heartbeat, JobKind, JobRow, JobStatus, NewJob};
 use crate::AppState;
-use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
 use axum::extract::{Path, Query, State};
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use dlsm::calibrate::{peak_of, search, with_factors, Calibration, Options, Targets, Trial};
@@ -416,10 +415,8 @@ async fn calibration_row(state: &AppState, id: &str) -> ApiResult<JobRow> {
         (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
 pub async fn create_calibration(
     State(state): State<AppState>,
-    headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    JsonBody { value, .. }: JsonBody,
 ) -> ApiResult<Response> {
-    let (_, value) = json_body(&headers, body, state.config.limits.max_body_bytes)?;
     let (spec_json, _, request) = parse_request(value, &state)?;
     check_queue_room(&state, 1).await?;
     let id = uuid::Uuid::new_v4().to_string();
@@ -520,7 +517,7 @@ enum Stop {
 /// [`dlsm::calibrate::calibrate`] with each trial run in batches, so that the lease is renewed,
 /// cancellation and a graceful stop are seen, and the server's step and wall-clock limits hold
 /// while a trial runs. A trial's numbers are those of [`dlsm::calibrate::measure`].
-pub(crate) fn run(
+pub fn run(
     runner: &Runner,
     job: &JobRow,
     rt: &tokio::runtime::Handle,

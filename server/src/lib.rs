@@ -16,6 +16,7 @@ pub mod api;
 pub mod calibration;
 pub mod config;
 pub mod error;
+pub mod extract;
 pub mod files;
 pub mod listen;
 pub mod runner;
@@ -150,7 +151,7 @@ pub async fn open(config: Config) -> Result<AppState, sqlx::Error> {
     let store = Store::open(config.db_url.as_deref(), &config.data_dir).await?;
     std::fs::create_dir_all(config.jobs_dir()).map_err(sqlx::Error::Io)?;
     let config = Arc::new(config);
-    let runner = Runner::new(store.clone(), config.clone());
+    let runner = Runner::new(store.clone(), config.clone(), calibration::run);
     Ok(AppState {
         store,
         config,

@@ -76,16 +76,29 @@ pub struct Runner {
     pub wake: Arc<Notify>,
     /// Set by [`Runner::stop`]: claim nothing more, give running jobs back to the queue.
     stopping: Arc<AtomicBool>,
+    /// How a calibration job runs (`calibration::run`, on top of this runner's lease loop): given
+    /// by whoever builds the runner, so that the runner does not reach up into calibrations.
+    calibrate: JobFn,
 }
 
+/// A kind of job's run on the runner's lease, heartbeat and cancel machinery.
+pub type JobFn = fn(
+    &Runner,
+    &JobRow,
+    &tokio::runtime::Handle,
+    &watch::Sender<Published>,
+    &AtomicBool,
+) -> Result<Outcome, String>;
+
 impl Runner {
-    pub fn new(store: Store, config: Arc<Config>) -> Runner {
+    pub fn new(store: Store, config: Arc<Config>, calibrate: JobFn) -> Runner {
         Runner {
             store,
             config,
             live: LiveJobs::default(),
             wake: Arc::new(Notify::new()),
             stopping: Arc::new(AtomicBool::new(false)),
+            calibrate,
         }
     }
 
@@ -173,7 +186,7 @@ impl Runner {
         // A panic in a run fails that job; it must not leave it running to be retried forever.
         let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match job.kind {
             JobKind::Run => self.simulate(&job, rt, &tx, &cancel),
-            JobKind::Calibration => crate::calibration::run(self, &job, rt, &tx, &cancel),
+            JobKind::Calibration => (self.calibrate)(self, &job, rt, &tx, &cancel),
         }))
         .unwrap_or_else(|p| {
             let what = p

@@ -1,11 +1,10 @@
 //! Parameter sweeps: one job per combination of the listed values of some spec fields.
 
-use crate::api::{check_queue_room, checked_spec, json_body, JobView};
+use crate::api::{check_queue_room, checked_spec, JobView};
 use crate::error::{ApiError, ApiResult, ErrorBody};
+use crate::extract::JsonBody;
 use crate::store::{JobKind, JobStatus, NewJob};
 use crate::AppState;
-use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
 use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -116,10 +115,8 @@ fn invalid(field: impl Into<String>, message: impl Into<String>) -> ApiError {
         (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
 pub async fn create_sweep(
     State(state): State<AppState>,
-    headers: axum::http::HeaderMap,
-    body: Result<Bytes, BytesRejection>,
+    JsonBody { value, .. }: JsonBody,
 ) -> ApiResult<Response> {
-    let (_, value) = json_body(&headers, body, state.config.limits.max_body_bytes)?;
     let Value::Object(mut top) = value else {
         return Err(invalid("body", "must be an object with `spec` and `vary`"));
     };
