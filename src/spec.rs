@@ -672,7 +672,7 @@ impl Spec {
     /// brittle beam peaks 9 % higher), Weibull m below 6 (scattered bonds that break one by one:
     /// the D = 5 mm beam's static peak is 3.3 % under the adaptive run's at m = 4, 0.3 % at m = 6;
     /// at m = 2.5 static takes 95 s against ~40 s explicit), aggregates (not measured) and the
-    /// paper's pair shear force (no energy to minimise).
+    /// paper's pair shear force (no energy to minimise), and a spec that sets `solver.time_step_s`.
     pub fn default_control(&self) -> LoadingControl {
         let scenario_has_it = matches!(
             self.scenario,
@@ -683,6 +683,8 @@ impl Spec {
             && self.heterogeneity.weibull_m.is_none_or(|m| m >= 6.0)
             && self.heterogeneity.aggregates.is_none()
             && self.solver.shear_force == ShearForce::Variational
+            // A spec that sets the time step asks for time steps.
+            && self.solver.time_step_s.is_none()
         {
             LoadingControl::Static
         } else {

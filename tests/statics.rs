@@ -280,6 +280,9 @@ fn a_spec_without_a_loading_control_gets_the_scenarios_fastest_one() {
     let mut brittle = beam.clone();
     brittle["law"] = json!({"kind": "brittle"});
     assert_eq!(control(brittle), (Some(Adaptive), Adaptive));
+    let mut stepped = beam.clone();
+    stepped["solver"] = json!({"time_step_s": 1e-7});
+    assert_eq!(control(stepped), (Some(Adaptive), Adaptive));
     let block = json!({"scenario": {"kind": "uniaxial"}, "particle_size_mm": 10});
     assert_eq!(control(block), (Some(Adaptive), Adaptive));
     let rock = json!({"scenario": {"kind": "lining_in_rock"}, "particle_size_mm": 100});
