@@ -167,7 +167,7 @@ function showValues() {
   $('s-lambda').classList.toggle('disabled', !rock);
   $('lambda').disabled = !rock;
   $('lambda-info').textContent = rock
-    ? `σh/σv = ${ui.lambda.toFixed(2)}: horizontal boundaries at ${fmt(ui.lambda * ui.rate)} mm/s, vertical at ${fmt(ui.rate)} mm/s`
+    ? `σh/σv = ${ui.lambda.toFixed(2)}: the block's faces move as infinite rock under that far field would (top face at ${fmt(ui.rate)} mm/s)`
     : 'only for the lining in rock';
   $('statics').disabled = !staticAllowed();
   $('statics').checked = runsStatic();
