@@ -12,10 +12,10 @@ const GRADES = ['C20', 'C40', 'C60', 'C80', 'C100'];
 /** Per scenario: particle-size range (mm), default size and rate, share of the bounding box that
  *  is specimen, and the steps a run takes at D = dRef (measured; steps grow as 1/D). */
 const SCN = {
-  three_point_bending: { name: 'Three-point bending', d: [2.5, 20], dDefault: 10, grade: 'C20', rate: 1, fill: 0.99, dRef: 10, stepsRef: 220000, staticRef: [1667, 0.9, 0.73], plane: 'stress', thickness: 100 },
-  lining_test: { name: 'Lining load test', d: [10, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.149, dRef: 50, stepsRef: 400000, staticRef: [1460, 1.0, 1.87], plane: 'strain', thickness: 1000 },
+  three_point_bending: { name: 'Three-point bending', d: [2.5, 20], dDefault: 10, grade: 'C20', rate: 1, fill: 0.99, dRef: 10, stepsRef: 220000, staticRef: [1918, 0.9, 0.76], plane: 'stress', thickness: 100 },
+  lining_test: { name: 'Lining load test', d: [10, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.149, dRef: 50, stepsRef: 400000, staticRef: [1860, 1.0, 2.04], plane: 'strain', thickness: 1000 },
   lining_in_rock: { name: 'Lining in rock', d: [30, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.9, dRef: 100, stepsRef: 400000, plane: 'strain', thickness: 1000 },
-  uniaxial: { name: 'Uniaxial test', d: [2, 25], dDefault: 5, grade: 'C20', rate: 10, fill: 1, dRef: 5, stepsRef: 150000, staticRef: [2629, 6.7, 1.5], plane: 'stress', thickness: 100 },
+  uniaxial: { name: 'Uniaxial test', d: [2, 25], dDefault: 5, grade: 'C20', rate: 10, fill: 1, dRef: 5, stepsRef: 150000, staticRef: [2973, 6.7, 1.5], plane: 'stress', thickness: 100 },
 };
 
 const ui = {
@@ -205,12 +205,14 @@ function updateEstimate() {
   const learnt = Number(localStorage.getItem(`dlsm.steps.${ui.kind}`));
   const steps = (learnt || c.stepsRef) * (c.dRef / ui.d);
   // Static increments, measured in WebAssembly under Node.js (web/test/run-node.mjs, process
-  // start included): the C20 beam 0.9 s at 1 667 bonds, 2.5 s at 6 637 (its damage zone keeps the
-  // cost nearly linear); the C60 lining test 1.0 s at 1 460 bonds, 17.4 s at 6 660 (more
-  // increments and iterations as the ring gets finer); the uniaxial block (no zone) 6.7 s at 2 629.
+  // start included), against this page's own bond estimate (3 × the particles below): the C20
+  // beam 0.9 s at D = 10 mm (1 918 estimated bonds), 2.5 s at D = 5 mm (7 300; its damage zone
+  // keeps the cost nearly linear); the C60 lining test 1.0 s at D = 100 mm (1 860), 17.4 s at
+  // D = 50 mm (7 443: more increments and iterations as the ring gets finer); the uniaxial block
+  // (no zone) 6.7 s at D = 5 mm (2 973).
   const [refBonds, refSecs, power] = c.staticRef || [1, 0, 1];
   const secs = chk.control === 'static' ? refSecs * (bonds / refBonds) ** power : (steps * bonds) / measuredRate;
-  const t = secs < 90 ? `${Math.max(1, Math.round(secs))} s` : `${Math.round(secs / 60)} min`;
+  const t = secs < 10 ? `${Math.max(0.1, secs).toFixed(1)} s` : secs < 90 ? `${Math.round(secs)} s` : `${Math.round(secs / 60)} min`;
   const over = chk.sites > chk.max_sites;
   $('dsize-info').innerHTML = `≈ ${particles.toLocaleString()} particles, ${bonds.toLocaleString()} bonds · run ≈ ${t} in this browser` +
     `<br>browser limit: ${chk.max_sites.toLocaleString()} lattice sites${over ? ' — <b>too large here: run it on the server</b>' : ''}`;

@@ -189,7 +189,7 @@ try {
   await p4.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
   const secs4 = (Date.now() - t4) / 1000;
   const lt = await p4.evaluate(() => window.dlsmLab.current.summary);
-  const est = Number((offer.info.match(/run ≈ (\d+) s/) || [])[1]);
+  const est = Number((offer.info.match(/run ≈ ([\d.]+) s/) || [])[1]);
   check('the lining test runs by default as static increments at the paper\'s grade', offer.grade === 'C60' && offer.statics && offer.control === undefined &&
     lt.status === 'done' && lt.static_solver && lt.static_solver.increments === lt.steps && lt.crack_sequence && lt.crack_sequence.length > 0,
     `${offer.grade}, ${lt.steps} increments, ${lt.crack_sequence && lt.crack_sequence.length} crack events, peak ${lt.peak_load_kN && lt.peak_load_kN.toFixed(1)} kN in ${secs4.toFixed(1)} s (estimate ${est} s)`);
