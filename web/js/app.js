@@ -101,15 +101,6 @@ function specToUi(s) {
  * block is iterated at every increment (minutes), so it stays explicit here. */
 const staticAllowed = () => ui.kind !== 'lining_in_rock';
 
-/** Whether the run the page would start takes static increments (the core's choice included). */
-function runsStatic() {
-  try {
-    return JSON.parse(checkSpec(JSON.stringify(buildSpec()))).control === 'static';
-  } catch (e) {
-    return false;
-  }
-}
-
 function writeUrl() {
   const spec = buildSpec();
   const h = '#spec=' + encodeURIComponent(JSON.stringify(spec)) + (ui.where === 'server' ? '&where=server' : '');
@@ -170,7 +161,6 @@ function showValues() {
     ? `σh/σv = ${ui.lambda.toFixed(2)}: the block's faces move as infinite rock under that far field would (top face at ${fmt(ui.rate)} mm/s)`
     : 'only for the lining in rock';
   $('statics').disabled = !staticAllowed();
-  $('statics').checked = runsStatic();
   $('s-statics').classList.toggle('disabled', !staticAllowed());
   $('mag-out').textContent = `×${magValue()}`;
   updateParams();
@@ -200,6 +190,8 @@ function updateParams() {
 function updateEstimate() {
   const c = SCN[ui.kind];
   const chk = JSON.parse(checkSpec(JSON.stringify(buildSpec())));
+  // The checkbox shows the control the run gets (the spec's, or the core's default for it).
+  $('statics').checked = chk.control === 'static';
   const particles = Math.round(estimateParticles(buildSpec()) || chk.sites * c.fill);
   const bonds = 3 * particles;
   const learnt = Number(localStorage.getItem(`dlsm.steps.${ui.kind}`));
