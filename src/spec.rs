@@ -623,36 +623,7 @@ impl Checker {
 impl Spec {
     /// Parse a spec from JSON text, with a clear error for malformed JSON or wrong fields.
     pub fn from_json(text: &str) -> Result<Spec, SpecError> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let spec: Spec = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
-            // The path names where serde stopped (`scenario.depth_mm` for a wrong type); an unknown
-            // or missing field is named in the message itself.
-            let path = e.path().to_string();
-            let inner = e.into_inner();
-            let named = json_error_field(&inner);
-            // An unknown variant is a bad value, not a field: name the field that holds it (the
-            // `kind` of the tagged scenario and law).
-            if inner.to_string().contains("unknown variant `") {
-                let field = match path.as_str() {
-                    "scenario" | "law" => format!("{path}.kind"),
-                    "." | "" => "spec".to_string(),
-                    p => p.to_string(),
-                };
-                return SpecError::single(field, inner.to_string());
-            }
-            let field = match (path.as_str(), named.as_str()) {
-                (".", n) | ("", n) => n.to_string(),
-                (p, "spec") => p.to_string(),
-                (p, n) if p.ends_with(n) => p.to_string(),
-                (p, n) => format!("{p}.{n}"),
-            };
-            SpecError::single(field, inner.to_string())
-        })?;
-        // Text after the spec (a second object, a stray brace) is refused, as the server does.
-        de.end().map_err(|e| {
-            SpecError::single("spec", format!("{e}: only one JSON object is allowed"))
-        })?;
-        Ok(spec)
+        crate::error::from_json_named(text, "spec", &["scenario", "law"])
     }
 
     /// The loading control the run uses: the spec's, or the scenario's default.
@@ -1233,19 +1204,6 @@ fn shown(v: f64) -> String {
 }
 
 /// Best-effort field name for a serde_json error ("unknown field `x`", "missing field `y`").
-fn json_error_field(e: &serde_json::Error) -> String {
-    let msg = e.to_string();
-    for key in ["unknown field `", "missing field `", "unknown variant `"] {
-        if let Some(pos) = msg.find(key) {
-            let rest = &msg[pos + key.len()..];
-            if let Some(end) = rest.find('`') {
-                return rest[..end].to_string();
-            }
-        }
-    }
-    "spec".to_string()
-}
-
 /// The stop criteria a scenario uses when the spec leaves them out.
 pub fn default_stop(spec: &Spec) -> StopSpec {
     let s = &spec.stop;

@@ -5,24 +5,19 @@
 //! parameter sweeps, and the web UI served from `web/`. `dlsm serve` and `dlsm worker` start it.
 //!
 //! - [`store`]: jobs and sweeps in the database, leases for runners;
-//! - [`runner`]: claims and runs jobs, publishes progress;
-//! - [`files`]: a job's frames and message log on disk;
-//! - [`api`], [`sweep`], [`calibration`], [`stream`]: the HTTP handlers; [`error`]: their one
-//!   error type ([`calibration`] also runs calibration jobs for the runner);
-//! - [`access`]: the token for writes (off loopback) and the security headers.
+//! - [`jobs`]: the runner that claims and runs jobs, the lease loop, runs and calibrations;
+//! - [`files`]: a job's frames and message log on disk; [`vtk`]: their ParaView export;
+//! - [`http`]: the handlers, extractors, error type, access control and websocket stream;
+//! - [`config`], [`listen`]: the server's settings and its HTTP/1 listener.
+//!
+//! The modules depend one way: `http` → `jobs` → `store`, `files`; none reaches back.
 
-pub mod access;
-pub mod api;
-pub mod calibration;
 pub mod config;
-pub mod error;
-pub mod extract;
 pub mod files;
+pub mod http;
+pub mod jobs;
 pub mod listen;
-pub mod runner;
 pub mod store;
-pub mod stream;
-pub mod sweep;
 pub mod vtk;
 
 pub use config::{Config, JobLimits};
@@ -30,7 +25,8 @@ pub use config::{Config, JobLimits};
 use axum::extract::DefaultBodyLimit;
 use axum::routing::any;
 use axum::{Extension, Json, Router};
-use runner::Runner;
+use http::{access, calibrations, error, jobs as api, reference, stream, sweeps};
+use jobs::Runner;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use store::{Backend, Store};
@@ -86,19 +82,19 @@ pub fn api_router() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(api::job_frame))
         .routes(routes!(api::job_vtk))
         .routes(routes!(stream::job_stream))
-        .routes(routes!(sweep::create_sweep))
-        .routes(routes!(sweep::get_sweep))
+        .routes(routes!(sweeps::create_sweep))
+        .routes(routes!(sweeps::get_sweep))
         .routes(routes!(
-            calibration::create_calibration,
-            calibration::list_calibrations
+            calibrations::create_calibration,
+            calibrations::list_calibrations
         ))
         .routes(routes!(
-            calibration::get_calibration,
-            calibration::cancel_calibration
+            calibrations::get_calibration,
+            calibrations::cancel_calibration
         ))
-        .routes(routes!(api::presets))
-        .routes(routes!(api::params))
-        .routes(routes!(api::health))
+        .routes(routes!(reference::presets))
+        .routes(routes!(reference::params))
+        .routes(routes!(reference::health))
         .routes(routes!(openapi_json))
         .split_for_parts()
 }
@@ -109,8 +105,8 @@ pub fn app(state: AppState) -> Router {
     let web = ServeDir::new(&state.config.web_dir);
     let body_limit = state.config.limits.max_body_bytes;
     let router = api
-        .route("/api/{*rest}", any(api::api_not_found))
-        .route("/api", any(api::api_not_found))
+        .route("/api/{*rest}", any(reference::api_not_found))
+        .route("/api", any(reference::api_not_found))
         .layer(Extension(Arc::new(doc)))
         .layer(DefaultBodyLimit::max(body_limit))
         .fallback_service(web)
@@ -151,7 +147,7 @@ pub async fn open(config: Config) -> Result<AppState, sqlx::Error> {
     let store = Store::open(config.db_url.as_deref(), &config.data_dir).await?;
     std::fs::create_dir_all(config.jobs_dir()).map_err(sqlx::Error::Io)?;
     let config = Arc::new(config);
-    let runner = Runner::new(store.clone(), config.clone(), calibration::run);
+    let runner = Runner::new(store.clone(), config.clone());
     Ok(AppState {
         store,
         config,

@@ -3,7 +3,7 @@
 //!
 //! No CORS layer is added: browsers keep other origins out of the API (closed by default).
 
-use crate::error::ErrorBody;
+use super::error::ErrorBody;
 use crate::AppState;
 use axum::extract::{Request, State};
 use axum::http::{header, HeaderName, HeaderValue, Method, StatusCode};

@@ -5,14 +5,15 @@
 //! the next time it can send and skips to it (a keyframe or a delta against what it last got),
 //! so memory per subscriber is one snapshot, whatever the job's length.
 
-use crate::api::JobView;
-use crate::error::{ApiError, ApiResult};
+use super::error::{ApiError, ApiResult};
+use super::extract::{Id, JobId};
+use super::jobs::JobView;
 use crate::files::{read_log, FrameReader, JobFiles, KEYFRAME_EVERY};
-use crate::runner::Published;
+use crate::jobs::Published;
 use crate::store::{Heartbeat, JobRow, JobStatus};
 use crate::AppState;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::response::Response;
 use dlsm::frame::Snapshot;
 use futures_util::stream::{SplitSink, SplitStream};
@@ -72,22 +73,15 @@ impl Drop for SubscriberGuard {
 /// Live job stream: state first, then frames, curve points, crack events and status.
 #[utoipa::path(get, path = "/api/jobs/{id}/stream", tag = "jobs", params(("id" = String, Path)),
     responses((status = 101, description = "Websocket; messages as in docs/stream.md"),
-        (status = 404, body = crate::error::ErrorBody),
-        (status = 429, description = "Too many subscribers", body = crate::error::ErrorBody)))]
+        (status = 404, body = super::error::ErrorBody),
+        (status = 429, description = "Too many subscribers", body = super::error::ErrorBody)))]
 pub async fn job_stream(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    Id(id, _): JobId,
     ws: WebSocketUpgrade,
 ) -> ApiResult<Response> {
-    if uuid::Uuid::parse_str(&id).is_err() {
-        return Err(ApiError::NotFound(format!("job {id}")));
-    }
-    let job = state
-        .store
-        .job(&id)
-        .await?
-        .ok_or_else(|| ApiError::NotFound(format!("job {id}")))?;
-    crate::api::one_run(&job, "stream")?;
+    let job = super::jobs::job_row(&state, &id).await?;
+    super::jobs::one_run(&job, "stream")?;
     let max = state.config.limits.max_subscribers_per_job;
     let guard = state
         .subscribers

@@ -7,51 +7,60 @@
 //! writes the trials so far to the row after each one. Its result (`summary`) is the search's
 //! [`Calibration`] as JSON.
 
-use crate::api::{check_queue_room, checked_spec, job_row, PageQuery};
-use crate::error::{ApiError, ApiResult, ErrorBody};
-use crate::extract::JsonBody;
-use crate::runner::{Outcome, Published, Runner, BATCH_STEPS, HEARTBEAT_EVERY};
-use crate::store::{now_ms, Heartbeat, JobKind, JobRow, JobStatus, NewJob};
+use super::error::{ApiError, ApiResult, ErrorBody};
+use super::extract::{invalid, object_body, CalibrationId, Id, JsonBody};
+use super::jobs::{check_queue_room, checked_spec, job_row, PageQuery};
+use crate::jobs::calibrate::Request;
+use crate::store::{now_ms, JobKind, JobRow, JobStatus, NewJob};
 use crate::AppState;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Query, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use dlsm::calibrate::{peak_of, search, with_factors, Calibration, Options, Targets, Trial};
-use dlsm::sim::col;
+use dlsm::calibrate::{with_factors, Options, Targets};
 use dlsm::spec::FieldError;
-use dlsm::{Simulation, Spec};
+use dlsm::Spec;
 use serde::{Deserialize, Serialize};
-use serde_json::{Map, Value};
-use std::cell::{Cell, RefCell};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
-use tokio::sync::watch;
+use serde_json::Value;
 use utoipa::ToSchema;
 
-/// What a calibration job stores besides its spec: targets and the search's options.
-#[derive(Serialize, Deserialize)]
-pub struct Request {
-    pub targets: Targets,
-    pub options: Options,
+/// The body of `POST /api/calibrations`, as sent; [`parse_request`] checks it.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+struct CalibrationBody {
+    #[serde(default)]
+    spec: Option<Value>,
+    #[serde(default)]
+    target_peak_load_kN: Option<f64>,
+    #[serde(default)]
+    target_cmod_at_peak_mm: Option<f64>,
+    #[serde(default)]
+    start: Option<FactorsBody>,
+    #[serde(default)]
+    bounds: Option<BoundsBody>,
+    #[serde(default)]
+    tolerance: Option<f64>,
+    #[serde(default)]
+    max_trials: Option<u64>,
 }
 
-/// The fields of `POST /api/calibrations`.
-const FIELDS: &[&str] = &[
-    "spec",
-    "target_peak_load_kN",
-    "target_cmod_at_peak_mm",
-    "start",
-    "bounds",
-    "tolerance",
-    "max_trials",
-];
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FactorsBody {
+    #[serde(default)]
+    theta: Option<f64>,
+    #[serde(default)]
+    xi: Option<f64>,
+}
 
-fn invalid(field: impl Into<String>, message: impl Into<String>) -> ApiError {
-    ApiError::InvalidSpec(vec![FieldError {
-        field: field.into(),
-        message: message.into(),
-    }])
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BoundsBody {
+    #[serde(default)]
+    theta: Option<[f64; 2]>,
+    #[serde(default)]
+    xi: Option<[f64; 2]>,
 }
 
 /// Spec errors name their field under `spec.` (the body's field).
@@ -67,90 +76,45 @@ fn under_spec(e: ApiError) -> ApiError {
     }
 }
 
-/// A number field: `None` when absent; refused unless a finite number.
-fn number(v: Option<&Value>, field: &str) -> ApiResult<Option<f64>> {
+/// A positive number, when given.
+fn positive(v: Option<f64>, field: &str) -> ApiResult<Option<f64>> {
     match v {
-        None => Ok(None),
-        Some(Value::Number(n)) => match n.as_f64() {
-            Some(x) if x.is_finite() => Ok(Some(x)),
-            _ => Err(invalid(field, "must be a finite number")),
-        },
-        Some(other) => Err(invalid(field, format!("must be a number; got {other}"))),
-    }
-}
-
-fn positive(v: Option<&Value>, field: &str) -> ApiResult<Option<f64>> {
-    match number(v, field)? {
-        Some(x) if x <= 0.0 => Err(invalid(field, format!("must be positive; got {x}"))),
+        Some(x) if !(x > 0.0 && x.is_finite()) => {
+            Err(invalid(field, format!("must be positive; got {x}")))
+        }
         x => Ok(x),
     }
 }
 
-/// An object with only the given keys (each optional).
-fn object<'a>(
-    v: Option<&'a Value>,
-    field: &str,
-    keys: &[&str],
-) -> ApiResult<Option<&'a Map<String, Value>>> {
+/// `[low, high]` with 0 < low < high, when given.
+fn bounds(v: Option<[f64; 2]>, field: &str) -> ApiResult<Option<(f64, f64)>> {
     match v {
         None => Ok(None),
-        Some(Value::Object(m)) => {
-            if let Some(k) = m.keys().find(|k| !keys.contains(&k.as_str())) {
-                return Err(invalid(
-                    format!("{field}.{k}"),
-                    format!("unknown field; expected {}", keys.join(", ")),
-                ));
-            }
-            Ok(Some(m))
-        }
-        Some(_) => Err(invalid(
+        Some([lo, hi]) if lo > 0.0 && lo < hi && hi.is_finite() => Ok(Some((lo, hi))),
+        Some([lo, hi]) => Err(invalid(
             field,
-            format!("must be an object with {}", keys.join(", ")),
+            format!("must be [low, high] with 0 < low < high; got [{lo}, {hi}]"),
         )),
     }
 }
 
-/// `[low, high]` with 0 < low < high.
-fn bounds(v: Option<&Value>, field: &str) -> ApiResult<Option<(f64, f64)>> {
-    let Some(v) = v else { return Ok(None) };
-    let shape = || invalid(field, "must be [low, high] with 0 < low < high");
-    let Value::Array(a) = v else {
-        return Err(shape());
-    };
-    if a.len() != 2 {
-        return Err(shape());
-    }
-    let lo = positive(Some(&a[0]), field)?.ok_or_else(shape)?;
-    let hi = positive(Some(&a[1]), field)?.ok_or_else(shape)?;
-    if lo >= hi {
-        return Err(shape());
-    }
-    Ok(Some((lo, hi)))
-}
-
 /// Parse and check a calibration request: the spec's text (as stored and run), the spec, and
-/// what the runner needs. Every refusal is 422 naming its field.
-pub fn parse_request(value: Value, state: &AppState) -> ApiResult<(String, Spec, Request)> {
-    let Value::Object(top) = value else {
-        return Err(invalid(
-            "body",
-            "must be an object with `spec`, `target_peak_load_kN` and `target_cmod_at_peak_mm`",
-        ));
-    };
-    if let Some(k) = top.keys().find(|k| !FIELDS.contains(&k.as_str())) {
-        return Err(invalid(
-            k.clone(),
-            format!("unknown field; expected {}", FIELDS.join(", ")),
-        ));
-    }
-    let spec_value = top
-        .get("spec")
+/// what the runner needs. Every refusal is 422 naming its field: the body's shape is checked as
+/// a spec's is ([`dlsm::error::from_json_named`]), then its values.
+pub fn parse_request(body_text: &str, state: &AppState) -> ApiResult<(String, Spec, Request)> {
+    object_body(
+        body_text,
+        "must be an object with `spec`, `target_peak_load_kN` and `target_cmod_at_peak_mm`",
+    )?;
+    let body: CalibrationBody = dlsm::error::from_json_named(body_text, "body", &[])?;
+    let spec_value = body
+        .spec
         .filter(|v| v.is_object())
         .ok_or_else(|| invalid("spec", "required: a spec object as for POST /api/jobs"))?;
     let targets = Targets {
-        peak_load_kN: positive(top.get("target_peak_load_kN"), "target_peak_load_kN")?
+        peak_load_kN: positive(body.target_peak_load_kN, "target_peak_load_kN")?
             .ok_or_else(|| invalid("target_peak_load_kN", "required: the target peak load, kN"))?,
-        cmod_at_peak_mm: positive(top.get("target_cmod_at_peak_mm"), "target_cmod_at_peak_mm")?
+        cmod_at_peak_mm: positive(body.target_cmod_at_peak_mm, "target_cmod_at_peak_mm")?
             .ok_or_else(|| {
                 invalid(
                     "target_cmod_at_peak_mm",
@@ -159,14 +123,13 @@ pub fn parse_request(value: Value, state: &AppState) -> ApiResult<(String, Spec,
             })?,
     };
     let d = Options::default();
-    let bnd = object(top.get("bounds"), "bounds", &["theta", "xi"])?;
-    let theta_bounds =
-        bounds(bnd.and_then(|m| m.get("theta")), "bounds.theta")?.unwrap_or(d.theta_bounds);
-    let xi_bounds = bounds(bnd.and_then(|m| m.get("xi")), "bounds.xi")?.unwrap_or(d.xi_bounds);
-    let st = object(top.get("start"), "start", &["theta", "xi"])?;
+    let (bt, bx) = body.bounds.map(|b| (b.theta, b.xi)).unwrap_or_default();
+    let theta_bounds = bounds(bt, "bounds.theta")?.unwrap_or(d.theta_bounds);
+    let xi_bounds = bounds(bx, "bounds.xi")?.unwrap_or(d.xi_bounds);
+    let (st, sx) = body.start.map(|f| (f.theta, f.xi)).unwrap_or_default();
     let start = (
-        positive(st.and_then(|m| m.get("theta")), "start.theta")?.unwrap_or(d.start.0),
-        positive(st.and_then(|m| m.get("xi")), "start.xi")?.unwrap_or(d.start.1),
+        positive(st, "start.theta")?.unwrap_or(d.start.0),
+        positive(sx, "start.xi")?.unwrap_or(d.start.1),
     );
     for (field, v, (lo, hi)) in [
         ("start.theta", start.0, theta_bounds),
@@ -179,7 +142,7 @@ pub fn parse_request(value: Value, state: &AppState) -> ApiResult<(String, Spec,
             ));
         }
     }
-    let tolerance = positive(top.get("tolerance"), "tolerance")?.unwrap_or(d.tolerance);
+    let tolerance = positive(body.tolerance, "tolerance")?.unwrap_or(d.tolerance);
     if tolerance >= 1.0 {
         return Err(invalid(
             "tolerance",
@@ -187,17 +150,15 @@ pub fn parse_request(value: Value, state: &AppState) -> ApiResult<(String, Spec,
         ));
     }
     let max = state.config.limits.max_calibration_trials;
-    let max_trials = match top.get("max_trials") {
+    let max_trials = match body.max_trials {
         None => d.max_trials,
-        Some(v) => match v.as_u64() {
-            Some(n) if n >= 1 && n <= max as u64 => n as usize,
-            _ => {
-                return Err(invalid(
-                    "max_trials",
-                    format!("must be a whole number from 1 to {max} (the server's limit); got {v}"),
-                ))
-            }
-        },
+        Some(n) if n >= 1 && n <= max as u64 => n as usize,
+        Some(n) => {
+            return Err(invalid(
+                "max_trials",
+                format!("must be a whole number from 1 to {max} (the server's limit); got {n}"),
+            ))
+        }
     };
     let text = spec_value.to_string();
     let spec = checked_spec(&text, state).map_err(under_spec)?;
@@ -415,9 +376,9 @@ async fn calibration_row(state: &AppState, id: &str) -> ApiResult<JobRow> {
         (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
 pub async fn create_calibration(
     State(state): State<AppState>,
-    JsonBody { value, .. }: JsonBody,
+    JsonBody { text, .. }: JsonBody,
 ) -> ApiResult<Response> {
-    let (spec_json, _, request) = parse_request(value, &state)?;
+    let (spec_json, _, request) = parse_request(&text, &state)?;
     check_queue_room(&state, 1).await?;
     let id = uuid::Uuid::new_v4().to_string();
     let request = serde_json::to_string(&request).map_err(|e| ApiError::Internal(e.to_string()))?;
@@ -475,7 +436,7 @@ pub async fn list_calibrations(
     responses((status = 200, body = CalibrationView), (status = 404, body = ErrorBody)))]
 pub async fn get_calibration(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    Id(id, _): CalibrationId,
 ) -> ApiResult<Json<CalibrationView>> {
     let job = calibration_row(&state, &id).await?;
     Ok(Json(view(&state, &job, true).await?))
@@ -489,7 +450,7 @@ pub async fn get_calibration(
         (status = 409, description = "Already finished", body = ErrorBody)))]
 pub async fn cancel_calibration(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    Id(id, _): CalibrationId,
 ) -> ApiResult<Json<CalibrationView>> {
     let job = calibration_row(&state, &id).await?;
     if job.status.is_finished() {
@@ -502,184 +463,4 @@ pub async fn cancel_calibration(
     state.runner.live.cancel(&id);
     let job = calibration_row(&state, &id).await?;
     Ok(Json(view(&state, &job, true).await?))
-}
-
-/// Why a calibration stopped before its search ended.
-enum Stop {
-    Cancelled,
-    /// Given back to the queue (a graceful stop).
-    Released,
-    LeaseLost,
-    Failed(String),
-}
-
-/// Run a calibration job on the calling (non-runtime) thread: the search of
-/// [`dlsm::calibrate::calibrate`] with each trial run in batches, so that the lease is renewed,
-/// cancellation and a graceful stop are seen, and the server's step and wall-clock limits hold
-/// while a trial runs. A trial's numbers are those of [`dlsm::calibrate::measure`].
-pub fn run(
-    runner: &Runner,
-    job: &JobRow,
-    rt: &tokio::runtime::Handle,
-    tx: &watch::Sender<Published>,
-    cancel: &AtomicBool,
-) -> Result<Outcome, String> {
-    let cfg = &runner.config;
-    let store = &runner.store;
-    let lease = job.lease_owner.as_deref().unwrap_or_default();
-    let started = Instant::now();
-    let spec = Spec::from_json(&job.spec).map_err(|e| e.to_string())?;
-    let request: Request = serde_json::from_str(job.request.as_deref().unwrap_or(""))
-        .map_err(|e| format!("the stored calibration request is unreadable: {e}"))?;
-    let limits = cfg.limits.core();
-    dlsm::calibrate::check_spec(&spec, &limits).map_err(|e| e.to_string())?;
-    let max_trials = request.options.max_trials.max(1);
-
-    let stop: RefCell<Option<Stop>> = RefCell::new(None);
-    let trials: RefCell<Vec<Trial>> = RefCell::new(Vec::new());
-    let hb = Cell::new(Heartbeat::default());
-    let last_beat = Cell::new(Instant::now());
-    let publish = |h: Heartbeat| {
-        hb.set(h);
-        tx.send_replace(Published {
-            status: JobStatus::Running,
-            hb: h,
-        });
-    };
-    // After a heartbeat was stored: what its answer means.
-    let answer = |r: Result<Option<bool>, sqlx::Error>| -> Option<Stop> {
-        match r {
-            Ok(Some(true)) => Some(Stop::Cancelled),
-            Ok(Some(false)) => None,
-            Ok(None) => {
-                tracing::warn!("calibration {}: lease lost; leaving it", job.id);
-                Some(Stop::LeaseLost)
-            }
-            Err(e) => {
-                // A store hiccup: keep running, the lease has slack.
-                tracing::warn!("calibration {}: heartbeat failed: {e}", job.id);
-                None
-            }
-        }
-    };
-    // Between batches of a trial: cancellation, a graceful stop, the limits, the lease.
-    let between = |h: Heartbeat| -> Option<Stop> {
-        publish(h);
-        if cancel.load(Ordering::Relaxed) {
-            return Some(Stop::Cancelled);
-        }
-        if runner.is_stopping() {
-            match rt.block_on(store.release(&job.id, lease)) {
-                Ok(true) => tracing::info!("calibration {}: given back to the queue", job.id),
-                Ok(false) => {}
-                Err(e) => tracing::warn!("calibration {}: giving it back failed: {e}", job.id),
-            }
-            return Some(Stop::Released);
-        }
-        let elapsed = started.elapsed().as_secs_f64();
-        if elapsed > cfg.limits.max_wall_seconds {
-            return Some(Stop::Failed(format!(
-                "stopped after {elapsed:.0} s in trial {}: the server's limit is {} s for the \
-                 whole calibration; use a coarser lattice (particle_size_mm), an earlier stop \
-                 criterion or fewer trials (max_trials)",
-                trials.borrow().len(),
-                cfg.limits.max_wall_seconds
-            )));
-        }
-        if last_beat.get().elapsed() >= HEARTBEAT_EVERY {
-            last_beat.set(Instant::now());
-            return answer(rt.block_on(store.heartbeat(&job.id, lease, cfg.lease, &h)));
-        }
-        None
-    };
-    // One trial: `dlsm::calibrate::measure`, in batches.
-    let mut eval = |theta: f64, xi: f64| -> Result<(f64, f64), String> {
-        if stop.borrow().is_some() {
-            return Err("the calibration was stopped".into());
-        }
-        let s = with_factors(&spec, theta, xi).map_err(|e| e.to_string())?;
-        let mut sim =
-            Simulation::new(&s, &limits, cfg.threads_per_job).map_err(|e| e.to_string())?;
-        let done = trials.borrow().len() as f64;
-        loop {
-            sim.advance(BATCH_STEPS);
-            if !sim.is_running() {
-                break;
-            }
-            let h = Heartbeat {
-                step: sim.state.step,
-                progress: ((done + sim.progress()) / max_trials as f64).min(0.999),
-                ..Heartbeat::default()
-            };
-            let why = if sim.state.step >= cfg.limits.max_steps {
-                Some(Stop::Failed(format!(
-                    "trial {done} (ϑ = {theta}, ξ = {xi}) stopped at step {}: the server's limit \
-                     is {} steps per run; set stop.max_steps (or an earlier stop criterion) \
-                     within it",
-                    sim.state.step, cfg.limits.max_steps
-                )))
-            } else {
-                between(h)
-            };
-            if let Some(why) = why {
-                *stop.borrow_mut() = Some(why);
-                return Err("the calibration was stopped".into());
-            }
-        }
-        if let Some(e) = sim.summary().error {
-            return Err(e);
-        }
-        let load = sim.curve().column(col::LOAD).ok_or("no load column")?;
-        let cmod = sim.curve().column(col::CMOD).ok_or("no CMOD column")?;
-        peak_of(&load, &cmod).ok_or_else(|| "the run recorded no positive load".to_string())
-    };
-    // After each trial: the trials so far into the store (which renews the lease too).
-    let mut progress = |t: &Trial| {
-        trials.borrow_mut().push(t.clone());
-        if stop.borrow().is_some() {
-            return;
-        }
-        let h = Heartbeat {
-            step: hb.get().step,
-            progress: (trials.borrow().len() as f64 / max_trials as f64).min(0.999),
-            ..Heartbeat::default()
-        };
-        publish(h);
-        let text = serde_json::to_string(&*trials.borrow()).unwrap_or_else(|_| "[]".into());
-        last_beat.set(Instant::now());
-        let why = answer(rt.block_on(store.record_trials(&job.id, lease, cfg.lease, &h, &text)));
-        if let Some(why) = why {
-            *stop.borrow_mut() = Some(why);
-        }
-    };
-    let cal: Calibration = search(&mut eval, request.targets, &request.options, &mut progress);
-    let mut h = hb.get();
-    match stop.into_inner() {
-        Some(Stop::Cancelled) => Ok((
-            JobStatus::Cancelled,
-            h,
-            None,
-            None,
-            Some("cancelled".into()),
-        )),
-        Some(Stop::Released) => Ok((JobStatus::Queued, h, None, None, None)),
-        Some(Stop::LeaseLost) => Ok((JobStatus::Running, h, None, None, None)),
-        Some(Stop::Failed(e)) => Ok((JobStatus::Failed, h, None, None, Some(e))),
-        None => {
-            h.progress = 1.0;
-            let summary = serde_json::to_string_pretty(&cal).map_err(|e| e.to_string())?;
-            // Without one successful trial there is no answer: the job failed (its trials say why).
-            let (status, error) = if cal.theta.is_finite() {
-                (JobStatus::Done, None)
-            } else {
-                let why = cal
-                    .trials
-                    .iter()
-                    .find_map(|t| t.failed.clone())
-                    .unwrap_or_default();
-                (JobStatus::Failed, Some(format!("{}: {why}", cal.message)))
-            };
-            Ok((status, h, Some(summary), None, error))
-        }
-    }
 }

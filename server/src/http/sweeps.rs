@@ -1,16 +1,15 @@
 //! Parameter sweeps: one job per combination of the listed values of some spec fields.
 
-use crate::api::{check_queue_room, checked_spec, JobView};
-use crate::error::{ApiError, ApiResult, ErrorBody};
-use crate::extract::JsonBody;
+use super::error::{ApiError, ApiResult, ErrorBody};
+use super::extract::{invalid, Id, JsonBody, SweepId};
+use super::jobs::{check_queue_room, checked_spec, JobView};
 use crate::store::{JobKind, JobStatus, NewJob};
 use crate::AppState;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use dlsm::spec::FieldError;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use utoipa::ToSchema;
 
@@ -99,11 +98,15 @@ fn set_path(spec: &mut Value, path: &[String], v: Value) -> Result<(), String> {
     Ok(())
 }
 
-fn invalid(field: impl Into<String>, message: impl Into<String>) -> ApiError {
-    ApiError::InvalidSpec(vec![FieldError {
-        field: field.into(),
-        message: message.into(),
-    }])
+/// The body of `POST /api/sweeps`, as sent.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepBody {
+    #[serde(default)]
+    spec: Option<Value>,
+    /// Field → the list of its values.
+    #[serde(default)]
+    vary: Option<Map<String, Value>>,
 }
 
 /// Start a sweep: `{"spec": {…}, "vary": {"lambda": [0.5, 1, 2], "material.grade": ["C60", "C100"]}}`.
@@ -115,25 +118,16 @@ fn invalid(field: impl Into<String>, message: impl Into<String>) -> ApiError {
         (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
 pub async fn create_sweep(
     State(state): State<AppState>,
-    JsonBody { value, .. }: JsonBody,
+    JsonBody { text, .. }: JsonBody,
 ) -> ApiResult<Response> {
-    let Value::Object(mut top) = value else {
-        return Err(invalid("body", "must be an object with `spec` and `vary`"));
-    };
-    for k in top.keys() {
-        if k != "spec" && k != "vary" {
-            return Err(invalid(
-                k.clone(),
-                "unknown field; expected `spec` and `vary`",
-            ));
-        }
-    }
-    let spec = top
-        .remove("spec")
+    super::extract::object_body(&text, "must be an object with `spec` and `vary`")?;
+    let body: SweepBody = dlsm::error::from_json_named(&text, "body", &[])?;
+    let spec = body
+        .spec
         .filter(Value::is_object)
         .ok_or_else(|| invalid("spec", "required: a spec object as for POST /api/jobs"))?;
-    let vary = match top.remove("vary") {
-        Some(Value::Object(m)) if !m.is_empty() => m,
+    let vary = match body.vary {
+        Some(m) if !m.is_empty() => m,
         _ => {
             return Err(invalid(
                 "vary",
@@ -223,12 +217,9 @@ pub async fn create_sweep(
     responses((status = 200, body = SweepView), (status = 404, body = ErrorBody)))]
 pub async fn get_sweep(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    Id(id, _): SweepId,
 ) -> ApiResult<Json<SweepView>> {
     let not_found = || ApiError::NotFound(format!("sweep {id}"));
-    if uuid::Uuid::parse_str(&id).is_err() {
-        return Err(not_found());
-    }
     let (_, vary) = state.store.sweep(&id).await?.ok_or_else(not_found)?;
     let vary: Map<String, Value> = serde_json::from_str(&vary).unwrap_or_default();
     let rows = state.store.sweep_jobs(&id).await?;
