@@ -1,0 +1,180 @@
+//! Every few steps: the peak, the adaptive loading control, λ held on the lining in rock, and the
+//! stop criteria with the run's progress toward them.
+
+use super::{Simulation, PEAK_WINDOW_CHECKS};
+use crate::spec::LoadingControl;
+
+impl Simulation {
+    /// Controller and stop criteria.
+    pub(super) fn check(&mut self) {
+        let load = self.load_kn();
+        let applied = self.applied_kn();
+        let (lpd, cmod, axial, separate_supports) = {
+            let st = &self.state;
+            let p = &self.built.probes;
+            (
+                p.load_point.displacement(&self.built.model, st) * 1e3,
+                p.cmod.map(|q| q.value(st) * 1e3),
+                p.axial.map(|q| q.value(st).abs()),
+                p.applied.slots != p.reaction.slots,
+            )
+        };
+        // The peak reads the median of the reaction over the last 510 steps
+        // (a load cell's filter): a brittle crack event rings the specimen, and as the lining's
+        // crown cracked under quasi-static loading its support reaction spiked from 114 kN to
+        // 282 kN for a few hundred steps (a 100-step mean still read 147 kN). The median drops
+        // such spikes and follows a slow curve; the peak's abscissa is the window's middle sample,
+        // so it does not lag. For the beam the abscissa is the CMOD, else the load-point travel.
+        self.recent
+            .push_back((load, cmod.unwrap_or(lpd), self.energies.external));
+        // Equilibria do not ring: the static solver's peak is the largest load itself.
+        if self.statics.is_some() && self.recent.len() > 1 {
+            self.recent.pop_front();
+        }
+        if self.recent.len() > PEAK_WINDOW_CHECKS {
+            self.recent.pop_front();
+        }
+        // On the stack: this runs every 10 steps.
+        let mut window = [0.0f64; PEAK_WINDOW_CHECKS];
+        let loads = &mut window[..self.recent.len()];
+        for (l, r) in loads.iter_mut().zip(&self.recent) {
+            *l = r.0;
+        }
+        loads.sort_unstable_by(f64::total_cmp);
+        let load_median = loads[loads.len() / 2];
+        if load_median > self.peak.0 {
+            let middle = self.recent[self.recent.len() / 2];
+            self.peak = (load_median, middle.1, middle.2);
+        }
+        let gap = if separate_supports && self.peak.0 > 0.0 {
+            (applied - load).abs() / load.abs().max(0.5 * self.peak.0)
+        } else {
+            0.0
+        };
+        if self.spec.loading_control() == LoadingControl::Adaptive {
+            self.adapt(gap, separate_supports);
+        }
+        self.hold_stress_ratio();
+        // Stop criteria.
+        let stop = self.stop.clone();
+        let mut prog: f64 = 0.0;
+        if let (Some(lim), Some(c)) = (stop.cmod_mm, cmod) {
+            prog = prog.max(c / lim);
+            if c >= lim {
+                return self.finish(format!("CMOD reached {lim} mm"));
+            }
+        }
+        if let Some(lim) = stop.load_point_displacement_mm {
+            prog = prog.max(lpd / lim);
+            if lpd >= lim {
+                return self.finish(format!("load-point displacement reached {lim} mm"));
+            }
+        }
+        if let Some(f) = stop.load_drop_fraction {
+            // Past the first broken bond, the load's fall from its peak toward the stop.
+            if self.peak.0 > 0.0 && self.broken > 0 && f < 1.0 {
+                let fall = (self.peak.0 - load_median) / ((1.0 - f) * self.peak.0);
+                prog = prog.max(fall.clamp(0.0, 1.0));
+            }
+            // The median, as the peak: a raw dip in a crack's ringing is not a failure.
+            if self.peak.0 > 0.0
+                && load_median < f * self.peak.0
+                && self.broken > 0
+                && self.state.time_s >= self.settle_s
+            {
+                return self.finish(format!("load fell below {f} of its peak"));
+            }
+        }
+        if let Some(lim) = stop.stress_MPa {
+            let s = self.stop_stress_mpa();
+            if s.is_finite() {
+                prog = prog.max(s / lim);
+                if s >= lim {
+                    return self.finish(format!("stress reached {lim} MPa"));
+                }
+            }
+        }
+        if let (Some(lim), Some(e)) = (stop.strain, axial) {
+            prog = prog.max(e / lim);
+            if e >= lim {
+                return self.finish(format!("strain reached {lim}"));
+            }
+        }
+        if let Some(n) = stop.max_steps {
+            prog = prog.max(self.state.step as f64 / n as f64);
+            if self.state.step >= n {
+                return self.finish(format!("max_steps {n} reached"));
+            }
+        }
+        self.progress = prog;
+    }
+
+    /// Drive as fast as the response stays quasi-static: the gap between the load put in and the
+    /// support reaction (or, without separate supports, the kinetic over strain energy) is held
+    /// under the spec's threshold.
+    pub(super) fn adapt(&mut self, gap: f64, separate_supports: bool) {
+        let l = &self.spec.loading;
+        let target = l.max_load_gap;
+        let measure = if separate_supports && self.peak.0 > 0.0 {
+            gap / target
+        } else if self.last_strain > 0.0 {
+            // Kinetic energy a small fraction of the strain energy.
+            (self.last_kinetic / self.last_strain) / (0.1 * target)
+        } else {
+            0.0
+        };
+        // Damage dissipation as a share of the work put in since the last check: cracking begins
+        // before the gap shows it, and braking late makes an inertial spike of its own.
+        let (w0, d0) = self.last_check_energies;
+        let (w1, d1) = (self.energies.external, self.energies.damage);
+        self.last_check_energies = (w1, d1);
+        let dissipation = if w1 - w0 > 0.0 {
+            ((d1 - d0) / (w1 - w0)).max(0.0)
+        } else {
+            0.0
+        };
+        let measure = match l.max_dissipation_share {
+            Some(share) => measure.max(dissipation / share),
+            None => measure,
+        };
+        // A filtered measure: single crack events spike the gap for a few checks, and a controller
+        // that jumps at every spike makes impacts of its own.
+        self.measure_filtered += 0.1 * (measure - self.measure_filtered);
+        if self.state.step < l.ramp_steps {
+            return;
+        }
+        let m = self
+            .measure_filtered
+            .max(measure.min(4.0 * self.measure_filtered.max(0.25)));
+        // Small multiplicative changes keep the boundary's acceleration (an inertial load) small.
+        // Below the scenario's velocity only once damage has begun: the elastic response does not
+        // depend on the rate, and early on the damping gap is large beside the still small load.
+        let floor = if self.energies.damage > 0.0 {
+            l.min_speedup
+        } else {
+            l.min_speedup.max(1.0)
+        };
+        if m > 1.0 {
+            self.speedup = (self.speedup * 0.97).max(floor);
+        } else if m < 0.5 {
+            self.speedup = (self.speedup * 1.005).min(l.max_speedup);
+        }
+    }
+
+    /// λ held as σ_h / σ_v: the minor faces' velocity from the measured stresses (every check).
+    pub(super) fn hold_stress_ratio(&mut self) {
+        let (Some(ratio), Some((sv, sh))) = (self.built.probes.stress_ratio, self.in_situ_mpa())
+        else {
+            return;
+        };
+        // Until the ramp is over the faces' reactions are the start-up wave's, not stresses.
+        if self.state.step <= self.spec.loading.ramp_steps {
+            return;
+        }
+        let target = ratio.next_q(sv, sh);
+        // Filtered: a reaction rings for a few transits after every crack.
+        self.stress_ratio_q += 0.2 * (target - self.stress_ratio_q);
+        let (vx, vy) = ratio.velocities(self.stress_ratio_q);
+        self.built.model.bc_rules = crate::scenario::in_situ_rules(vx, vy);
+    }
+}

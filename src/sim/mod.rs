@@ -1,0 +1,478 @@
+//! A run: a scenario's model stepped under a loading control, measured by its probes, stopped by
+//! its criteria, with curves, damage frames and a summary. No clocks and no I/O here, so the same
+//! code runs natively, on the server's worker threads and in the browser.
+//!
+//! Here the run itself (building, stepping or incrementing, events, frames); beside it
+//! [`control`] (the peak, the adaptive control, λ held, the stop criteria and progress),
+//! [`measure`] (what the probes read), [`curve`] (the columns and rows) and [`summary`].
+
+use crate::frame::{quantise, Snapshot};
+use crate::kernel::{StepParams, StepReport, Stepper};
+use crate::model::State;
+use crate::scenario::{build, Built};
+use crate::spec::{Limits, LoadingControl, ScenarioSpec, Spec, SpecError, StopSpec};
+use crate::statics::{StaticSolver, StaticStats};
+use std::collections::VecDeque;
+
+mod control;
+mod curve;
+mod measure;
+mod summary;
+
+use curve::columns_for;
+pub use curve::{col, sums_state_energies, Curve, CHECK_EVERY, DEFAULT_CURVE_EVERY};
+pub use summary::{CrackEvent, Status, Summary};
+
+/// Checks (every [`CHECK_EVERY`] steps) over which the reaction's median gives the peak.
+const PEAK_WINDOW_CHECKS: usize = 51;
+
+#[derive(Clone, Debug, Default)]
+struct Energies {
+    external: f64,
+    damping: f64,
+    damage: f64,
+    refit: f64,
+}
+
+pub struct Simulation {
+    pub spec: Spec,
+    pub built: Built,
+    pub state: State,
+    stepper: Stepper,
+    report: StepReport,
+    pub dt: f64,
+    stop: StopSpec,
+    /// Adaptive speed-up factor over the scenario's velocity.
+    speedup: f64,
+    measure_filtered: f64,
+    /// External work and damage dissipation at the previous check (for their rates).
+    last_check_energies: (f64, f64),
+    rate: f64,
+    energies: Energies,
+    /// Strain and kinetic energy at the last step that summed them (every check and curve point).
+    last_strain: f64,
+    last_kinetic: f64,
+    broken: usize,
+    curve: Curve,
+    columns: Vec<&'static str>,
+    curve_every: u64,
+    points: u64,
+    peak: (f64, f64, f64),
+    balance_max: f64,
+    cracks: Vec<CrackEvent>,
+    failure_stress: Option<f64>,
+    status: Status,
+    stop_reason: String,
+    error: Option<String>,
+    frames: VecDeque<Snapshot>,
+    /// (reaction, peak abscissa, external work) at the last [`PEAK_WINDOW_CHECKS`] checks.
+    recent: VecDeque<(f64, f64, f64)>,
+    last_snapshot_step: Option<u64>,
+    /// The step of the curve's last row: a step is recorded once, however it ends.
+    last_point_step: Option<u64>,
+    progress: f64,
+    /// Simulated time before which a load drop is not a failure: ten P-wave transits of the
+    /// lattice's box, the start-up transient in which the reaction still rings around a small
+    /// value (a very weak bond, e.g. of a Weibull m = 1.5, can break in it).
+    settle_s: f64,
+    /// The quasi-static solver of `loading.control = "static"` (None: explicit steps).
+    statics: Option<Box<StaticSolver>>,
+    /// Lining in rock: the minor faces' velocity over the major's (`StressRatio`).
+    stress_ratio_q: f64,
+}
+
+/// Largest stiffness profile the static solver factors (8 bytes an entry: 1.6 GB).
+const MAX_PROFILE_ENTRIES: usize = 200_000_000;
+
+impl Simulation {
+    /// Validate and build; `threads` = 0 uses every core (the answer does not depend on it).
+    pub fn new(spec: &Spec, limits: &Limits, threads: usize) -> Result<Simulation, SpecError> {
+        Self::with_chunks(spec, limits, threads, None)
+    }
+
+    /// As [`Simulation::new`], splitting the rows into `chunks` pieces instead of choosing by size
+    /// (tests use it to show that neither threads nor chunks change the result).
+    pub fn with_chunks(
+        spec: &Spec,
+        limits: &Limits,
+        threads: usize,
+        chunks: Option<usize>,
+    ) -> Result<Simulation, SpecError> {
+        spec.validate(limits)?;
+        let defaulted = spec.loading.control.is_none();
+        let mut spec = spec.filled();
+        let built = build(&spec)?;
+        let model = &built.model;
+        let dt = spec
+            .solver
+            .time_step_s
+            .unwrap_or_else(|| spec.solver.time_step_safety * critical_time_step(&built));
+        let state = State::new(model);
+        let stepper = match chunks {
+            Some(n) => Stepper::with_chunks(model, n, threads),
+            None => Stepper::new(model, threads),
+        };
+        let columns = columns_for(&spec.scenario);
+        let stop = spec.stop.clone();
+        let settle_s = {
+            let mat = spec.material.resolve();
+            let lat = &model.lattice;
+            let box_m = (lat.nx as f64).max(lat.ny as f64 * 3f64.sqrt() / 2.0) * lat.d;
+            10.0 * box_m / (mat.youngs_modulus_pa / mat.density_kg_m3).sqrt()
+        };
+        let n_bc = model.bc_sites.len();
+        let built_q = built.probes.stress_ratio.map_or(1.0, |r| r.feed_forward);
+        let statics = if spec.loading_control() == LoadingControl::Static {
+            // The boundary displacement is the control, as the explicit run's velocity is: a
+            // curve that snaps back in it is followed by neither.
+            match StaticSolver::new(model, MAX_PROFILE_ENTRIES) {
+                Ok(solver) => Some(Box::new(solver.with_threads(threads))),
+                // A lattice too large to factor runs explicitly when the spec did not ask for
+                // the static path; the saved spec says so.
+                Err(_) if defaulted => {
+                    spec.loading.control = Some(LoadingControl::Adaptive);
+                    None
+                }
+                Err(e) => return Err(SpecError::single("loading.control", e)),
+            }
+        } else {
+            None
+        };
+        Ok(Simulation {
+            curve: Curve {
+                columns: columns.iter().map(|c| c.to_string()).collect(),
+                rows: Vec::new(),
+            },
+            columns,
+            curve_every: spec.output.curve_every_steps.unwrap_or(DEFAULT_CURVE_EVERY),
+            spec,
+            built,
+            state,
+            stepper,
+            report: StepReport {
+                bc_force: vec![[0.0; 2]; n_bc],
+                ..StepReport::default()
+            },
+            dt,
+            stop,
+            speedup: 1.0,
+            measure_filtered: 0.0,
+            last_check_energies: (0.0, 0.0),
+            rate: 0.0,
+            energies: Energies::default(),
+            last_strain: 0.0,
+            last_kinetic: 0.0,
+            broken: 0,
+            points: 0,
+            peak: (0.0, 0.0, 0.0),
+            balance_max: 0.0,
+            cracks: Vec::new(),
+            failure_stress: None,
+            status: Status::Running,
+            stop_reason: String::new(),
+            error: None,
+            frames: VecDeque::new(),
+            recent: VecDeque::with_capacity(PEAK_WINDOW_CHECKS + 1),
+            last_snapshot_step: None,
+            last_point_step: None,
+            progress: 0.0,
+            settle_s,
+            stress_ratio_q: built_q,
+            statics,
+        })
+    }
+
+    pub fn columns(&self) -> &[&'static str] {
+        &self.columns
+    }
+    pub fn curve(&self) -> &Curve {
+        &self.curve
+    }
+    pub fn is_running(&self) -> bool {
+        self.status == Status::Running
+    }
+    pub fn status(&self) -> &Status {
+        &self.status
+    }
+    pub fn threads_chunks(&self) -> usize {
+        self.stepper.chunks()
+    }
+
+    /// How many lattice sites a step sweeps (the rows' occupied windows).
+    pub fn swept_sites(&self) -> usize {
+        self.stepper.swept_sites()
+    }
+    /// Fraction of the way to the nearest stop criterion, 0–1.
+    pub fn progress(&self) -> f64 {
+        if self.status == Status::Running {
+            self.progress.clamp(0.0, 0.999)
+        } else {
+            1.0
+        }
+    }
+
+    /// Snapshots taken since the last call, oldest first.
+    pub fn take_frames(&mut self) -> Vec<Snapshot> {
+        self.frames.drain(..).collect()
+    }
+
+    /// The current damage (and displacement) snapshot.
+    pub fn snapshot(&self) -> Snapshot {
+        let lat = &self.built.model.lattice;
+        let damage = lat
+            .bonds()
+            .iter()
+            .map(|&(b, _, _)| quantise(self.state.damage[b]))
+            .collect();
+        let displacement_mm = self.spec.output.frame_displacements.then(|| {
+            lat.particles()
+                .map(|s| {
+                    [
+                        (self.state.ux[s] * 1e3) as f32,
+                        (self.state.uy[s] * 1e3) as f32,
+                    ]
+                })
+                .collect()
+        });
+        Snapshot {
+            step: self.state.step,
+            time_s: self.state.time_s,
+            damage,
+            displacement_mm,
+        }
+    }
+
+    /// Step until the run ends or `max_steps` more steps have been taken; returns steps taken.
+    pub fn advance(&mut self, max_steps: u64) -> u64 {
+        let mut taken = 0;
+        if self.state.step == 0 && self.curve.rows.is_empty() {
+            self.record_point();
+            self.push_snapshot();
+        }
+        let quasi_static = self.statics.is_some();
+        while taken < max_steps && self.status == Status::Running {
+            if quasi_static {
+                self.one_increment();
+            } else {
+                self.one_step();
+            }
+            taken += 1;
+            if self.status != Status::Running {
+                break;
+            }
+            let step = self.state.step;
+            // An increment is an equilibrium: every one is checked and recorded.
+            if quasi_static || step.is_multiple_of(CHECK_EVERY) {
+                self.check();
+            }
+            if self.status == Status::Running
+                && (quasi_static || step.is_multiple_of(self.curve_every))
+            {
+                self.record_point();
+                if self
+                    .points
+                    .is_multiple_of(self.spec.output.frame_every_points)
+                {
+                    self.push_snapshot();
+                }
+            }
+        }
+        taken
+    }
+
+    /// Run to the end.
+    pub fn run(&mut self) {
+        while self.is_running() {
+            self.advance(u64::MAX);
+        }
+    }
+
+    fn one_step(&mut self) {
+        let ramp = self.spec.loading.ramp_steps.max(1);
+        let t = ((self.state.step + 1) as f64 / ramp as f64).min(1.0);
+        // Smooth start: a sudden velocity is an impact.
+        // libm, not the platform's cos: the WASM build must take the same steps bit for bit.
+        let ramp_f = 0.5 * (1.0 - libm::cos(std::f64::consts::PI * t));
+        self.rate = ramp_f * self.speedup;
+        // The strain and kinetic energies are read only where this step is checked or recorded
+        // (`advance`), and the run-away tests below need no more: a blown-up state stays so.
+        let state_energies = sums_state_energies(self.state.step + 1, self.curve_every);
+        let p = StepParams {
+            dt: self.dt,
+            rate: self.rate,
+            alpha: self.spec.solver.damping,
+            state_energies,
+        };
+        self.stepper
+            .step(&self.built.model, &mut self.state, p, &mut self.report);
+        let s = &self.report.sums;
+        self.energies.external += s.external_work;
+        self.energies.damping += s.damping;
+        self.energies.damage += s.damage;
+        self.energies.refit += self.report.refit_energy;
+        if !self.report.state_energies {
+            self.book_events();
+            return;
+        }
+        self.last_strain = s.strain;
+        self.last_kinetic = s.kinetic;
+        if !s.kinetic.is_finite() || !s.strain.is_finite() {
+            self.fail(format!(
+                "the run became unstable at step {} (kinetic energy {}): the time step {:.3e} s is too large for this lattice; leave solver.time_step_s unset or lower solver.time_step_safety",
+                self.state.step, s.kinetic, self.dt
+            ));
+            return;
+        }
+        // Energy can only come in through the boundaries: much more motion than work done means
+        // the explicit integration is running away.
+        let budget = self.energies.external.abs() + self.last_strain;
+        if s.kinetic > 10.0 * budget + 1e-9 && self.state.step > 100 {
+            self.fail(format!(
+                "the run blew up at step {}: kinetic energy {:.3e} J exceeds ten times the work put in ({:.3e} J); reduce solver.time_step_s (now {:.3e} s) or the loading rate",
+                self.state.step, s.kinetic, budget, self.dt
+            ));
+            return;
+        }
+        self.book_events();
+    }
+
+    /// Broken bonds of the last step or increment: counts, and the lining's crack record.
+    fn book_events(&mut self) {
+        let mut broke_ring = false;
+        for e in &self.report.events {
+            if !e.broke {
+                continue;
+            }
+            self.broken += 1;
+            if let Some(ring) = self.built.probes.ring.as_mut() {
+                let lat = &self.built.model.lattice;
+                let ns = lat.sites();
+                let (k, s) = (e.bond as usize / ns, e.bond as usize % ns);
+                let t = lat.neighbour(s, k);
+                if let Some(loc) = ring.record(lat, s, t) {
+                    self.cracks.push(CrackEvent {
+                        location: loc,
+                        stress_MPa: 0.0,
+                        sigma_v_MPa: None,
+                        sigma_h_MPa: None,
+                        step: self.state.step,
+                    });
+                }
+                broke_ring = true;
+            }
+        }
+        if broke_ring {
+            let stress = self.stress_mpa();
+            let in_situ = self.in_situ_mpa();
+            for c in self.cracks.iter_mut().filter(|c| c.step == self.state.step) {
+                c.stress_MPa = stress;
+                c.sigma_v_MPa = in_situ.map(|s| s.0);
+                c.sigma_h_MPa = in_situ.map(|s| s.1);
+            }
+            if self.failure_stress.is_none()
+                && matches!(self.spec.scenario, ScenarioSpec::LiningInRock(_))
+            {
+                if let Some(ring) = &self.built.probes.ring {
+                    if ring.hinges() >= 4 {
+                        self.failure_stress = Some(stress);
+                    }
+                }
+            }
+        }
+    }
+
+    /// One load increment of the static solver, in place of a step.
+    fn one_increment(&mut self) {
+        let Some(solver) = self.statics.as_mut() else {
+            return;
+        };
+        self.report.events.clear();
+        let res = solver.increment(
+            &mut self.state,
+            &mut self.report.bc_force,
+            &mut self.report.events,
+        );
+        if let Err(e) = res {
+            return self.fail(e);
+        }
+        self.state.step += 1;
+        self.state.time_s = solver.s;
+        self.energies.external = solver.external_work;
+        self.energies.damage = solver.damage_energy;
+        self.last_strain = solver.strain_energy();
+        self.last_kinetic = 0.0;
+        self.rate = 0.0;
+        self.book_events();
+    }
+
+    /// The static solver's work counters (None for an explicit run).
+    pub fn static_stats(&self) -> Option<StaticStats> {
+        self.statics.as_ref().map(|s| s.stats)
+    }
+
+    fn fail(&mut self, msg: String) {
+        self.status = Status::Failed;
+        self.stop_reason = "failed".into();
+        self.error = Some(msg);
+        self.record_point();
+        self.push_snapshot();
+    }
+
+    fn finish(&mut self, reason: String) {
+        self.status = Status::Done;
+        self.stop_reason = reason;
+        self.record_point();
+        self.push_snapshot();
+    }
+
+    fn push_snapshot(&mut self) {
+        if self.last_snapshot_step == Some(self.state.step) {
+            return;
+        }
+        self.last_snapshot_step = Some(self.state.step);
+        let snap = self.snapshot();
+        self.frames.push_back(snap);
+        // A caller that never drains frames keeps memory bounded.
+        while self.frames.len() > 4096 {
+            self.frames.pop_front();
+        }
+    }
+}
+
+/// Critical time step 2/ω_max with ω_max² ≈ 6 (k_n + k_s) / m, the largest over bond classes and
+/// particle masses (a triangular lattice's highest mode has ω² = 6 k_n / m for the normal springs).
+pub fn critical_time_step(b: &Built) -> f64 {
+    let m = &b.model;
+    let kmax = m
+        .classes
+        .iter()
+        .map(|c| c.kn + c.ks.max(0.0))
+        .fold(0.0, f64::max);
+    let mmin = m.mass.iter().cloned().fold(f64::INFINITY, f64::min);
+    2.0 / (6.0 * kmax / mmin).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The run records a step where it ends (a stop, a failure) as well as on its cadence: the
+    /// guard must see the step, not a column that only looks like one.
+    #[test]
+    fn a_step_recorded_twice_gives_one_curve_row() {
+        let spec = Spec::from_json(
+            r#"{"scenario": {"kind": "uniaxial"}, "particle_size_mm": 10,
+                "loading": {"control": "constant"}}"#,
+        )
+        .unwrap();
+        let mut sim = Simulation::new(&spec, &Limits::default(), 1).unwrap();
+        sim.advance(250);
+        let rows = sim.curve().rows.len();
+        sim.record_point();
+        sim.record_point();
+        assert_eq!(sim.curve().rows.len(), rows + 1);
+        sim.advance(1);
+        sim.record_point();
+        assert_eq!(sim.curve().rows.len(), rows + 2);
+    }
+}
