@@ -3,8 +3,8 @@
 //! code runs natively, on the server's worker threads and in the browser.
 //!
 //! Here the run itself (building, stepping or incrementing, events, frames); beside it
-//! [`control`] (the peak, the adaptive control, λ held, the stop criteria and progress),
-//! [`measure`] (what the probes read), [`curve`] (the columns and rows) and [`summary`].
+//! `control` (the peak, the adaptive control, λ held, the stop criteria and progress),
+//! `measure` (what the probes read), `curve` (the columns and rows) and `summary`.
 
 use crate::frame::{quantise, Snapshot};
 use crate::kernel::{StepParams, StepReport, Stepper};

@@ -7,7 +7,7 @@
 //! One file per section: [`scenario`] (the specimen), [`material`] (the concrete and its
 //! heterogeneity), [`law`] (the bond law), [`loading`] (the boundary's drive and the stop),
 //! [`solver`] (the explicit step's settings and the output); each section checks its own fields
-//! into the one [`check::Checker`], and [`Spec::validate`] adds what spans sections.
+//! into the one `check::Checker`, and [`Spec::validate`] adds what spans sections.
 
 mod check;
 pub mod law;
