@@ -1,0 +1,117 @@
+//! The lining load test: a ring pressed from the crown, the invert supported (Fig. 14b).
+
+use super::{
+    assemble, concrete_materials, nearest_in, slots_where, slots_with_rule, Built, Probes,
+};
+use crate::geometry::{Geometry, Region, Shape};
+use crate::model::{BcRule, Dof};
+use crate::probe::{RingWatch, SlotSet};
+use crate::spec::{ScenarioSpec, Spec, SpecError};
+
+pub(super) fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
+    let ScenarioSpec::LiningTest(t) = &spec.scenario else {
+        unreachable!()
+    };
+    let mm = 1e-3;
+    let (ri, ro) = (
+        t.inner_radius_mm * mm,
+        (t.inner_radius_mm + t.lining_thickness_mm) * mm,
+    );
+    let d = spec.particle_size_mm * mm;
+    let c = [ro, ro];
+    let bbox = [0.0, 0.0, 2.0 * ro, 2.0 * ro];
+    let ring = Shape::Annulus {
+        cx: c[0],
+        cy: c[1],
+        r_in: ri,
+        r_out: ro,
+    };
+    let (mats, aggs) = concrete_materials(
+        spec,
+        &ring,
+        bbox,
+        std::f64::consts::PI * (ro * ro - ri * ri),
+        &[],
+    );
+    let mut geom = Geometry {
+        regions: vec![Region::solid(ring, 0)],
+    };
+    geom.regions.extend(aggs);
+    let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
+    let lat = model.lattice.clone();
+    let v = t.load_velocity_mm_s * mm;
+    let pad = t.pad_half_angle_deg.to_radians();
+    let support = t
+        .support_half_angle_deg
+        .unwrap_or(t.pad_half_angle_deg)
+        .to_radians();
+    let polar = |s: usize| {
+        let p = lat.position(s);
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        ((dx * dx + dy * dy).sqrt(), libm::atan2(dy, dx))
+    };
+    let outer = |s: usize| polar(s).0 > ro - 1.01 * d;
+    let in_arc = |s: usize, centre: f64, half: f64| {
+        let a = polar(s).1;
+        let diff = (a - centre + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
+        diff.abs() <= half
+    };
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let invert = nearest_in(&lat, [c[0], c[1] - ro], |_| true).unwrap();
+    let rules = vec![
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Velocity(-v),
+        },
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Fixed,
+            y: Dof::Fixed,
+        },
+    ];
+    model.set_bcs(rules, |s| {
+        if s == invert {
+            Some(2)
+        } else if outer(s) && in_arc(s, half_pi, pad) {
+            Some(0)
+        } else if outer(s) && in_arc(s, -half_pi, support) {
+            Some(1)
+        } else {
+            None
+        }
+    });
+    let load = slots_with_rule(&model, 0);
+    let supports = slots_where(&model, |_, r| r >= 1);
+    let width = 2.0 * ro * libm::sin(pad);
+    let probes = Probes {
+        applied: SlotSet {
+            slots: load.clone(),
+            axis: 1,
+            sign: 1.0,
+        },
+        reaction: SlotSet {
+            slots: supports,
+            axis: 1,
+            sign: -1.0,
+        },
+        load_point: SlotSet {
+            slots: load,
+            axis: 1,
+            sign: 1.0,
+        },
+        stress_area_m2: width * spec.thickness_m(),
+        ring: Some(RingWatch::new(c, ri, ro, 0, d)),
+        ..Default::default()
+    };
+    Ok(Built {
+        model,
+        probes,
+        materials: mats,
+        load_velocity_m_s: v,
+        plane: spec.plane(),
+    })
+}
