@@ -32,7 +32,7 @@ fn the_static_energy_gradient_is_the_explicit_steps_force_with_fading_and_broken
         "particle_size_mm": 5,
         "heterogeneity": {"weibull_m": 4.0},
         "solver": {"cluster_fade_width": 0.3},
-        // The static solver leaves crack closure out (src/statics.rs): the same law on both sides.
+        // The static solver leaves crack closure out (src/statics/): the same law on both sides.
         "law": {"kind": "quasi_brittle", "crack_closure": false},
         "seed": 3
     }))

@@ -36,7 +36,7 @@ pub enum LoadingControl {
     Adaptive,
     /// The paper's fixed loading rate.
     Constant,
-    /// No time stepping: each load increment solved to equilibrium (src/statics.rs). The beam is
+    /// No time stepping: each load increment solved to equilibrium (src/statics/). The beam is
     /// driven by its CMOD, other scenarios by the boundary displacement; time in the curves is
     /// the time the scenario's velocity would take to get there. Needs the variational shear
     /// force (`solver.shear_force`), which has an energy.
