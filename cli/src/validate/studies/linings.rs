@@ -1,0 +1,254 @@
+//! The lining studies: the lining test and the linings in rock, with their crack sequences.
+
+use super::{column, draw, run_study, Ctx, Runs};
+use crate::validate::plot::{self, Chart, Series};
+use crate::validate::{Check, RunResult, StudyOut};
+use anyhow::Result;
+use dlsm::sim::col;
+use dlsm::spec::ScenarioSpec;
+
+fn sequence(r: &RunResult) -> Vec<(String, f64)> {
+    let mut seen = Vec::new();
+    for e in r.summary.crack_sequence.iter().flatten() {
+        let n = e.location.name().to_string();
+        if !seen.iter().any(|(s, _)| *s == n) {
+            seen.push((n, e.stress_MPa));
+        }
+    }
+    seen
+}
+
+pub(super) fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
+    let mut so = run_study(
+        ctx,
+        runs,
+        "Linings (Figs. 15–17): load test and lining in granite",
+    )?;
+    let tests: Vec<&RunResult> = runs
+        .values()
+        .filter(|r| r.name.starts_with("lining_test"))
+        .collect();
+    let rocks: Vec<&RunResult> = runs
+        .values()
+        .filter(|r| r.name.starts_with("rock"))
+        .collect();
+    let grade = |r: &RunResult| {
+        r.spec
+            .material
+            .grade
+            .map(|g| g.name().to_string())
+            .unwrap_or_default()
+    };
+    let mut table = String::from(
+        "| run | D (mm) | loading | first crack (MPa) | failure (MPa) | crack sequence (stress MPa) | broken bonds |\n|---|---|---|---|---|---|---|\n",
+    );
+    for r in runs.values() {
+        let seq = sequence(r);
+        table.push_str(&format!(
+            "| {} | {} | {:?} | {} | {} | {} | {} |\n",
+            r.name,
+            r.spec.particle_size_mm,
+            r.spec.loading_control(),
+            r.summary
+                .first_crack_stress_MPa
+                .map(|v| format!("{v:.2}"))
+                .unwrap_or("—".into()),
+            r.summary
+                .failure_stress_MPa
+                .map(|v| format!("{v:.2}"))
+                .unwrap_or("—".into()),
+            seq.iter()
+                .map(|(n, s)| format!("{n} ({s:.1})"))
+                .collect::<Vec<_>>()
+                .join(" → "),
+            r.summary.broken_bonds
+        ));
+    }
+    // The load test.
+    for r in &tests {
+        let seq: Vec<String> = sequence(r).into_iter().map(|s| s.0).collect();
+        let ok = seq.len() == 4
+            && seq[0] == "top"
+            && seq[1..3].contains(&"left".to_string())
+            && seq[1..3].contains(&"right".to_string())
+            && seq[3] == "bottom";
+        so.checks.push(Check::new(
+            format!("{}: first crack at the crown, under the pad", r.name),
+            "top",
+            seq.first().cloned().unwrap_or("no crack".into()),
+            "exact",
+            seq.first().is_some_and(|s| s == "top"),
+        ));
+        // Asserted by the full run only: the ring is symmetric left–right (and nearly top–bottom),
+        // so which sector cracks after the crown is decided by rounding (see the text).
+        so.checks.push(
+            Check::new(
+                format!("{}: crack sequence", r.name),
+                "top → sides (left, right) → bottom",
+                if seq.is_empty() {
+                    "no crack".into()
+                } else if ok {
+                    seq.join(" → ")
+                } else {
+                    format!("{}: not reproduced", seq.join(" → "))
+                },
+                "exact order",
+                ok,
+            )
+            .full_only(),
+        );
+        // Pad stress vs load-point displacement, crack events marked.
+        let disp = column(r, col::LOAD_POINT);
+        let stress = column(r, col::STRESS);
+        let steps = column(r, col::STEP);
+        let mut series = vec![Series::line(
+            "pad stress",
+            disp.iter()
+                .map(|d| d.abs())
+                .zip(stress.iter().copied())
+                .collect(),
+        )];
+        for loc in ["top", "left", "right", "bottom"] {
+            let pts: Vec<(f64, f64)> = r
+                .summary
+                .crack_sequence
+                .iter()
+                .flatten()
+                .filter(|e| e.location.name() == loc)
+                .take(1)
+                .map(|e| {
+                    let i = steps
+                        .iter()
+                        .position(|&s| s >= e.step as f64)
+                        .unwrap_or(steps.len().saturating_sub(1));
+                    (
+                        disp.get(i).map(|d| d.abs()).unwrap_or(f64::NAN),
+                        e.stress_MPa,
+                    )
+                })
+                .collect();
+            series.push(Series::points(format!("first crack {loc}"), pts));
+        }
+        draw(
+            ctx,
+            &mut so,
+            &format!("{}_stress", r.name),
+            &Chart {
+                title: format!(
+                    "Lining load test {}: pad stress, first crack per sector",
+                    grade(r)
+                ),
+                x_label: "load-point displacement (mm)".into(),
+                y_label: "pad stress (MPa)".into(),
+                series,
+            },
+        )?;
+    }
+    if !rocks.is_empty() {
+        draw(
+            ctx,
+            &mut so,
+            "rock_stress",
+            &Chart {
+                title: "Lining in granite: in-situ stress vs boundary displacement".into(),
+                x_label: "boundary displacement (mm)".into(),
+                y_label: "in-situ stress (MPa)".into(),
+                series: rocks
+                    .iter()
+                    .map(|r| {
+                        let d = column(r, col::LOAD_POINT);
+                        let s = column(r, col::STRESS);
+                        Series::line(
+                            r.name.trim_start_matches("rock_").to_string(),
+                            d.iter().map(|x| x.abs()).zip(s).collect(),
+                        )
+                    })
+                    .collect(),
+            },
+        )?;
+    }
+    let paper = |lam: f64| -> f64 {
+        if (lam - 0.5).abs() < 1e-9 {
+            51.0
+        } else if (lam - 2.0).abs() < 1e-9 {
+            40.0
+        } else {
+            56.0
+        }
+    };
+    for r in &rocks {
+        let ScenarioSpec::LiningInRock(l) = &r.spec.scenario else {
+            continue;
+        };
+        let g = grade(r);
+        let fc = r.summary.first_crack_stress_MPa;
+        let fs = r.summary.failure_stress_MPa;
+        let fmt = |v: Option<f64>| v.map(|v| format!("{v:.1} MPa")).unwrap_or("none".into());
+        if g == "C60" {
+            so.checks.push(Check::reported(
+                format!("{}: first crack (in-situ stress)", r.name),
+                "≈ 30 MPa (paper)",
+                format!("{}: not reproduced", fmt(fc)),
+            ));
+            so.checks.push(Check::reported(
+                format!(
+                    "{}: complete failure (four through-thickness cracks)",
+                    r.name
+                ),
+                format!("{} MPa (paper, λ = {})", paper(l.lambda), l.lambda),
+                format!(
+                    "{}{}",
+                    fmt(fs),
+                    if fs.is_none() {
+                        " before the 60 MPa stop"
+                    } else {
+                        ": not reproduced"
+                    }
+                ),
+            ));
+        } else {
+            so.checks.push(Check::reported(
+                format!("{}: first crack / failure", r.name),
+                "C100: cracks at about C60's stress, far less cracking (paper)",
+                format!(
+                    "first crack {}, failure {}, {} broken bonds",
+                    fmt(fc),
+                    fmt(fs),
+                    r.summary.broken_bonds
+                ),
+            ));
+        }
+    }
+    // Final damage pictures.
+    for r in runs.values() {
+        if let Some(d) = &r.damage {
+            let rel = format!("{}/{}_damage", ctx.slug, r.name);
+            plot::draw_damage(d, &ctx.out.join(&rel))?;
+            so.plots.push(rel);
+        }
+    }
+    so.text.push(
+        "The lining load test: a C60 ring (inner radius 2.7 m, 0.3 m thick, 1 m long; the paper's \
+         dimensions were in a missing figure), the crown pad driven down at a constant 5 mm/s, the \
+         invert held. A sector cracks when it holds max(2, 0.3 × thickness/D) broken bonds. The \
+         lining in granite: the ring in a 15 m elastic granite block whose face particles move as \
+         the infinite rock around the elastic lined opening would (the far-field boundary, \
+         src/closed_form.rs) under σ_v and σ_h = λ σ_v; in-situ stress = σ_v, the far field the top \
+         face's reaction carries, up to 60 MPa in the larger of the two; complete failure = four \
+         through-thickness cracks (hinges). The crack order after the \
+         crown is not a robust result of this model: the ring and its loads are symmetric left–right \
+         and nearly top–bottom (an elastic ring under two opposite loads has its largest moments \
+         under both loads, then at the sides), so the next sector is decided by rounding-level \
+         differences. With the paper's shear force this spec gave top → bottom → right (peak \
+         208.457 kN); with the variational one (the default) top → bottom → right → left (peak \
+         106 kN). The invert support's width decides it (`scenario.support_half_angle_deg`: 20° \
+         and 30° give top → bottom, 45° and 60° top → right → left with no bottom crack before \
+         the load falls to 20%); the paper's width is in its missing Fig. 14b. \
+         --quick therefore asserts the first crack at the crown only and shows the full order \
+         check; the full run asserts the order. The lining in rock fails at lower stresses than the paper's ~30 / 56 MPa; \
+         nothing was tuned to it (docs/model.md)."
+            .into(),
+    );
+    so.text.push(table);
+    Ok(so)
+}
