@@ -4,7 +4,7 @@
 use crate::cluster::{
     cluster_weights, ClusterTable, CustomCursor, CustomWeights, Fade, Weights, CUSTOM,
 };
-use crate::lattice::{Lattice, ABSENT};
+use crate::lattice::{Lattice, ABSENT, DIRS};
 use crate::law::Envelope;
 use serde::{Deserialize, Serialize};
 
@@ -238,4 +238,95 @@ pub enum BondKinematics {
     SecondOrder,
     /// u_n = Δu·n, the paper's Eq. 13: a rotation θ reads a compression l θ²/2.
     Linear,
+}
+
+/// The model's particles numbered compactly, with their neighbours and an explicit bond list:
+/// the plain view of the lattice that the reference step and the static solver work on (the
+/// fast kernel works on the lattice's sites directly).
+pub struct ParticleGraph {
+    /// Site of each particle, in lattice order.
+    pub site: Vec<usize>,
+    pub pos: Vec<[f64; 2]>,
+    /// Neighbour particle per direction, if it exists.
+    pub nb: Vec<[Option<usize>; 6]>,
+    /// Bonds: (i, j, direction from i), in the kernel's order (by site, then direction).
+    pub bonds: Vec<(usize, usize, usize)>,
+    /// Bond index per particle per direction.
+    pub bond_of: Vec<[Option<usize>; 6]>,
+    pub bond_class: Vec<usize>,
+    pub zeta: Vec<f64>,
+    /// Each particle's boundary rule (free where it has none).
+    pub rule: Vec<BcRule>,
+}
+
+impl Model {
+    pub fn particle_graph(&self) -> ParticleGraph {
+        let lat = &self.lattice;
+        let site: Vec<usize> = lat.particles().collect();
+        let pos: Vec<[f64; 2]> = site.iter().map(|&s| lat.position(s)).collect();
+        let key = |p: [f64; 2]| {
+            (
+                ((p[0] - lat.x0) / lat.d * 2.0).round() as i64,
+                ((p[1] - lat.y0) / lat.h).round() as i64,
+            )
+        };
+        let index: std::collections::HashMap<(i64, i64), usize> =
+            pos.iter().enumerate().map(|(i, &p)| (key(p), i)).collect();
+        let nb: Vec<[Option<usize>; 6]> = pos
+            .iter()
+            .map(|p| {
+                let mut a = [None; 6];
+                for (k, dir) in DIRS.iter().enumerate() {
+                    let q = [p[0] + dir[0] * lat.d, p[1] + dir[1] * lat.d];
+                    a[k] = index.get(&key(q)).copied();
+                }
+                a
+            })
+            .collect();
+        let ns = lat.sites();
+        let mut bonds = Vec::new();
+        let mut bond_of = vec![[None; 6]; pos.len()];
+        let mut bond_class = Vec::new();
+        let mut zeta = Vec::new();
+        for (i, &s) in site.iter().enumerate() {
+            for k in 0..3 {
+                if lat.bond_present[s] & (1 << k) != 0 {
+                    let j = nb[i][k].unwrap_or_else(|| {
+                        panic!(
+                            "bonded neighbour of site {s} dir {k} at {:?} not found",
+                            pos[i]
+                        )
+                    });
+                    bond_of[i][k] = Some(bonds.len());
+                    bond_of[j][k + 3] = Some(bonds.len());
+                    bonds.push((i, j, k));
+                    bond_class.push(self.bond_class[k * ns + s] as usize);
+                    zeta.push(self.zeta[k * ns + s] as f64);
+                }
+            }
+        }
+        let rule = site
+            .iter()
+            .map(|&s| {
+                if self.bc_slot[s] == NO_BC {
+                    BcRule {
+                        x: Dof::Free,
+                        y: Dof::Free,
+                    }
+                } else {
+                    self.bc_rules[self.bc_sites[self.bc_slot[s] as usize].1 as usize]
+                }
+            })
+            .collect();
+        ParticleGraph {
+            site,
+            pos,
+            nb,
+            bonds,
+            bond_of,
+            bond_class,
+            zeta,
+            rule,
+        }
+    }
 }

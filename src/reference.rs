@@ -10,8 +10,7 @@ use crate::kernel::{
     RowSums, StepParams,
 };
 use crate::lattice::DIRS;
-use crate::model::{BcRule, Dof, Model, NO_BC};
-use std::collections::HashMap;
+use crate::model::{BcRule, Model, ParticleGraph};
 
 pub struct ReferenceSim {
     pub pos: Vec<[f64; 2]>,
@@ -41,62 +40,16 @@ pub struct ReferenceSim {
 impl ReferenceSim {
     pub fn from_model(m: &Model) -> ReferenceSim {
         let lat = &m.lattice;
-        let site: Vec<usize> = lat.particles().collect();
-        let pos: Vec<[f64; 2]> = site.iter().map(|&s| lat.position(s)).collect();
-        let key = |p: [f64; 2]| {
-            (
-                ((p[0] - lat.x0) / lat.d * 2.0).round() as i64,
-                ((p[1] - lat.y0) / lat.h).round() as i64,
-            )
-        };
-        let index: HashMap<(i64, i64), usize> =
-            pos.iter().enumerate().map(|(i, &p)| (key(p), i)).collect();
-        let nb: Vec<[Option<usize>; 6]> = pos
-            .iter()
-            .map(|p| {
-                let mut a = [None; 6];
-                for (k, dir) in DIRS.iter().enumerate() {
-                    let q = [p[0] + dir[0] * lat.d, p[1] + dir[1] * lat.d];
-                    a[k] = index.get(&key(q)).copied();
-                }
-                a
-            })
-            .collect();
-        let ns = lat.sites();
-        let mut bonds = Vec::new();
-        let mut bond_of = vec![[None; 6]; pos.len()];
-        let mut bond_class = Vec::new();
-        let mut zeta = Vec::new();
-        for (i, &s) in site.iter().enumerate() {
-            for k in 0..3 {
-                if lat.bond_present[s] & (1 << k) != 0 {
-                    let j = nb[i][k].unwrap_or_else(|| {
-                        panic!(
-                            "bonded neighbour of site {s} dir {k} at {:?} not found",
-                            pos[i]
-                        )
-                    });
-                    bond_of[i][k] = Some(bonds.len());
-                    bond_of[j][k + 3] = Some(bonds.len());
-                    bonds.push((i, j, k));
-                    bond_class.push(m.bond_class[k * ns + s] as usize);
-                    zeta.push(m.zeta[k * ns + s] as f64);
-                }
-            }
-        }
-        let rule = site
-            .iter()
-            .map(|&s| {
-                if m.bc_slot[s] == NO_BC {
-                    BcRule {
-                        x: Dof::Free,
-                        y: Dof::Free,
-                    }
-                } else {
-                    m.bc_rules[m.bc_sites[m.bc_slot[s] as usize].1 as usize]
-                }
-            })
-            .collect();
+        let ParticleGraph {
+            site,
+            pos,
+            nb,
+            bonds,
+            bond_of,
+            bond_class,
+            zeta,
+            rule,
+        } = m.particle_graph();
         ReferenceSim {
             mass: site
                 .iter()

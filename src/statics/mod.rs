@@ -255,7 +255,7 @@ impl StaticSolver {
     /// The solver for a model at rest. Fails with a message when the profile of the stiffness
     /// would take more than `max_profile_entries` (8 bytes each).
     pub fn new(m: &Model, max_profile_entries: usize) -> Result<StaticSolver, String> {
-        let r = crate::reference::ReferenceSim::from_model(m);
+        let r = m.particle_graph();
         let n = r.pos.len();
         let nb: Vec<[u32; 6]> =
             r.nb.iter()
@@ -364,9 +364,9 @@ impl StaticSolver {
         }
         let nbonds = bonds.len();
         let xpos: Vec<f64> = r.pos.iter().map(|p| p[long]).collect();
-        let kn_max = r.class.iter().map(|c| c.kn).fold(0.0, f64::max);
+        let kn_max = kernel_classes(m).iter().map(|c| c.kn).fold(0.0, f64::max);
         let mut s = StaticSolver {
-            site: r.site.clone(),
+            site: r.site,
             nb,
             bond_of,
             bonds,
@@ -382,9 +382,9 @@ impl StaticSolver {
                     ..c
                 })
                 .collect(),
-            len: r.d,
+            len: m.lattice.d,
             fade: m.fade,
-            shear_damage: r.shear_damage,
+            shear_damage: m.classes.iter().any(|c| !c.shear.is_elastic()),
             ground: GROUND * kn_max,
             free_of,
             free_dofs,
