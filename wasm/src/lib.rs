@@ -174,6 +174,19 @@ impl Lab {
     pub fn markers(&self) -> String {
         serde_json::to_string(&markers(&self.sim)).unwrap_or_default()
     }
+
+    /// The names of the lattice's materials (JSON array of strings), indexed by the material
+    /// byte of each particle in [`Lab::lattice`]: e.g. `["concrete", "rock"]`, see
+    /// [`material_names`].
+    pub fn materials(&self) -> String {
+        serde_json::to_string(&material_names(&self.sim)).unwrap_or_default()
+    }
+}
+
+/// The scenario's material names in index order ("concrete" or "mortar" first, then
+/// "aggregate", "bearing", "rock" where the scenario has them): what the view tints by.
+pub fn material_names(sim: &Simulation) -> Vec<String> {
+    sim.built.materials.iter().map(|m| m.name.clone()).collect()
 }
 
 /// Where a marker is drawn: a particle (index in the lattice message's order) and its position.
@@ -354,5 +367,35 @@ impl Bench {
 
     pub fn bonds(&self) -> u32 {
         self.case.bonds() as u32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The lining in rock names its two materials, and its lattice holds particles of both.
+    #[test]
+    fn material_names_index_the_lattice() {
+        let sim =
+            build_simulation(r#"{"scenario":{"kind":"lining_in_rock"},"particle_size_mm":100}"#)
+                .unwrap();
+        let names = material_names(&sim);
+        assert_eq!(names, ["concrete", "rock"]);
+        let lat = &sim.built.model.lattice;
+        let used: std::collections::BTreeSet<u8> =
+            lat.particles().map(|s| lat.site_material[s]).collect();
+        assert_eq!(used.into_iter().collect::<Vec<_>>(), [0, 1]);
+    }
+
+    /// Aggregates come in as a second material of the concrete, before the rock.
+    #[test]
+    fn aggregates_are_named_between_mortar_and_rock() {
+        let sim = build_simulation(
+            r#"{"scenario":{"kind":"lining_in_rock"},"particle_size_mm":100,
+                "heterogeneity":{"aggregates":{"diameter_mm":250,"area_fraction":0.3}}}"#,
+        )
+        .unwrap();
+        assert_eq!(material_names(&sim), ["mortar", "aggregate", "rock"]);
     }
 }
