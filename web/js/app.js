@@ -256,7 +256,7 @@ function newRun(spec, source) {
   return {
     id: ++runSeq, spec, request: spec, kind: spec.scenario.kind, label, source, scenarioName: c.name,
     colour: RUN_COLOURS[(runSeq - 1) % RUN_COLOURS.length],
-    columns: [], data: {}, frames: [], frameBytes: 0, summary: null, lattice: null, markers: null,
+    columns: [], data: {}, frames: [], frameBytes: 0, summary: null, lattice: null, markers: null, materials: null,
     latest: null, steps: 0, progress: 0, running: true, overlay: true, done: false,
   };
 }
@@ -299,7 +299,8 @@ worker.onmessage = (e) => {
     current.spec = m.spec;
     current.lattice = decodeLattice(m.lattice);
     current.markers = m.markers;
-    view.setLattice(current.lattice, current.markers);
+    current.materials = m.materials;
+    showLattice(current);
     $('busy').hidden = true;
     setStatus(`ready: ${current.lattice.particles.toLocaleString()} particles, ${current.lattice.bonds.toLocaleString()} bonds — press Play`);
     if (autoPlay) { autoPlay = false; play(); }
@@ -339,6 +340,7 @@ function loadRun() {
   if (ui.where === 'server') {
     current = newRun(spec, 'server');
     view.setLattice({ particles: 0, bonds: 0, particleSize: 1, x: new Float32Array(), y: new Float32Array(), a: new Uint32Array(), b: new Uint32Array(), bbox: [0, 0, 1, 1] }, null);
+    renderLegend();
     setStatus('on the server: press Submit to send the job');
     setPlaying(false);
     refreshCharts();
@@ -379,6 +381,24 @@ function setPlaying(p) {
 }
 
 // ---------------------------------------------------------------- live display
+
+/** Put a run's specimen in the view, and its materials in the legend. */
+function showLattice(run) {
+  view.setLattice(run.lattice, run.markers, run.materials);
+  renderLegend();
+}
+
+/** The legend's intact entries follow the specimen's materials (e.g. concrete and rock). */
+function renderLegend() {
+  $('legend-materials').replaceChildren(...view.materialLegend().map(([label, colour]) => {
+    const item = document.createElement('span');
+    const sw = document.createElement('i');
+    sw.className = 'sw';
+    sw.style.background = colour;
+    item.append(sw, label);
+    return item;
+  }));
+}
 
 let scrubIndex = -1;       // -1: live
 let hoverStep = null;
@@ -534,7 +554,7 @@ function openRun(r) {
   current = r;
   scrubIndex = -1;
   hoverStep = null;
-  if (r.lattice) view.setLattice(r.lattice, r.markers);
+  if (r.lattice) showLattice(r);
   if (r.latest) view.setFrame(r.latest);
   specToUi(r.request || r.spec);
   syncControls();
@@ -689,7 +709,7 @@ async function main() {
     },
     onJobs: (jobs) => renderJobs(jobs),
     run: () => current,
-    onLattice: (run) => { if (run === current) view.setLattice(run.lattice, run.markers); },
+    onLattice: (run) => { if (run === current) showLattice(run); },
     onUpdate: (run) => liveUpdate(run),
     onDone: (run) => finishRun(run),
     onError: (run, msg) => { setStatus(msg); setPlaying(false); },

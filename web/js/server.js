@@ -194,7 +194,7 @@ export class ServerRuns {
     if (kind === KIND_LATTICE) {
       run.lattice = decodeLattice(buf);
       run.latest = null;
-      run.markers = this.markersFor(run.spec);
+      Object.assign(run, this.markersFor(run.spec));
       this.h.onLattice(run);
       return;
     }
@@ -212,17 +212,19 @@ export class ServerRuns {
     this.h.onUpdate(run);
   }
 
-  /** Supports, loads and gauges: built here from the spec when the lattice is small enough. */
+  /** Supports, loads and gauges, and the names of the materials: built here from the spec when
+   *  the lattice is small enough ({markers, materials}; null each where not: the view then
+   *  draws no markers and tints the materials by index). */
   markersFor(spec) {
     try {
       const chk = JSON.parse(checkSpec(JSON.stringify(spec)));
-      if (!chk.fits || chk.sites > 60000) return null;
+      if (!chk.fits || chk.sites > 60000) return { markers: null, materials: null };
       const lab = new Lab(JSON.stringify(spec));
-      const m = JSON.parse(lab.markers());
+      const out = { markers: JSON.parse(lab.markers()), materials: JSON.parse(lab.materials()) };
       lab.free();
-      return m;
+      return out;
     } catch (_) {
-      return null;
+      return { markers: null, materials: null };
     }
   }
 

@@ -1,6 +1,8 @@
 // The specimen view: bonds coloured by damage over the deformed shape, with supports, loads and
 // measuring points drawn on an overlay. WebGL draws the bonds (smooth for 100k+ bonds); Canvas2D
 // takes over where WebGL is missing. Zoom with the wheel, pan by dragging, double-click to fit.
+// Intact bonds take their material's tint (the lining against the rock, aggregates against the
+// mortar); a softening or broken bond takes its damage colour whatever its material.
 
 export const COLOURS = {
   background: [0.055, 0.075, 0.105],
@@ -11,6 +13,24 @@ export const COLOURS = {
 };
 
 const css = (c, a = 1) => `rgba(${Math.round(c[0] * 255)},${Math.round(c[1] * 255)},${Math.round(c[2] * 255)},${a})`;
+/** Intact bonds by material name (the core's names, `Lab.materials()`): muted, and far from the
+ *  damage colours so that a crack stays the brightest thing in the view. */
+export const MATERIAL_TINTS = {
+  concrete: COLOURS.intact,
+  mortar: COLOURS.intact,
+  aggregate: [0.70, 0.67, 0.56],
+  bearing: [0.60, 0.64, 0.70],
+  rock: [0.52, 0.44, 0.36],
+};
+/** Materials of a name the view does not know, by index (0 is always the concrete or mortar). */
+const SPARE_TINTS = [COLOURS.intact, [0.55, 0.66, 0.52], [0.62, 0.52, 0.66], [0.52, 0.44, 0.36]];
+
+/** The tint of material `i` of a lattice whose materials are `names` (null: names unknown). */
+export function materialTint(names, i) {
+  const name = names && names[i];
+  return MATERIAL_TINTS[name] || SPARE_TINTS[i % SPARE_TINTS.length];
+}
+
 export const CSS_COLOURS = {
   intact: css(COLOURS.intact),
   soft: css(COLOURS.softEnd),
@@ -22,16 +42,19 @@ attribute vec2 a_pos;
 attribute vec2 a_disp;
 attribute float a_dmg;
 attribute float a_vis;
+attribute vec3 a_tint;
 uniform vec2 u_scale;
 uniform vec2 u_offset;
 uniform float u_mag;
 varying float v_dmg;
 varying float v_vis;
+varying vec3 v_tint;
 void main() {
   vec2 p = a_pos + u_mag * a_disp;
   vec2 c = p * u_scale + u_offset;
   v_dmg = a_dmg;
   v_vis = a_vis;
+  v_tint = a_tint;
   // Broken bonds in front, then softening, then intact.
   float z = a_dmg > 0.999 ? -0.5 : (a_dmg > 0.0 ? -0.25 : 0.0);
   gl_Position = vec4(c, z, 1.0);
@@ -41,7 +64,7 @@ const FS = `
 precision mediump float;
 varying float v_dmg;
 varying float v_vis;
-uniform vec3 u_intact;
+varying vec3 v_tint;
 uniform vec3 u_soft0;
 uniform vec3 u_soft1;
 uniform vec3 u_broken;
@@ -51,7 +74,7 @@ void main() {
   vec3 c;
   if (v_dmg > 0.999) c = u_broken;
   else if (v_dmg > 0.0) c = mix(u_soft0, u_soft1, v_dmg);
-  else { if (u_showIntact < 0.5) discard; c = u_intact; }
+  else { if (u_showIntact < 0.5) discard; c = v_tint; }
   gl_FragColor = vec4(c, 1.0);
 }`;
 
@@ -76,8 +99,9 @@ export class SpecimenView {
       // A canvas that asked for WebGL cannot give 2D; swap in a fresh one.
       if (!forceCanvas2d) {
         const c = document.createElement('canvas');
-        c.className = canvas.className;
-        c.id = canvas.id;
+        for (const name of ['class', 'id', 'role', 'aria-label']) {
+          if (canvas.hasAttribute(name)) c.setAttribute(name, canvas.getAttribute(name));
+        }
         canvas.replaceWith(c);
         this.canvas = c;
       }
@@ -109,22 +133,24 @@ export class SpecimenView {
       disp: gl.getAttribLocation(p, 'a_disp'),
       dmg: gl.getAttribLocation(p, 'a_dmg'),
       vis: gl.getAttribLocation(p, 'a_vis'),
+      tint: gl.getAttribLocation(p, 'a_tint'),
       scale: gl.getUniformLocation(p, 'u_scale'),
       offset: gl.getUniformLocation(p, 'u_offset'),
       mag: gl.getUniformLocation(p, 'u_mag'),
-      intact: gl.getUniformLocation(p, 'u_intact'),
       soft0: gl.getUniformLocation(p, 'u_soft0'),
       soft1: gl.getUniformLocation(p, 'u_soft1'),
       broken: gl.getUniformLocation(p, 'u_broken'),
       showIntact: gl.getUniformLocation(p, 'u_showIntact'),
     };
-    this.buf = { pos: gl.createBuffer(), disp: gl.createBuffer(), dmg: gl.createBuffer(), vis: gl.createBuffer() };
+    this.buf = { pos: gl.createBuffer(), disp: gl.createBuffer(), dmg: gl.createBuffer(), vis: gl.createBuffer(), tint: gl.createBuffer() };
   }
 
-  /** A new specimen: the decoded lattice and the markers of its run. */
-  setLattice(lattice, markers) {
+  /** A new specimen: the decoded lattice, the markers of its run and the names of its materials
+   *  (`Lab.materials()`; null where unknown: the tints then go by material index). */
+  setLattice(lattice, markers, materials = null) {
     this.lattice = lattice;
     this.markers = markers;
+    this.materials = materials;
     this.frame = null;
     const nb = lattice.bonds;
     this.vPos = new Float32Array(4 * nb);
@@ -137,6 +163,7 @@ export class SpecimenView {
       this.vPos[4 * k] = x[i]; this.vPos[4 * k + 1] = y[i];
       this.vPos[4 * k + 2] = x[j]; this.vPos[4 * k + 3] = y[j];
     }
+    this.setTints();
     if (this.gl) {
       const gl = this.gl;
       gl.bindBuffer(gl.ARRAY_BUFFER, this.buf.pos);
@@ -147,8 +174,36 @@ export class SpecimenView {
       gl.bufferData(gl.ARRAY_BUFFER, this.vDmg, gl.DYNAMIC_DRAW);
       gl.bindBuffer(gl.ARRAY_BUFFER, this.buf.vis);
       gl.bufferData(gl.ARRAY_BUFFER, this.vVis, gl.DYNAMIC_DRAW);
+      gl.bindBuffer(gl.ARRAY_BUFFER, this.buf.tint);
+      gl.bufferData(gl.ARRAY_BUFFER, this.vTint, gl.STATIC_DRAW);
     }
     this.fit();
+  }
+
+  /** Each bond's material: a bond between two materials (the lining's outer face against the
+   *  rock, an aggregate's rim) counts as the lower index, the concrete or mortar side. Fills
+   *  `bondMaterial` (per bond) and `vTint` (RGB bytes per vertex, for WebGL). */
+  setTints() {
+    const { a, b, material, bonds: nb } = this.lattice;
+    this.bondMaterial = new Uint8Array(nb);
+    this.vTint = new Uint8Array(6 * nb);
+    const used = new Set();
+    for (let k = 0; k < nb; k++) {
+      const m = material ? Math.min(material[a[k]], material[b[k]]) : 0;
+      this.bondMaterial[k] = m;
+      used.add(m);
+      const c = materialTint(this.materials, m);
+      for (let v = 0; v < 2; v++) for (let q = 0; q < 3; q++) this.vTint[6 * k + 3 * v + q] = Math.round(255 * c[q]);
+    }
+    this.usedMaterials = [...used].sort((p, q) => p - q);
+  }
+
+  /** The legend's intact entries: [label, css colour] per material the bonds use. One material
+   *  is plain "intact"; several are named (e.g. "concrete", "rock"). */
+  materialLegend() {
+    const used = this.usedMaterials || [0];
+    if (used.length < 2) return [['intact', css(materialTint(this.materials, used[0] || 0))]];
+    return used.map((m) => [(this.materials && this.materials[m]) || `material ${m}`, css(materialTint(this.materials, m))]);
   }
 
   /** Show a decoded frame ({damage, disp}). */
@@ -284,7 +339,6 @@ export class SpecimenView {
     gl.uniform2f(L.scale, (2 * t.s) / t.w, (2 * t.s) / t.h);
     gl.uniform2f(L.offset, (2 * t.ox) / t.w - 1, 1 - (2 * t.oy) / t.h);
     gl.uniform1f(L.mag, this.magnification);
-    gl.uniform3fv(L.intact, COLOURS.intact);
     gl.uniform3fv(L.soft0, COLOURS.softStart);
     gl.uniform3fv(L.soft1, COLOURS.softEnd);
     gl.uniform3fv(L.broken, COLOURS.broken);
@@ -301,6 +355,9 @@ export class SpecimenView {
     gl.bindBuffer(gl.ARRAY_BUFFER, this.buf.vis);
     gl.enableVertexAttribArray(L.vis);
     gl.vertexAttribPointer(L.vis, 1, gl.UNSIGNED_BYTE, false, 0, 0);
+    gl.bindBuffer(gl.ARRAY_BUFFER, this.buf.tint);
+    gl.enableVertexAttribArray(L.tint);
+    gl.vertexAttribPointer(L.tint, 3, gl.UNSIGNED_BYTE, true, 0, 0);
     gl.drawArrays(gl.LINES, 0, 2 * this.lattice.bonds);
   }
 
@@ -312,10 +369,11 @@ export class SpecimenView {
     if (!this.lattice) return;
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     const nb = this.lattice.bonds, P = this.vPos, U = this.vDisp, D = this.vDmg, m = this.magnification;
+    const M = this.bondMaterial;
     const path = (test) => {
       ctx.beginPath();
       for (let k = 0; k < nb; k++) {
-        if (!test(D[2 * k]) || !this.vVis[2 * k]) continue;
+        if (!test(D[2 * k], M[k]) || !this.vVis[2 * k]) continue;
         const i = 4 * k;
         ctx.moveTo(t.ox + (P[i] + m * U[i]) * t.s, t.oy - (P[i + 1] + m * U[i + 1]) * t.s);
         ctx.lineTo(t.ox + (P[i + 2] + m * U[i + 2]) * t.s, t.oy - (P[i + 3] + m * U[i + 3]) * t.s);
@@ -323,7 +381,12 @@ export class SpecimenView {
       ctx.stroke();
     };
     ctx.lineWidth = 1;
-    if (this.showIntact) { ctx.strokeStyle = css(COLOURS.intact); path((q) => q === 0); }
+    if (this.showIntact) {
+      for (const mat of this.usedMaterials) {
+        ctx.strokeStyle = css(materialTint(this.materials, mat));
+        path((q, m) => q === 0 && m === mat);
+      }
+    }
     ctx.strokeStyle = css(COLOURS.softEnd); path((q) => q > 0 && q < 255);
     ctx.lineWidth = 1.5;
     ctx.strokeStyle = css(COLOURS.broken); path((q) => q === 255);
@@ -450,6 +513,43 @@ export class SpecimenView {
     return n;
   }
 
+  /** The canvas pixels (RGBA, device pixels, top row first) as drawn now. */
+  pixels() {
+    this.draw();
+    const c = this.canvas;
+    if (!this.gl) return this.ctx.getImageData(0, 0, c.width, c.height).data;
+    const gl = this.gl, w = c.width, h = c.height;
+    const up = new Uint8Array(w * h * 4);
+    gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, up);
+    // WebGL reads bottom row first.
+    const out = new Uint8Array(w * h * 4);
+    for (let y = 0; y < h; y++) out.set(up.subarray((h - 1 - y) * w * 4, (h - y) * w * 4), y * w * 4);
+    return out;
+  }
+
+  /** The mean colour (0–255 RGB) of the drawn bonds within `r` CSS px of the model point
+   *  (x_mm, y_mm), leaving out the background between them; `n` is how many pixels it averages
+   *  (for tests and the console). */
+  colourAround(xMm, yMm, r = 6) {
+    const data = this.pixels();
+    const dpr = window.devicePixelRatio || 1;
+    const [sx, sy] = this.toScreen(this.transform(), xMm, yMm);
+    const w = this.canvas.width, h = this.canvas.height;
+    const bg = COLOURS.background.map((v) => v * 255);
+    const sum = [0, 0, 0];
+    let n = 0;
+    for (let y = Math.round((sy - r) * dpr); y <= Math.round((sy + r) * dpr); y++) {
+      for (let x = Math.round((sx - r) * dpr); x <= Math.round((sx + r) * dpr); x++) {
+        if (x < 0 || y < 0 || x >= w || y >= h) continue;
+        const i = 4 * (y * w + x);
+        if (Math.abs(data[i] - bg[0]) + Math.abs(data[i + 1] - bg[1]) + Math.abs(data[i + 2] - bg[2]) < 30) continue;
+        for (let q = 0; q < 3; q++) sum[q] += data[i + q];
+        n++;
+      }
+    }
+    return { rgb: sum.map((v) => (n ? Math.round(v / n) : 0)), n };
+  }
+
   /** The view (bonds, markers and a legend) as one PNG data URL. */
   toPng(title) {
     this.draw();
@@ -464,7 +564,7 @@ export class SpecimenView {
     ctx.font = '13px system-ui, sans-serif';
     ctx.fillStyle = '#e6edf3';
     ctx.fillText(title, 12, 20);
-    const items = [['intact', CSS_COLOURS.intact], ['softening', CSS_COLOURS.soft], ['broken', CSS_COLOURS.broken]];
+    const items = [...this.materialLegend(), ['softening', CSS_COLOURS.soft], ['broken', CSS_COLOURS.broken]];
     items.forEach(([label, col], i) => {
       ctx.fillStyle = col;
       ctx.fillRect(12 + i * 90, 30, 14, 4);

@@ -1,7 +1,8 @@
 // The simulation in a module Web Worker: the page stays smooth while the core computes.
 //
 // Page → worker: {type: 'load', spec} | {type: 'play'} | {type: 'pause'} | {type: 'step', steps}
-// Worker → page: 'ready' | 'loaded' {lattice, columns, markers, spec, bonds} | 'error' {message, fields}
+// Worker → page: 'ready' | 'loaded' {lattice, columns, markers, materials, spec, bonds}
+//                | 'error' {message, fields}
 //                | 'tick' {frame, points, recorded[], steps, progress, running, rate, summary?}
 //                | 'done' {summary}
 
@@ -121,6 +122,7 @@ onmessage = async (e) => {
           lattice: lattice.buffer,
           columns: JSON.parse(lab.columns()),
           markers: JSON.parse(lab.markers()),
+          materials: JSON.parse(lab.materials()),
           spec: JSON.parse(lab.filled_spec()),
           bonds: lab.bonds(),
         }, [lattice.buffer]);
