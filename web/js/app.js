@@ -760,6 +760,8 @@ window.dlsmLab = {
   get view() { return view; },
   get ui() { return ui; },
   brokenPixels: () => view.brokenPixels(),
+  /** The crack-event label boxes of each chart as drawn ({text, x, y, w, h}, CSS px). */
+  eventLabels: () => charts.map((c) => c.eventLabels || []),
   dropConnection: () => server.drop(current),
 };
 

@@ -113,29 +113,94 @@ export class Chart {
     this.onHover(t.step[lo]);
   }
 
-  /** Crack events (linings): a marker on the live curve where each location first cracked. */
+  /** Crack events (linings): a marker on the live curve where each location first cracked, and a
+   *  numbered label beside it. The four locations of a lining often crack within a fraction of a
+   *  percent of the same stress, so the labels are placed one by one where they overlap none
+   *  placed before (see `placeLabels`); `this.eventLabels` keeps their boxes (CSS px of the
+   *  chart's canvas) for the tests. */
   drawEvents(u) {
+    this.eventLabels = [];
     if (!this.def || !this.def.events || !this.events.length || !this.runs.length) return;
     const run = this.runs[0];
     const ctx = u.ctx;
     const st = run.data.step || [];
+    const dpr = devicePixelRatio || 1;
+    const font = 11;
     ctx.save();
-    ctx.font = `${11 * devicePixelRatio}px system-ui, sans-serif`;
-    for (const ev of this.events) {
+    ctx.font = `${font * dpr}px system-ui, sans-serif`;
+    const marks = [];
+    this.events.forEach((ev, n) => {
       let best = -1;
       for (let i = 0; i < st.length; i++) if (st[i] <= ev.step) best = i;
-      if (best < 0) continue;
+      if (best < 0) return;
       const xv = run.data[this.def.x][best] * (this.def.xs || 1);
-      const yv = ev.stress_MPa;
-      const cx = u.valToPos(xv, 'x', true), cy = u.valToPos(yv, 'y', true);
+      const text = `${n + 1} ${ev.location}`;
+      marks.push({
+        text,
+        x: u.valToPos(xv, 'x', true) / dpr,
+        y: u.valToPos(ev.stress_MPa, 'y', true) / dpr,
+        w: ctx.measureText(text).width / dpr + 6,
+        h: font + 4,
+      });
+    });
+    const b = u.bbox;
+    const area = { left: b.left / dpr, top: b.top / dpr, right: (b.left + b.width) / dpr, bottom: (b.top + b.height) / dpr };
+    const boxes = placeLabels(marks, area);
+    ctx.scale(dpr, dpr);
+    ctx.font = `${font}px system-ui, sans-serif`;
+    ctx.textAlign = 'left'; // uPlot leaves its axes' alignment on the context
+    ctx.textBaseline = 'middle';
+    marks.forEach((m, i) => {
+      const r = boxes[i];
       ctx.fillStyle = '#f9c74f';
       ctx.beginPath();
-      ctx.arc(cx, cy, 4 * devicePixelRatio, 0, 2 * Math.PI);
+      ctx.arc(m.x, m.y, 4, 0, 2 * Math.PI);
       ctx.fill();
-      ctx.fillText(ev.location, cx + 6 * devicePixelRatio, cy - 6 * devicePixelRatio);
-    }
+      // A label moved off its marker keeps a thin leader line to it.
+      const cx = Math.max(r.x, Math.min(m.x, r.x + r.w)), cy = Math.max(r.y, Math.min(m.y, r.y + r.h));
+      if (Math.hypot(cx - m.x, cy - m.y) > 8) {
+        ctx.strokeStyle = 'rgba(249, 199, 79, 0.6)';
+        ctx.lineWidth = 1;
+        ctx.beginPath();
+        ctx.moveTo(m.x, m.y);
+        ctx.lineTo(cx, cy);
+        ctx.stroke();
+      }
+      ctx.fillStyle = 'rgba(11, 17, 24, 0.85)';
+      ctx.fillRect(r.x, r.y, r.w, r.h);
+      ctx.fillStyle = '#f9c74f';
+      ctx.fillText(m.text, r.x + 3, r.y + r.h / 2);
+    });
     ctx.restore();
+    this.eventLabels = marks.map((m, i) => ({ text: m.text, ...boxes[i] }));
   }
+}
+
+const overlaps = (a, b) => a.x < b.x + b.w && b.x < a.x + a.w && a.y < b.y + b.h && b.y < a.y + a.h;
+
+/**
+ * Boxes {x, y, w, h} for labels {x, y (the marker), w, h}, in order, none overlapping another or
+ * covering a marker: each takes the first free spot beside its marker, trying above-right first
+ * and then rows of one label's height further up, then below-right and down, then the same on the
+ * left. A cluster of events at nearly the same stress so reads as a short ladder in crack order.
+ * Spots inside the plot area come first; a label with none free there takes one outside.
+ */
+export function placeLabels(marks, area) {
+  const placed = [];
+  const dots = marks.map((m) => ({ x: m.x - 4, y: m.y - 4, w: 8, h: 8 }));
+  const inside = (r) => r.x >= area.left && r.x + r.w <= area.right && r.y >= area.top && r.y + r.h <= area.bottom;
+  for (const m of marks) {
+    const gap = 2, dx = 6;
+    const right = m.x + dx, left = m.x - dx - m.w;
+    const up = m.y - dx - m.h, down = m.y + dx;
+    const rows = (x, y, dir) => Array.from({ length: 12 }, (_, k) => [x, y + dir * k * (m.h + gap)]);
+    const spots = [...rows(right, up, -1), ...rows(right, down, 1), ...rows(left, up, -1), ...rows(left, down, 1)];
+    const boxes = spots.map(([x, y]) => ({ x, y, w: m.w, h: m.h }));
+    const free = (r) => !placed.some((p) => overlaps(p, r)) && !dots.some((d) => overlaps(d, r));
+    const box = boxes.find((r) => inside(r) && free(r)) || boxes.find((r) => !placed.some((p) => overlaps(p, r))) || boxes[0];
+    placed.push(box);
+  }
+  return placed;
 }
 
 export function fmt(v) {
