@@ -5,8 +5,10 @@ import { decodeLattice, decodeFrame, damageCounts } from './frames.js';
 import { SpecimenView } from './view.js';
 import { Chart, CHARTS, RUN_COLOURS, drawLaw, fmt } from './charts.js';
 import { ServerRuns, authHeaders } from './server.js';
+import { hudLines, headline } from './readouts.js';
 
 const $ = (id) => document.getElementById(id);
+const esc = (t) => String(t).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`);
 const GRADES = ['C20', 'C40', 'C60', 'C80', 'C100'];
 
 /** Per scenario: particle-size range (mm), default size and rate, share of the bounding box that
@@ -417,11 +419,12 @@ function showHud(run) {
   const f = shownFrame(run);
   const counts = f ? damageCounts(f.damage) : { intact: 0, soft: 0, broken: 0 };
   const s = run.summary || {};
-  const peak = s.peak_load_kN != null ? `${fmt(s.peak_load_kN)} kN` : '–';
   const inc = !!s.static_solver || !!(run.request.loading && run.request.loading.control === 'static');
+  // The scenario's figures at the shown moment: the latest while live, else the shown frame's.
+  const at = f && f !== run.latest ? f.step : null;
   $('hud').innerHTML = `${run.scenarioName} · ${view.renderer}<br>${inc ? 'increment' : 'step'} ${Math.round(f ? f.step : run.steps).toLocaleString()}` +
-    ` · t ${f ? fmt(f.timeS) : 0} s<br>broken <b style="color:var(--broken)">${counts.broken}</b> · softening ${counts.soft}` +
-    `<br>peak load ${peak}` +
+    ` · t ${f ? fmt(f.timeS) : 0} s<br>broken <b class="broken">${counts.broken}</b> · softening ${counts.soft}` +
+    hudLines(run, at).map((l) => `<br>${l}`).join('') +
     // The notch can only be cut at the lattice's bond levels: say what ligament the particles carry.
     (s.lattice_ligament_mm != null ? `<br>ligament ${fmt(s.lattice_ligament_mm)} mm on the lattice` : '') +
     (run.rate && !inc ? `<br>${fmt(run.rate)} bond-steps/s` : '');
@@ -467,7 +470,7 @@ function finishRun(run) {
   const s = run.summary || {};
   const status = s.status === 'failed' ? `failed: ${s.error}` : `done: ${s.stop_reason}`;
   setStatus(`${status} · ${s.steps?.toLocaleString()} steps` + (s.wall_seconds ? ` in ${s.wall_seconds.toFixed(1)} s` : '') +
-    ` · peak ${fmt(s.peak_load_kN || 0)} kN · ${s.broken_bonds} broken bonds`);
+    ` · ${headline(run)} · ${s.broken_bonds} broken bonds`);
   document.body.dataset.runState = s.status === 'failed' ? 'failed' : 'done';
 }
 
@@ -534,12 +537,13 @@ function renderRuns() {
   for (const r of runs) {
     const li = document.createElement('li');
     li.className = r === current ? 'current' : '';
-    const s = r.summary || {};
-    li.innerHTML = `<input type="checkbox" ${r.overlay ? 'checked' : ''} title="overlay">` +
-      `<span class="dot" style="background:${r.colour}"></span><span class="name">${r.scenarioName}: ${r.label}` +
-      `${r.source === 'server' ? ' · server' : ''}</span><span class="meta">${fmt(s.peak_load_kN || 0)} kN</span>` +
+    // The label holds values from the URL's spec: escaped before it goes into the markup.
+    const name = esc(`${r.scenarioName}: ${r.label}`);
+    li.innerHTML = `<input type="checkbox" ${r.overlay ? 'checked' : ''} title="overlay" aria-label="overlay the curves of ${name}">` +
+      `<span class="dot" style="background:${r.colour}"></span><span class="name">${name}` +
+      `${r.source === 'server' ? ' · server' : ''}</span><span class="meta">${headline(r)}</span>` +
       (r.source === 'server' && r.jobId ? `<a class="small" href="/api/jobs/${r.jobId}/vtk.zip" download title="ParaView series">VTK</a>` : '') +
-      `<button class="small" title="show this run">open</button><button class="small" title="remove">✕</button>`;
+      `<button class="small" title="show this run">open</button><button class="small" title="remove" aria-label="remove ${name}">✕</button>`;
     const [cb] = li.getElementsByTagName('input');
     const [open, del] = li.getElementsByTagName('button');
     cb.onchange = () => { r.overlay = cb.checked; refreshCharts(); };
