@@ -681,13 +681,49 @@ function wire() {
       if (current) { const f = shownFrame(current); if (f) view.setFrame(f); showHud(current); }
     });
   }
-  document.addEventListener('keydown', (e) => {
-    if (e.code === 'Space' && e.target === document.body) { e.preventDefault(); $('play').click(); }
-  });
+  installSpaceKey();
   window.addEventListener('hashchange', () => {
     const before = JSON.stringify(buildSpec());
     readUrl();
     if (JSON.stringify(buildSpec()) !== before) { syncControls(); forceReload(); }
+  });
+}
+
+// ---------------------------------------------------------------- keyboard
+
+/** Where Space keeps its own meaning: typing in a field or choosing in a list, and pressing a
+ *  button, box or link that the keyboard reached (Tab). Everywhere else (the page, a slider,
+ *  whose arrow keys move it and which ignores Space, a control just clicked with the mouse)
+ *  Space is Play/Pause, so a run can be started and held in front of a class without aiming. */
+function spaceKeepsItsMeaning(el, byPointer) {
+  if (!el || el === document.body || el === document.documentElement) return false;
+  if (el.isContentEditable || el.tagName === 'SELECT' || el.tagName === 'TEXTAREA') return true;
+  if (el.tagName === 'INPUT') {
+    if (el.type === 'range') return false;
+    if (el.type === 'checkbox' || el.type === 'radio') return !byPointer;
+    return true; // text, number, password: Space is a character there
+  }
+  if (el.matches('button, a[href], summary, [role=button]')) return !byPointer;
+  return false;
+}
+
+function installSpaceKey() {
+  // Did the focused control get the focus from a click (then Space is Play/Pause) or from Tab?
+  let pointerAt = -Infinity, byPointer = false;
+  document.addEventListener('pointerdown', () => { pointerAt = performance.now(); }, true);
+  document.addEventListener('focusin', () => { byPointer = performance.now() - pointerAt < 1000; });
+  let ours = false;
+  document.addEventListener('keydown', (e) => {
+    if (e.code !== 'Space' || e.ctrlKey || e.altKey || e.metaKey) return;
+    ours = !spaceKeepsItsMeaning(document.activeElement, byPointer);
+    if (!ours) return;
+    e.preventDefault();
+    if (!e.repeat) $('play').click(); // held down, it toggles once
+  });
+  // Buttons and boxes act on Space's key-up; a handled key-down stops that in Chromium, and the
+  // key-up is held back as well for browsers where it does not.
+  document.addEventListener('keyup', (e) => {
+    if (e.code === 'Space' && ours) { e.preventDefault(); ours = false; }
   });
 }
 
