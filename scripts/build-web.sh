@@ -59,7 +59,7 @@ if [ -z "${DLSM_WEB_SKIP_NODE:-}" ]; then
   echo '{"type": "commonjs"}' > web/pkg-node/package.json
 fi
 
-# 4. The page's npm packages (uPlot; playwright-core for the browser test).
+# 4. The page's npm packages (uPlot; playwright-core and axe-core for the browser test).
 if [ ! -d web/node_modules/uplot ] || [ web/package-lock.json -nt web/node_modules/.package-lock.json ]; then
   log "npm ci in web/"
   (cd web && npm ci --no-audit --no-fund)

@@ -1,6 +1,8 @@
 // The browser lab in headless Chromium (Debian's /usr/bin/chromium, driven by playwright-core):
-// load the page, run a small beam in the browser to the end, check the curve and the canvas, move
-// sliders, (with a job server) submit a lining job and watch frames arrive, take screenshots.
+// load the page, check it with axe-core, run a small beam in the browser to the end, check the
+// curve, the canvas and the HUD, move sliders, start and pause with Space, run a lining in rock
+// (its tints, crack labels and readouts), (with a job server) submit a lining job and watch frames
+// arrive, take screenshots.
 //
 //   node web/test/browser.test.mjs BASE_URL [--server]
 // Prints one line per check and "browser: N passed, M failed"; exits non-zero on any failure.
@@ -12,6 +14,7 @@ import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
+const AXE = path.join(here, '..', 'node_modules', 'axe-core', 'axe.min.js');
 const base = process.argv[2] || 'http://127.0.0.1:8765/';
 const withServer = process.argv.includes('--server');
 const outDir = path.join(here, '..', 'test-results');
@@ -32,6 +35,44 @@ const BEAM = {
   seed: 1,
   stop: { cmod_mm: 0.1 },
 };
+
+// The lining in rock as the page offers it (C60, D = 100 mm, λ = 1): its four faces crack within
+// 0.3 % of the same σ_v (about a minute in the browser).
+const ROCK = {
+  scenario: { kind: 'lining_in_rock', lambda: 1 },
+  material: { grade: 'C60' },
+  particle_size_mm: 100,
+};
+
+/** axe-core's serious and critical violations on the page as it is now (one line each). */
+async function axeViolations(page) {
+  if (!(await page.evaluate(() => !!window.axe))) await page.addScriptTag({ path: AXE });
+  const found = await page.evaluate(async () => {
+    const r = await window.axe.run(document);
+    return r.violations.filter((v) => v.impact === 'serious' || v.impact === 'critical')
+      .map((v) => `${v.impact} ${v.id} (${v.help}): ${v.nodes.slice(0, 4).map((n) => `${n.target.join(' ')} — ${n.failureSummary.replace(/\s+/g, ' ')}`).join('; ')}`);
+  });
+  return found;
+}
+
+/** Pairs of label boxes {text, x, y, w, h} that intersect. */
+function intersecting(boxes) {
+  const out = [];
+  for (let i = 0; i < boxes.length; i++) {
+    for (let j = i + 1; j < boxes.length; j++) {
+      const a = boxes[i], b = boxes[j];
+      if (a.x < b.x + b.w && b.x < a.x + a.w && a.y < b.y + b.h && b.y < a.y + a.h) out.push(`${a.text} × ${b.text}`);
+    }
+  }
+  return out;
+}
+
+/** The first number after `label` in `text` (the HUD's figures), or NaN. */
+function figure(text, label) {
+  const m = text.match(new RegExp(`${label} (-?[\\d.]+(?:e[+-]?\\d+)?)`));
+  return m ? Number(m[1]) : NaN;
+}
+const near = (a, b, rel = 5e-3) => Number.isFinite(a) && Number.isFinite(b) && Math.abs(a - b) <= rel * Math.abs(b);
 
 const userDir = mkdtempSync(path.join(os.tmpdir(), 'dlsm-chromium-'));
 const context = await chromium.launchPersistentContext(userDir, {
@@ -60,6 +101,9 @@ try {
   }));
   check('page loads the spec from the URL and builds the lattice', info.particles > 100 && info.grade === 'C20',
     `${info.particles} particles, ${info.bonds} bonds, ${info.renderer}`);
+  const axeLoad = await axeViolations(page);
+  check('axe-core finds no serious or critical violation on the loaded page', axeLoad.length === 0,
+    axeLoad.length ? `\n    ${axeLoad.join('\n    ')}` : 'axe-core ' + await page.evaluate(() => window.axe.version));
 
   // 2. Run it in the browser to the end.
   const t0 = Date.now();
@@ -88,6 +132,9 @@ try {
   const lig = res.summary.lattice_ligament_mm;
   check('the HUD gives the ligament the lattice carries', lig > 0 && hud.includes(`ligament ${lig.toPrecision(4)} mm on the lattice`),
     `summary ${lig} mm; HUD "${hud}"`);
+  const hudPeak = figure(hud, 'peak load'), hudCmod = figure(hud, 'CMOD at peak');
+  check('the beam HUD gives the peak load and the CMOD at peak', near(hudPeak, res.summary.peak_load_kN) && near(hudCmod, res.summary.cmod_at_peak_mm) && /CMOD at peak \S+ mm/.test(hud),
+    `HUD ${hudPeak} kN, CMOD ${hudCmod} mm; summary ${res.summary.peak_load_kN} kN, ${res.summary.cmod_at_peak_mm} mm`);
   const broken = await page.evaluate(() => window.dlsmLab.brokenPixels());
   check('the canvas shows broken bonds (pixels)', broken > 5, `${broken} pixels of the broken colour`);
   const chartOk = await page.evaluate(() => document.querySelectorAll('#chart1 canvas, #chart2 canvas').length >= 2);
@@ -194,7 +241,102 @@ try {
     lt.status === 'done' && lt.static_solver && lt.static_solver.increments === lt.steps && lt.crack_sequence && lt.crack_sequence.length > 0,
     `${offer.grade}, ${lt.steps} increments, ${lt.crack_sequence && lt.crack_sequence.length} crack events, peak ${lt.peak_load_kN && lt.peak_load_kN.toFixed(1)} kN in ${secs4.toFixed(1)} s (estimate ${est} s)`);
   check('the estimate beside D is within a factor of 2 of the lining test\'s time', est > 0 && est / secs4 < 2 && secs4 / est < 2, `estimate ${est} s, measured ${secs4.toFixed(1)} s`);
+  const hud4 = await p4.textContent('#hud');
+  const seq4 = lt.crack_sequence.map((e) => e.location).join(' → ');
+  check('the lining test HUD gives the pad load and the crack sequence', near(figure(hud4, 'peak'), lt.peak_load_kN) && /pad load \S+ kN/.test(hud4) && hud4.includes(lt.crack_sequence[0].location) &&
+    (await p4.textContent('#runs')).includes(seq4), `HUD "${hud4}"; run list "${seq4}"`);
   await p4.close();
+
+  // Keyboard: Space starts and pauses a run (not while typing in a field); arrows move a slider.
+  const p5 = await context.newPage();
+  p5.on('pageerror', (e) => errors.push(String(e)));
+  p5.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  await p5.goto(`${base}#spec=${encodeURIComponent(JSON.stringify({ ...BEAM, particle_size_mm: 5 }))}`);
+  await p5.waitForFunction(() => window.dlsmLab && window.dlsmLab.current && window.dlsmLab.current.lattice, null, { timeout: 30000 });
+  const playing = () => p5.evaluate(() => document.getElementById('play').textContent.includes('Pause'));
+  const steps = () => p5.evaluate(() => window.dlsmLab.current.steps);
+  await p5.keyboard.press('Space');
+  await p5.waitForFunction(() => window.dlsmLab.current.steps > 0, null, { timeout: 30000 });
+  const started = await playing();
+  await p5.keyboard.press('Space');
+  await p5.waitForFunction(() => document.getElementById('play').textContent.includes('Play'), null, { timeout: 5000 });
+  await p5.waitForTimeout(300); // the worker answers the pause after its current batch
+  const held = await steps();
+  await p5.waitForTimeout(800);
+  const after = await steps();
+  const done5 = await p5.evaluate(() => window.dlsmLab.current.done);
+  check('Space starts a run and Space again pauses it', started && held > 0 && after === held && !done5,
+    `playing after the first Space: ${started}; ${held} steps at the pause, ${after} steps 0.8 s later`);
+  // A button clicked with the mouse keeps the focus: Space is still Play/Pause there (on Fit it
+  // would otherwise press Fit; on Play it would toggle twice, the handler's and the button's own).
+  await p5.click('#fit');
+  await p5.keyboard.press('Space');
+  await p5.waitForFunction((n) => window.dlsmLab.current.steps > n, held, { timeout: 30000 });
+  const afterFit = await playing();
+  await p5.click('#play'); // pauses
+  await p5.keyboard.press('Space');
+  await p5.waitForTimeout(300);
+  const afterPlay = await playing();
+  await p5.keyboard.press('Space');
+  await p5.waitForTimeout(300);
+  const clickHeld = await steps();
+  await p5.waitForTimeout(800);
+  const clickAfter = await steps();
+  const focused = await p5.evaluate(() => document.activeElement.id);
+  check('after a mouse click on a button, Space plays and pauses', afterFit && afterPlay && focused === 'play' && !(await playing()) && clickHeld > held && clickAfter === clickHeld,
+    `Space after a click on Fit: playing ${afterFit}; after a click on Play (pause) and Space: playing ${afterPlay}; Space again: ${clickHeld} steps at the pause, ${clickAfter} steps 0.8 s later`);
+  await p5.focus('#seed');
+  await p5.keyboard.press('Space');
+  await p5.waitForTimeout(300);
+  const typed = { playing: await playing(), steps: await steps() };
+  await p5.focus('#grade');
+  await p5.keyboard.press('ArrowRight');
+  const gradeKey = await p5.textContent('#grade-out');
+  check('Space in the seed field does not start the run; arrow keys move a focused slider', !typed.playing && typed.steps === clickAfter && gradeKey === 'C40',
+    `after Space in the seed field: playing ${typed.playing}, ${typed.steps} steps; ArrowRight on the grade: ${gradeKey}`);
+  await p5.close();
+
+  // The lining in rock: its materials in their tints, its crack labels apart, its HUD in MPa.
+  const p6 = await context.newPage();
+  p6.on('pageerror', (e) => errors.push(String(e)));
+  p6.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  await p6.goto(`${base}#spec=${encodeURIComponent(JSON.stringify(ROCK))}`);
+  await p6.waitForFunction(() => { const r = window.dlsmLab && window.dlsmLab.current; return r && r.lattice && r.materials; }, null, { timeout: 60000 });
+  const tint = await p6.evaluate(() => {
+    // A particle halfway through the lining (on its mean radius) and one in the rock at 1.8 times
+    // that radius, both on the horizontal through the opening's centre.
+    const r = window.dlsmLab.current, L = r.lattice, names = r.materials;
+    const cx = (L.bbox[0] + L.bbox[2]) / 2, cy = (L.bbox[1] + L.bbox[3]) / 2;
+    const of = (name) => [...L.material.keys()].filter((i) => names[L.material[i]] === name);
+    const lining = of('concrete'), rock = of('rock');
+    const radius = lining.reduce((s, i) => s + Math.hypot(L.x[i] - cx, L.y[i] - cy), 0) / lining.length;
+    const nearest = (list, x, y) => list.reduce((b, i) => (Math.hypot(L.x[i] - x, L.y[i] - y) < Math.hypot(L.x[b] - x, L.y[b] - y) ? i : b), list[0]);
+    const a = nearest(lining, cx + radius, cy), b = nearest(rock, cx + 1.8 * radius, cy);
+    const v = window.dlsmLab.view;
+    return { names, lining: v.colourAround(L.x[a], L.y[a]), rock: v.colourAround(L.x[b], L.y[b]), legend: document.querySelector('.legend').textContent.replace(/\s+/g, ' ') };
+  });
+  const dist = Math.hypot(...tint.lining.rgb.map((c, i) => c - tint.rock.rgb[i]));
+  check('the lining and the rock are drawn in different tints', tint.names.includes('concrete') && tint.names.includes('rock') && tint.lining.n > 20 && tint.rock.n > 20 && dist > 25 &&
+    tint.legend.includes('rock'), `materials ${tint.names.join(', ')}; lining rgb(${tint.lining.rgb}) over ${tint.lining.n} px, rock rgb(${tint.rock.rgb}) over ${tint.rock.n} px: ${dist.toFixed(0)} apart`);
+  await p6.click('#play');
+  await p6.waitForSelector('body[data-run-state="done"]', { timeout: 400000 });
+  const rock = await p6.evaluate(() => ({ s: window.dlsmLab.current.summary, labels: window.dlsmLab.eventLabels()[0] }));
+  const seq = rock.s.crack_sequence || [];
+  const clash = intersecting(rock.labels);
+  const spread = seq.length ? (Math.max(...seq.map((e) => e.stress_MPa)) / Math.min(...seq.map((e) => e.stress_MPa)) - 1) * 100 : 0;
+  check('the crack labels of a lining in rock do not overlap', seq.length >= 3 && rock.labels.length === seq.length && clash.length === 0,
+    `${seq.length} events within ${spread.toFixed(2)} % of one stress; ${rock.labels.length} labels: ${rock.labels.map((b) => `${b.text} [${b.x.toFixed(0)},${b.y.toFixed(0)} ${b.w.toFixed(0)}×${b.h}]`).join(', ')}${clash.length ? '; overlapping: ' + clash.join(', ') : ''}`);
+  const hud6 = await p6.textContent('#hud');
+  const runs6 = await p6.textContent('#runs');
+  const status6 = await p6.textContent('#status-text');
+  check('the lining in rock HUD gives σ_v, σ_h and the first-crack and failure stresses in MPa, no peak load in kN',
+    /σ_v \S+ MPa · σ_h \S+ MPa/.test(hud6) && near(figure(hud6, 'first crack at σ_v'), rock.s.first_crack_stress_MPa) && near(figure(hud6, 'failure at σ_v'), rock.s.failure_stress_MPa) &&
+    !/kN|peak load/.test(hud6) && runs6.includes('MPa') && !/kN/.test(runs6) && !/kN/.test(status6),
+    `HUD "${hud6}"; run list "${runs6.trim()}"; summary first crack ${rock.s.first_crack_stress_MPa} MPa, failure ${rock.s.failure_stress_MPa} MPa`);
+  const axeRock = await axeViolations(p6);
+  check('axe-core finds no serious or critical violation after a lining-in-rock run', axeRock.length === 0, axeRock.length ? `\n    ${axeRock.join('\n    ')}` : '');
+  await p6.screenshot({ path: path.join(outDir, 'lab-rock.png') });
+  await p6.close();
 
   // 4. On the server: a lining job watched over the websocket.
   if (withServer) {
