@@ -14,8 +14,10 @@ import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
-const AXE = path.join(here, '..', 'node_modules', 'axe-core', 'axe.min.js');
 const base = process.argv[2] || 'http://127.0.0.1:8765/';
+// axe-core from web/node_modules, loaded by URL from the page's own origin: `dlsm serve`'s
+// Content-Security-Policy (script-src 'self') refuses an inline copy of it.
+const AXE_URL = new URL('node_modules/axe-core/axe.min.js', base).href;
 const withServer = process.argv.includes('--server');
 const outDir = path.join(here, '..', 'test-results');
 mkdirSync(outDir, { recursive: true });
@@ -46,7 +48,7 @@ const ROCK = {
 
 /** axe-core's serious and critical violations on the page as it is now (one line each). */
 async function axeViolations(page) {
-  if (!(await page.evaluate(() => !!window.axe))) await page.addScriptTag({ path: AXE });
+  if (!(await page.evaluate(() => !!window.axe))) await page.addScriptTag({ url: AXE_URL });
   const found = await page.evaluate(async () => {
     const r = await window.axe.run(document);
     return r.violations.filter((v) => v.impact === 'serious' || v.impact === 'critical')
