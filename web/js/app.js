@@ -5,8 +5,10 @@ import { decodeLattice, decodeFrame, damageCounts } from './frames.js';
 import { SpecimenView } from './view.js';
 import { Chart, CHARTS, RUN_COLOURS, drawLaw, fmt } from './charts.js';
 import { ServerRuns, authHeaders } from './server.js';
+import { hudLines, headline } from './readouts.js';
 
 const $ = (id) => document.getElementById(id);
+const esc = (t) => String(t).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`);
 const GRADES = ['C20', 'C40', 'C60', 'C80', 'C100'];
 
 /** Per scenario: particle-size range (mm), default size and rate, share of the bounding box that
@@ -256,7 +258,7 @@ function newRun(spec, source) {
   return {
     id: ++runSeq, spec, request: spec, kind: spec.scenario.kind, label, source, scenarioName: c.name,
     colour: RUN_COLOURS[(runSeq - 1) % RUN_COLOURS.length],
-    columns: [], data: {}, frames: [], frameBytes: 0, summary: null, lattice: null, markers: null,
+    columns: [], data: {}, frames: [], frameBytes: 0, summary: null, lattice: null, markers: null, materials: null,
     latest: null, steps: 0, progress: 0, running: true, overlay: true, done: false,
   };
 }
@@ -299,7 +301,8 @@ worker.onmessage = (e) => {
     current.spec = m.spec;
     current.lattice = decodeLattice(m.lattice);
     current.markers = m.markers;
-    view.setLattice(current.lattice, current.markers);
+    current.materials = m.materials;
+    showLattice(current);
     $('busy').hidden = true;
     setStatus(`ready: ${current.lattice.particles.toLocaleString()} particles, ${current.lattice.bonds.toLocaleString()} bonds — press Play`);
     if (autoPlay) { autoPlay = false; play(); }
@@ -339,6 +342,7 @@ function loadRun() {
   if (ui.where === 'server') {
     current = newRun(spec, 'server');
     view.setLattice({ particles: 0, bonds: 0, particleSize: 1, x: new Float32Array(), y: new Float32Array(), a: new Uint32Array(), b: new Uint32Array(), bbox: [0, 0, 1, 1] }, null);
+    renderLegend();
     setStatus('on the server: press Submit to send the job');
     setPlaying(false);
     refreshCharts();
@@ -380,6 +384,24 @@ function setPlaying(p) {
 
 // ---------------------------------------------------------------- live display
 
+/** Put a run's specimen in the view, and its materials in the legend. */
+function showLattice(run) {
+  view.setLattice(run.lattice, run.markers, run.materials);
+  renderLegend();
+}
+
+/** The legend's intact entries follow the specimen's materials (e.g. concrete and rock). */
+function renderLegend() {
+  $('legend-materials').replaceChildren(...view.materialLegend().map(([label, colour]) => {
+    const item = document.createElement('span');
+    const sw = document.createElement('i');
+    sw.className = 'sw';
+    sw.style.background = colour;
+    item.append(sw, label);
+    return item;
+  }));
+}
+
 let scrubIndex = -1;       // -1: live
 let hoverStep = null;
 let lastChartAt = 0;
@@ -397,11 +419,12 @@ function showHud(run) {
   const f = shownFrame(run);
   const counts = f ? damageCounts(f.damage) : { intact: 0, soft: 0, broken: 0 };
   const s = run.summary || {};
-  const peak = s.peak_load_kN != null ? `${fmt(s.peak_load_kN)} kN` : '–';
   const inc = !!s.static_solver || !!(run.request.loading && run.request.loading.control === 'static');
+  // The scenario's figures at the shown moment: the latest while live, else the shown frame's.
+  const at = f && f !== run.latest ? f.step : null;
   $('hud').innerHTML = `${run.scenarioName} · ${view.renderer}<br>${inc ? 'increment' : 'step'} ${Math.round(f ? f.step : run.steps).toLocaleString()}` +
-    ` · t ${f ? fmt(f.timeS) : 0} s<br>broken <b style="color:var(--broken)">${counts.broken}</b> · softening ${counts.soft}` +
-    `<br>peak load ${peak}` +
+    ` · t ${f ? fmt(f.timeS) : 0} s<br>broken <b class="broken">${counts.broken}</b> · softening ${counts.soft}` +
+    hudLines(run, at).map((l) => `<br>${l}`).join('') +
     // The notch can only be cut at the lattice's bond levels: say what ligament the particles carry.
     (s.lattice_ligament_mm != null ? `<br>ligament ${fmt(s.lattice_ligament_mm)} mm on the lattice` : '') +
     (run.rate && !inc ? `<br>${fmt(run.rate)} bond-steps/s` : '');
@@ -447,7 +470,7 @@ function finishRun(run) {
   const s = run.summary || {};
   const status = s.status === 'failed' ? `failed: ${s.error}` : `done: ${s.stop_reason}`;
   setStatus(`${status} · ${s.steps?.toLocaleString()} steps` + (s.wall_seconds ? ` in ${s.wall_seconds.toFixed(1)} s` : '') +
-    ` · peak ${fmt(s.peak_load_kN || 0)} kN · ${s.broken_bonds} broken bonds`);
+    ` · ${headline(run)} · ${s.broken_bonds} broken bonds`);
   document.body.dataset.runState = s.status === 'failed' ? 'failed' : 'done';
 }
 
@@ -514,12 +537,13 @@ function renderRuns() {
   for (const r of runs) {
     const li = document.createElement('li');
     li.className = r === current ? 'current' : '';
-    const s = r.summary || {};
-    li.innerHTML = `<input type="checkbox" ${r.overlay ? 'checked' : ''} title="overlay">` +
-      `<span class="dot" style="background:${r.colour}"></span><span class="name">${r.scenarioName}: ${r.label}` +
-      `${r.source === 'server' ? ' · server' : ''}</span><span class="meta">${fmt(s.peak_load_kN || 0)} kN</span>` +
+    // The label holds values from the URL's spec: escaped before it goes into the markup.
+    const name = esc(`${r.scenarioName}: ${r.label}`);
+    li.innerHTML = `<input type="checkbox" ${r.overlay ? 'checked' : ''} title="overlay" aria-label="overlay the curves of ${name}">` +
+      `<span class="dot" style="background:${r.colour}"></span><span class="name">${name}` +
+      `${r.source === 'server' ? ' · server' : ''}</span><span class="meta">${headline(r)}</span>` +
       (r.source === 'server' && r.jobId ? `<a class="small" href="/api/jobs/${r.jobId}/vtk.zip" download title="ParaView series">VTK</a>` : '') +
-      `<button class="small" title="show this run">open</button><button class="small" title="remove">✕</button>`;
+      `<button class="small" title="show this run">open</button><button class="small" title="remove" aria-label="remove ${name}">✕</button>`;
     const [cb] = li.getElementsByTagName('input');
     const [open, del] = li.getElementsByTagName('button');
     cb.onchange = () => { r.overlay = cb.checked; refreshCharts(); };
@@ -534,7 +558,7 @@ function openRun(r) {
   current = r;
   scrubIndex = -1;
   hoverStep = null;
-  if (r.lattice) view.setLattice(r.lattice, r.markers);
+  if (r.lattice) showLattice(r);
   if (r.latest) view.setFrame(r.latest);
   specToUi(r.request || r.spec);
   syncControls();
@@ -657,13 +681,49 @@ function wire() {
       if (current) { const f = shownFrame(current); if (f) view.setFrame(f); showHud(current); }
     });
   }
-  document.addEventListener('keydown', (e) => {
-    if (e.code === 'Space' && e.target === document.body) { e.preventDefault(); $('play').click(); }
-  });
+  installSpaceKey();
   window.addEventListener('hashchange', () => {
     const before = JSON.stringify(buildSpec());
     readUrl();
     if (JSON.stringify(buildSpec()) !== before) { syncControls(); forceReload(); }
+  });
+}
+
+// ---------------------------------------------------------------- keyboard
+
+/** Where Space keeps its own meaning: typing in a field or choosing in a list, and pressing a
+ *  button, box or link that the keyboard reached (Tab). Everywhere else (the page, a slider,
+ *  whose arrow keys move it and which ignores Space, a control just clicked with the mouse)
+ *  Space is Play/Pause, so a run can be started and held in front of a class without aiming. */
+function spaceKeepsItsMeaning(el, byPointer) {
+  if (!el || el === document.body || el === document.documentElement) return false;
+  if (el.isContentEditable || el.tagName === 'SELECT' || el.tagName === 'TEXTAREA') return true;
+  if (el.tagName === 'INPUT') {
+    if (el.type === 'range') return false;
+    if (el.type === 'checkbox' || el.type === 'radio') return !byPointer;
+    return true; // text, number, password: Space is a character there
+  }
+  if (el.matches('button, a[href], summary, [role=button]')) return !byPointer;
+  return false;
+}
+
+function installSpaceKey() {
+  // Did the focused control get the focus from a click (then Space is Play/Pause) or from Tab?
+  let pointerAt = -Infinity, byPointer = false;
+  document.addEventListener('pointerdown', () => { pointerAt = performance.now(); }, true);
+  document.addEventListener('focusin', () => { byPointer = performance.now() - pointerAt < 1000; });
+  let ours = false;
+  document.addEventListener('keydown', (e) => {
+    if (e.code !== 'Space' || e.ctrlKey || e.altKey || e.metaKey) return;
+    ours = !spaceKeepsItsMeaning(document.activeElement, byPointer);
+    if (!ours) return;
+    e.preventDefault();
+    if (!e.repeat) $('play').click(); // held down, it toggles once
+  });
+  // Buttons and boxes act on Space's key-up; a handled key-down stops that in Chromium, and the
+  // key-up is held back as well for browsers where it does not.
+  document.addEventListener('keyup', (e) => {
+    if (e.code === 'Space' && ours) { e.preventDefault(); ours = false; }
   });
 }
 
@@ -689,7 +749,7 @@ async function main() {
     },
     onJobs: (jobs) => renderJobs(jobs),
     run: () => current,
-    onLattice: (run) => { if (run === current) view.setLattice(run.lattice, run.markers); },
+    onLattice: (run) => { if (run === current) showLattice(run); },
     onUpdate: (run) => liveUpdate(run),
     onDone: (run) => finishRun(run),
     onError: (run, msg) => { setStatus(msg); setPlaying(false); },
@@ -740,6 +800,8 @@ window.dlsmLab = {
   get view() { return view; },
   get ui() { return ui; },
   brokenPixels: () => view.brokenPixels(),
+  /** The crack-event label boxes of each chart as drawn ({text, x, y, w, h}, CSS px). */
+  eventLabels: () => charts.map((c) => c.eventLabels || []),
   dropConnection: () => server.drop(current),
 };
 
