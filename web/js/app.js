@@ -215,7 +215,7 @@ function updateEstimate() {
   return { fits: chk.fits, errors: errs };
 }
 
-/** Particles of the specimen from its geometry (scenario defaults as in src/spec.rs). */
+/** Particles of the specimen from its geometry (scenario defaults as in src/spec/scenario.rs). */
 function estimateParticles(spec) {
   const s = spec.scenario, D = spec.particle_size_mm, row = D * Math.sqrt(3) / 2;
   const rect = (w, h) => (w / D + 1) * (h / row + 1);
