@@ -290,12 +290,13 @@ let workerReady = false;
 let playing = false;
 let pendingLoad = null;
 
-worker.onmessage = (e) => {
-  const m = e.data;
-  if (m.type === 'ready') {
+/** What the worker says, by message type (worker.js posts these). */
+const onWorkerMessage = {
+  ready() {
     workerReady = true;
     if (pendingLoad) { worker.postMessage(pendingLoad); pendingLoad = null; }
-  } else if (m.type === 'loaded') {
+  },
+  loaded(m) {
     if (!current || current.source !== 'browser') return;
     current.columns = m.columns;
     current.spec = m.spec;
@@ -306,12 +307,14 @@ worker.onmessage = (e) => {
     $('busy').hidden = true;
     setStatus(`ready: ${current.lattice.particles.toLocaleString()} particles, ${current.lattice.bonds.toLocaleString()} bonds — press Play`);
     if (autoPlay) { autoPlay = false; play(); }
-  } else if (m.type === 'error') {
+  },
+  error(m) {
     $('busy').hidden = true;
     $('spec-errors').textContent = m.fields && m.fields.length ? m.fields.map((f) => `${f.field}: ${f.message}`).join('\n') : m.message;
     setStatus('the spec was refused');
     setPlaying(false);
-  } else if (m.type === 'tick') {
+  },
+  tick(m) {
     const run = current;
     if (!run || run.source !== 'browser') return;
     addPoints(run, new Float64Array(m.points));
@@ -323,7 +326,8 @@ worker.onmessage = (e) => {
     if (m.summary) run.summary = m.summary;
     if (m.rate > 0) run.rate = m.rate;
     liveUpdate(run);
-  } else if (m.type === 'done') {
+  },
+  done(m) {
     const run = current;
     if (!run || run.source !== 'browser') return;
     run.summary = m.summary;
@@ -331,7 +335,13 @@ worker.onmessage = (e) => {
     // A static run's "steps" are increments: no step rate to learn from it.
     if (run.rate && !m.summary.static_solver) { measuredRate = run.rate; localStorage.setItem('dlsm.rate', String(Math.round(run.rate))); }
     finishRun(run);
-  }
+  },
+};
+
+worker.onmessage = (e) => {
+  const handle = onWorkerMessage[e.data.type];
+  if (handle) handle(e.data);
+  else console.warn(`lab: unknown message from the worker: ${e.data.type}`);
 };
 
 let autoPlay = false;
