@@ -38,13 +38,40 @@ const ui = {
   rate: 1,
   where: 'browser',
 };
-/** The spec from the URL: fields the sliders do not control (stop criteria, geometry) survive. */
-let baseSpec = {};
+
+/**
+ * The page's state besides the controls' (`ui`), in one place: what is on screen, what plays,
+ * what the worker and the server connection are doing.
+ */
+const lab = {
+  /** The spec from the URL: fields the sliders do not control (stop criteria, geometry) survive. */
+  baseSpec: {},
+  /** This browser's explicit speed, bond-steps per second (learnt from its runs). */
+  measuredRate: Number(localStorage.getItem('dlsm.rate')) || 2.5e7,
+  runSeq: 0,
+  /** The run on screen. */
+  current: null,
+  workerReady: false,
+  playing: false,
+  /** A load asked for before the worker was ready. */
+  pendingLoad: null,
+  /** Play as soon as the loaded run is ready. */
+  autoPlay: false,
+  /** The frame shown from the recorded ones (-1: live), and the chart's hovered step. */
+  scrubIndex: -1,
+  hoverStep: null,
+  lastChartAt: 0,
+  replayTimer: null,
+  /** The canvas view and the server connection, made in `main`. */
+  view: null,
+  server: null,
+  reloadTimer: null,
+};
 
 // ---------------------------------------------------------------- spec ↔ URL
 
 function buildSpec() {
-  const s = JSON.parse(JSON.stringify(baseSpec));
+  const s = JSON.parse(JSON.stringify(lab.baseSpec));
   const c = SCN[ui.kind];
   if (!s.scenario || s.scenario.kind !== ui.kind) s.scenario = { kind: ui.kind };
   s.scenario.load_velocity_mm_s = round(ui.rate, 4);
@@ -76,7 +103,7 @@ function buildSpec() {
 function round(v, n) { const k = 10 ** n; return Math.round(v * k) / k; }
 
 function specToUi(s) {
-  baseSpec = s;
+  lab.baseSpec = s;
   const k = s.scenario && s.scenario.kind;
   if (SCN[k]) ui.kind = k;
   const c = SCN[ui.kind];
@@ -142,7 +169,6 @@ function syncControls() {
   showValues();
 }
 
-let measuredRate = Number(localStorage.getItem('dlsm.rate')) || 2.5e7; // bond-steps per second
 
 function showValues() {
   const c = SCN[ui.kind];
@@ -172,10 +198,10 @@ function showValues() {
 
 function updateParams() {
   const c = SCN[ui.kind];
-  const th = (baseSpec.scenario && baseSpec.scenario.thickness_mm) || c.thickness;
+  const th = (lab.baseSpec.scenario && lab.baseSpec.scenario.thickness_mm) || c.thickness;
   let p;
   try {
-    p = JSON.parse(microParams(GRADES[ui.grade], ui.d, ui.theta, ui.xi, 0.8, baseSpec.plane || c.plane, th));
+    p = JSON.parse(microParams(GRADES[ui.grade], ui.d, ui.theta, ui.xi, 0.8, lab.baseSpec.plane || c.plane, th));
   } catch (e) {
     $('micro').innerHTML = `<tr><td colspan=2>${e.message || e}</td></tr>`;
     return;
@@ -205,7 +231,7 @@ function updateEstimate() {
   // D = 50 mm (7 443: more increments and iterations as the ring gets finer); the uniaxial block
   // (no zone) 6.7 s at D = 5 mm (2 973).
   const [refBonds, refSecs, power] = c.staticRef || [1, 0, 1];
-  const secs = chk.control === 'static' ? refSecs * (bonds / refBonds) ** power : (steps * bonds) / measuredRate;
+  const secs = chk.control === 'static' ? refSecs * (bonds / refBonds) ** power : (steps * bonds) / lab.measuredRate;
   const t = secs < 10 ? `${Math.max(0.1, secs).toFixed(1)} s` : secs < 90 ? `${Math.round(secs)} s` : `${Math.round(secs / 60)} min`;
   const over = chk.sites > chk.max_sites;
   $('dsize-info').innerHTML = `≈ ${particles.toLocaleString()} particles, ${bonds.toLocaleString()} bonds · run ≈ ${t} in this browser` +
@@ -239,14 +265,12 @@ function estimateParticles(spec) {
 }
 
 function showWhere() {
-  $('where-server').disabled = !server.available;
+  $('where-server').disabled = !lab.server.available;
 }
 
 // ---------------------------------------------------------------- runs
 
-let runSeq = 0;
 const runs = [];           // finished runs kept for the overlay, newest first
-let current = null;        // the run on screen
 
 function newRun(spec, source) {
   const c = SCN[spec.scenario.kind];
@@ -256,8 +280,8 @@ function newRun(spec, source) {
     (spec.heterogeneity && spec.heterogeneity.weibull_m ? ` · m ${spec.heterogeneity.weibull_m}` : '') +
     (spec.loading && spec.loading.control === 'static' ? ' · static' : '');
   return {
-    id: ++runSeq, spec, request: spec, kind: spec.scenario.kind, label, source, scenarioName: c.name,
-    colour: RUN_COLOURS[(runSeq - 1) % RUN_COLOURS.length],
+    id: ++lab.runSeq, spec, request: spec, kind: spec.scenario.kind, label, source, scenarioName: c.name,
+    colour: RUN_COLOURS[(lab.runSeq - 1) % RUN_COLOURS.length],
     columns: [], data: {}, frames: [], frameBytes: 0, summary: null, lattice: null, markers: null, materials: null,
     latest: null, steps: 0, progress: 0, running: true, overlay: true, done: false,
   };
@@ -286,27 +310,24 @@ function addFrame(run, buf) {
 // ---------------------------------------------------------------- worker
 
 const worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
-let workerReady = false;
-let playing = false;
-let pendingLoad = null;
 
 /** What the worker says, by message type (worker.js posts these). */
 const onWorkerMessage = {
   ready() {
-    workerReady = true;
-    if (pendingLoad) { worker.postMessage(pendingLoad); pendingLoad = null; }
+    lab.workerReady = true;
+    if (lab.pendingLoad) { worker.postMessage(lab.pendingLoad); lab.pendingLoad = null; }
   },
   loaded(m) {
-    if (!current || current.source !== 'browser') return;
-    current.columns = m.columns;
-    current.spec = m.spec;
-    current.lattice = decodeLattice(m.lattice);
-    current.markers = m.markers;
-    current.materials = m.materials;
-    showLattice(current);
+    if (!lab.current || lab.current.source !== 'browser') return;
+    lab.current.columns = m.columns;
+    lab.current.spec = m.spec;
+    lab.current.lattice = decodeLattice(m.lattice);
+    lab.current.markers = m.markers;
+    lab.current.materials = m.materials;
+    showLattice(lab.current);
     $('busy').hidden = true;
-    setStatus(`ready: ${current.lattice.particles.toLocaleString()} particles, ${current.lattice.bonds.toLocaleString()} bonds — press Play`);
-    if (autoPlay) { autoPlay = false; play(); }
+    setStatus(`ready: ${lab.current.lattice.particles.toLocaleString()} particles, ${lab.current.lattice.bonds.toLocaleString()} bonds — press Play`);
+    if (lab.autoPlay) { lab.autoPlay = false; play(); }
   },
   error(m) {
     $('busy').hidden = true;
@@ -315,7 +336,7 @@ const onWorkerMessage = {
     setPlaying(false);
   },
   tick(m) {
-    const run = current;
+    const run = lab.current;
     if (!run || run.source !== 'browser') return;
     addPoints(run, new Float64Array(m.points));
     for (const f of m.recorded) addFrame(run, f);
@@ -328,12 +349,12 @@ const onWorkerMessage = {
     liveUpdate(run);
   },
   done(m) {
-    const run = current;
+    const run = lab.current;
     if (!run || run.source !== 'browser') return;
     run.summary = m.summary;
     run.running = false;
     // A static run's "steps" are increments: no step rate to learn from it.
-    if (run.rate && !m.summary.static_solver) { measuredRate = run.rate; localStorage.setItem('dlsm.rate', String(Math.round(run.rate))); }
+    if (run.rate && !m.summary.static_solver) { lab.measuredRate = run.rate; localStorage.setItem('dlsm.rate', String(Math.round(run.rate))); }
     finishRun(run);
   },
 };
@@ -344,49 +365,48 @@ worker.onmessage = (e) => {
   else console.warn(`lab: unknown message from the worker: ${e.data.type}`);
 };
 
-let autoPlay = false;
 
 function loadRun() {
   const spec = buildSpec();
   setPlaying(false);
   if (ui.where === 'server') {
-    current = newRun(spec, 'server');
-    view.setLattice({ particles: 0, bonds: 0, particleSize: 1, x: new Float32Array(), y: new Float32Array(), a: new Uint32Array(), b: new Uint32Array(), bbox: [0, 0, 1, 1] }, null);
+    lab.current = newRun(spec, 'server');
+    lab.view.setLattice({ particles: 0, bonds: 0, particleSize: 1, x: new Float32Array(), y: new Float32Array(), a: new Uint32Array(), b: new Uint32Array(), bbox: [0, 0, 1, 1] }, null);
     renderLegend();
     setStatus('on the server: press Submit to send the job');
     setPlaying(false);
     refreshCharts();
-    if (autoPlay) { autoPlay = false; play(); }
+    if (lab.autoPlay) { lab.autoPlay = false; play(); }
     return;
   }
-  current = newRun(spec, 'browser');
+  lab.current = newRun(spec, 'browser');
   $('busy').hidden = false;
   const msg = { type: 'load', spec };
-  if (workerReady) worker.postMessage(msg); else pendingLoad = msg;
+  if (lab.workerReady) worker.postMessage(msg); else lab.pendingLoad = msg;
   setScrub();
   refreshCharts();
 }
 
 function play() {
-  if (!current) return;
-  if (current.done) { autoPlay = true; loadRun(); return; }
-  if (current.source === 'server') { server.submit(current); setPlaying(true); return; }
+  if (!lab.current) return;
+  if (lab.current.done) { lab.autoPlay = true; loadRun(); return; }
+  if (lab.current.source === 'server') { lab.server.submit(lab.current); setPlaying(true); return; }
   worker.postMessage({ type: 'play' });
   setPlaying(true);
 }
 
 function pause() {
-  if (current && current.source === 'browser') worker.postMessage({ type: 'pause' });
-  if (current && current.source === 'server' && current.jobId && current.running) {
+  if (lab.current && lab.current.source === 'browser') worker.postMessage({ type: 'pause' });
+  if (lab.current && lab.current.source === 'server' && lab.current.jobId && lab.current.running) {
     // A server job cannot pause: the button cancels it.
-    fetch(`/api/jobs/${current.jobId}`, { method: 'DELETE', headers: authHeaders() }).then(() => setStatus('job cancelled')).catch(() => {});
+    fetch(`/api/jobs/${lab.current.jobId}`, { method: 'DELETE', headers: authHeaders() }).then(() => setStatus('job cancelled')).catch(() => {});
   }
   setPlaying(false);
 }
 
 function setPlaying(p) {
-  playing = p;
-  const srv = current && current.source === 'server';
+  lab.playing = p;
+  const srv = lab.current && lab.current.source === 'server';
   $('play').textContent = srv ? (p ? '■ Cancel job' : '▶ Submit') : (p ? '❚❚ Pause' : '▶ Play');
   $('play').classList.toggle('playing', p);
   $('step').disabled = !!srv;
@@ -396,13 +416,13 @@ function setPlaying(p) {
 
 /** Put a run's specimen in the view, and its materials in the legend. */
 function showLattice(run) {
-  view.setLattice(run.lattice, run.markers, run.materials);
+  lab.view.setLattice(run.lattice, run.markers, run.materials);
   renderLegend();
 }
 
 /** The legend's intact entries follow the specimen's materials (e.g. concrete and rock). */
 function renderLegend() {
-  $('legend-materials').replaceChildren(...view.materialLegend().map(([label, colour]) => {
+  $('legend-materials').replaceChildren(...lab.view.materialLegend().map(([label, colour]) => {
     const item = document.createElement('span');
     const sw = document.createElement('i');
     sw.className = 'sw';
@@ -412,15 +432,12 @@ function renderLegend() {
   }));
 }
 
-let scrubIndex = -1;       // -1: live
-let hoverStep = null;
-let lastChartAt = 0;
 
 function liveUpdate(run) {
-  if (run !== current) return;
-  if (scrubIndex < 0 && hoverStep == null && run.latest) view.setFrame(run.latest);
+  if (run !== lab.current) return;
+  if (lab.scrubIndex < 0 && lab.hoverStep == null && run.latest) lab.view.setFrame(run.latest);
   const now = performance.now();
-  if (now - lastChartAt > 150 || !run.running) { lastChartAt = now; refreshCharts(); }
+  if (now - lab.lastChartAt > 150 || !run.running) { lab.lastChartAt = now; refreshCharts(); }
   setScrub();
   showHud(run);
 }
@@ -432,19 +449,19 @@ function showHud(run) {
   const inc = !!s.static_solver || !!(run.request.loading && run.request.loading.control === 'static');
   // The scenario's figures at the shown moment: the latest while live, else the shown frame's.
   const at = f && f !== run.latest ? f.step : null;
-  $('hud').innerHTML = `${run.scenarioName} · ${view.renderer}<br>${inc ? 'increment' : 'step'} ${Math.round(f ? f.step : run.steps).toLocaleString()}` +
+  $('hud').innerHTML = `${run.scenarioName} · ${lab.view.renderer}<br>${inc ? 'increment' : 'step'} ${Math.round(f ? f.step : run.steps).toLocaleString()}` +
     ` · t ${f ? fmt(f.timeS) : 0} s<br>broken <b class="broken">${counts.broken}</b> · softening ${counts.soft}` +
     hudLines(run, at).map((l) => `<br>${l}`).join('') +
     // The notch can only be cut at the lattice's bond levels: say what ligament the particles carry.
     (s.lattice_ligament_mm != null ? `<br>ligament ${fmt(s.lattice_ligament_mm)} mm on the lattice` : '') +
     (run.rate && !inc ? `<br>${fmt(run.rate)} bond-steps/s` : '');
   $('progress-bar').style.width = `${Math.round(100 * (run.running ? run.progress : 1))}%`;
-  if (run.running && playing) setStatus(`running… ${Math.round(run.progress * 100)} %`);
+  if (run.running && lab.playing) setStatus(`running… ${Math.round(run.progress * 100)} %`);
 }
 
 function shownFrame(run) {
-  if (hoverStep != null) return nearestFrame(run, hoverStep) || run.latest;
-  if (scrubIndex >= 0) return run.frames[scrubIndex] || run.latest;
+  if (lab.hoverStep != null) return nearestFrame(run, lab.hoverStep) || run.latest;
+  if (lab.scrubIndex >= 0) return run.frames[lab.scrubIndex] || run.latest;
   return run.latest;
 }
 
@@ -460,7 +477,7 @@ function nearestFrame(run, step) {
 function finishRun(run) {
   run.done = true;
   run.running = false;
-  if (run !== current) {
+  if (run !== lab.current) {
     if (!runs.includes(run)) runs.unshift(run);
     renderRuns();
     return;
@@ -491,13 +508,13 @@ function setStatus(t) { $('status-text').textContent = t; }
 // Charts: the live run and the ticked finished runs of the same scenario.
 const charts = [new Chart($('chart1'), onHover), new Chart($('chart2'), onHover)];
 function refreshCharts() {
-  if (!current) return;
-  const defs = CHARTS[current.kind];
-  const others = runs.filter((r) => r !== current && r.overlay && r.kind === current.kind);
-  const events = (current.summary && current.summary.crack_sequence) || [];
+  if (!lab.current) return;
+  const defs = CHARTS[lab.current.kind];
+  const others = runs.filter((r) => r !== lab.current && r.overlay && r.kind === lab.current.kind);
+  const events = (lab.current.summary && lab.current.summary.crack_sequence) || [];
   defs.forEach((d, i) => {
     $(`chart${i + 1}-title`).textContent = d.title;
-    charts[i].update(d, [current, ...others], events);
+    charts[i].update(d, [lab.current, ...others], events);
   });
   const stresses = (e) => (e.sigma_h_MPa == null ? `${fmt(e.stress_MPa)} MPa`
     : `σ_v ${fmt(e.sigma_v_MPa)} · σ_h ${fmt(e.sigma_h_MPa)} MPa`);
@@ -505,39 +522,38 @@ function refreshCharts() {
 }
 
 function onHover(step) {
-  if (!current || !current.frames.length) return;
-  hoverStep = step;
-  const f = shownFrame(current);
-  if (f) view.setFrame(f);
-  showHud(current);
+  if (!lab.current || !lab.current.frames.length) return;
+  lab.hoverStep = step;
+  const f = shownFrame(lab.current);
+  if (f) lab.view.setFrame(f);
+  showHud(lab.current);
 }
 
 function setScrub() {
-  const run = current;
+  const run = lab.current;
   const n = run ? run.frames.length : 0;
   const s = $('scrub');
   s.max = Math.max(0, n - 1);
   s.disabled = n < 2;
-  if (scrubIndex < 0) s.value = s.max;
+  if (lab.scrubIndex < 0) s.value = s.max;
   $('replay').disabled = n < 2;
-  $('live').disabled = scrubIndex < 0;
-  $('frame-label').textContent = scrubIndex < 0 ? (run && run.done ? 'end of run' : 'live') : `frame ${scrubIndex + 1}/${n} · step ${run.frames[scrubIndex].step}`;
+  $('live').disabled = lab.scrubIndex < 0;
+  $('frame-label').textContent = lab.scrubIndex < 0 ? (run && run.done ? 'end of run' : 'live') : `frame ${lab.scrubIndex + 1}/${n} · step ${run.frames[lab.scrubIndex].step}`;
 }
 
-let replayTimer = null;
 function replay() {
-  const run = current;
+  const run = lab.current;
   if (!run || run.frames.length < 2) return;
-  clearInterval(replayTimer);
-  scrubIndex = 0;
-  replayTimer = setInterval(() => {
-    if (run !== current || scrubIndex < 0) { clearInterval(replayTimer); return; }
-    view.setFrame(run.frames[scrubIndex]);
-    $('scrub').value = scrubIndex;
+  clearInterval(lab.replayTimer);
+  lab.scrubIndex = 0;
+  lab.replayTimer = setInterval(() => {
+    if (run !== lab.current || lab.scrubIndex < 0) { clearInterval(lab.replayTimer); return; }
+    lab.view.setFrame(run.frames[lab.scrubIndex]);
+    $('scrub').value = lab.scrubIndex;
     setScrub();
     showHud(run);
-    scrubIndex++;
-    if (scrubIndex >= run.frames.length) { clearInterval(replayTimer); scrubIndex = run.frames.length - 1; setScrub(); }
+    lab.scrubIndex++;
+    if (lab.scrubIndex >= run.frames.length) { clearInterval(lab.replayTimer); lab.scrubIndex = run.frames.length - 1; setScrub(); }
   }, Math.max(30, 4000 / run.frames.length));
 }
 
@@ -546,7 +562,7 @@ function renderRuns() {
   ul.innerHTML = '';
   for (const r of runs) {
     const li = document.createElement('li');
-    li.className = r === current ? 'current' : '';
+    li.className = r === lab.current ? 'current' : '';
     // The label holds values from the URL's spec: escaped before it goes into the markup.
     const name = esc(`${r.scenarioName}: ${r.label}`);
     li.innerHTML = `<input type="checkbox" ${r.overlay ? 'checked' : ''} title="overlay" aria-label="overlay the curves of ${name}">` +
@@ -565,11 +581,11 @@ function renderRuns() {
 
 function openRun(r) {
   pause();
-  current = r;
-  scrubIndex = -1;
-  hoverStep = null;
+  lab.current = r;
+  lab.scrubIndex = -1;
+  lab.hoverStep = null;
   if (r.lattice) showLattice(r);
-  if (r.latest) view.setFrame(r.latest);
+  if (r.latest) lab.view.setFrame(r.latest);
   specToUi(r.request || r.spec);
   syncControls();
   writeUrl();
@@ -600,18 +616,15 @@ function curvesCsv(run) {
 
 // ---------------------------------------------------------------- wiring
 
-let view;
-let server;
-let reloadTimer = null;
 
 function changed() {
   showValues();
   writeUrl();
   // A run in progress keeps going; any other state rebuilds the specimen for the new values.
-  const busy = current && current.steps > 0 && current.running;
+  const busy = lab.current && lab.current.steps > 0 && lab.current.running;
   if (busy) { setStatus('changes apply at Reset'); return; }
-  clearTimeout(reloadTimer);
-  reloadTimer = setTimeout(loadRun, 250);
+  clearTimeout(lab.reloadTimer);
+  lab.reloadTimer = setTimeout(loadRun, 250);
 }
 
 function wire() {
@@ -619,7 +632,7 @@ function wire() {
     b.onclick = () => {
       if (ui.kind === b.dataset.kind) return;
       ui.kind = b.dataset.kind;
-      baseSpec = { scenario: { kind: ui.kind } };
+      lab.baseSpec = { scenario: { kind: ui.kind } };
       const c = SCN[ui.kind];
       ui.d = c.dDefault;
       ui.rate = c.rate;
@@ -645,22 +658,22 @@ function wire() {
   $('statics').onchange = () => { ui.statics = $('statics').checked; changed(); };
   for (const r of document.querySelectorAll('input[name=where]')) r.onchange = () => { ui.where = r.value; showValues(); writeUrl(); forceReload(); };
   $('dice').onclick = () => { ui.seed = Math.floor(Math.random() * 1e6); syncControls(); changed(); };
-  $('play').onclick = () => (playing ? pause() : play());
+  $('play').onclick = () => (lab.playing ? pause() : play());
   $('step').onclick = () => {
-    if (!current || current.source !== 'browser') return;
-    if (current.done) return;
+    if (!lab.current || lab.current.source !== 'browser') return;
+    if (lab.current.done) return;
     setPlaying(false);
     worker.postMessage({ type: 'step', steps: 1000 });
   };
   $('reset').onclick = () => forceReload();
-  $('mag').addEventListener('input', () => { view.setMagnification(magValue()); $('mag-out').textContent = `×${magValue()}`; });
-  $('show-intact').onchange = () => view.setShowIntact($('show-intact').checked);
-  $('fit').onclick = () => view.fit();
-  $('png').onclick = () => download('dlsm-view.png', view.toPng(current ? `${current.scenarioName}: ${current.label}` : 'DLSM Lab'));
+  $('mag').addEventListener('input', () => { lab.view.setMagnification(magValue()); $('mag-out').textContent = `×${magValue()}`; });
+  $('show-intact').onchange = () => lab.view.setShowIntact($('show-intact').checked);
+  $('fit').onclick = () => lab.view.fit();
+  $('png').onclick = () => download('dlsm-view.png', lab.view.toPng(lab.current ? `${lab.current.scenarioName}: ${lab.current.label}` : 'DLSM Lab'));
   $('csv').onclick = () => {
-    if (!current) return;
-    const url = URL.createObjectURL(new Blob([curvesCsv(current)], { type: 'text/csv' }));
-    download(`dlsm-${current.kind}-curves.csv`, url);
+    if (!lab.current) return;
+    const url = URL.createObjectURL(new Blob([curvesCsv(lab.current)], { type: 'text/csv' }));
+    download(`dlsm-${lab.current.kind}-curves.csv`, url);
     setTimeout(() => URL.revokeObjectURL(url), 5000);
   };
   $('share').onclick = async () => {
@@ -669,26 +682,26 @@ function wire() {
   };
   $('clear-runs').onclick = () => { runs.length = 0; renderRuns(); refreshCharts(); };
   $('scrub').addEventListener('input', () => {
-    clearInterval(replayTimer);
-    scrubIndex = Number($('scrub').value);
-    if (current && scrubIndex >= current.frames.length - 1 && !current.done) scrubIndex = -1;
-    const f = current && shownFrame(current);
-    if (f) view.setFrame(f);
+    clearInterval(lab.replayTimer);
+    lab.scrubIndex = Number($('scrub').value);
+    if (lab.current && lab.scrubIndex >= lab.current.frames.length - 1 && !lab.current.done) lab.scrubIndex = -1;
+    const f = lab.current && shownFrame(lab.current);
+    if (f) lab.view.setFrame(f);
     setScrub();
-    if (current) showHud(current);
+    if (lab.current) showHud(lab.current);
   });
   $('replay').onclick = replay;
   $('live').onclick = () => {
-    clearInterval(replayTimer);
-    scrubIndex = -1;
-    if (current && current.latest) view.setFrame(current.latest);
+    clearInterval(lab.replayTimer);
+    lab.scrubIndex = -1;
+    if (lab.current && lab.current.latest) lab.view.setFrame(lab.current.latest);
     setScrub();
   };
-  document.getElementById('viewport').addEventListener('mouseenter', () => { hoverStep = null; });
+  document.getElementById('viewport').addEventListener('mouseenter', () => { lab.hoverStep = null; });
   for (const el of [$('chart1'), $('chart2')]) {
     el.addEventListener('mouseleave', () => {
-      hoverStep = null;
-      if (current) { const f = shownFrame(current); if (f) view.setFrame(f); showHud(current); }
+      lab.hoverStep = null;
+      if (lab.current) { const f = shownFrame(lab.current); if (f) lab.view.setFrame(f); showHud(lab.current); }
     });
   }
   installSpaceKey();
@@ -738,18 +751,18 @@ function installSpaceKey() {
 }
 
 function forceReload() {
-  clearTimeout(reloadTimer);
-  clearInterval(replayTimer);
-  scrubIndex = -1;
-  hoverStep = null;
+  clearTimeout(lab.reloadTimer);
+  clearInterval(lab.replayTimer);
+  lab.scrubIndex = -1;
+  lab.hoverStep = null;
   document.body.dataset.runState = 'idle';
   loadRun();
 }
 
 async function main() {
   await init();
-  view = new SpecimenView($('view'), $('overlay'), { forceCanvas2d: new URLSearchParams(location.search).has('canvas2d') });
-  server = new ServerRuns({
+  lab.view = new SpecimenView($('view'), $('overlay'), { forceCanvas2d: new URLSearchParams(location.search).has('canvas2d') });
+  lab.server = new ServerRuns({
     onState: (available, note) => {
       $('server-state').textContent = available ? 'server: connected' : 'server: unavailable';
       $('server-state').className = 'pill ' + (available ? 'ok' : 'off');
@@ -758,21 +771,21 @@ async function main() {
       showWhere();
     },
     onJobs: (jobs) => renderJobs(jobs),
-    run: () => current,
-    onLattice: (run) => { if (run === current) showLattice(run); },
+    run: () => lab.current,
+    onLattice: (run) => { if (run === lab.current) showLattice(run); },
     onUpdate: (run) => liveUpdate(run),
     onDone: (run) => finishRun(run),
     onError: (run, msg) => { setStatus(msg); setPlaying(false); },
     newRun: (spec) => newRun(spec, 'server'),
-    onKind: (run) => { run.scenarioName = SCN[run.kind].name; if (run === current) refreshCharts(); },
+    onKind: (run) => { run.scenarioName = SCN[run.kind].name; if (run === lab.current) refreshCharts(); },
   });
   readUrl();
   syncControls();
   wire();
-  $('about').textContent = `renderer: ${view.renderer}`;
+  $('about').textContent = `renderer: ${lab.view.renderer}`;
   document.body.dataset.ready = '1';
   forceReload();
-  server.check();
+  lab.server.check();
 }
 
 function renderJobs(jobs) {
@@ -794,10 +807,10 @@ function renderJobs(jobs) {
       `<span class="meta">${j.status}${pct}</span>${vtk}<button class="small">${j.status === 'running' || j.status === 'queued' ? 'watch' : 'replay'}</button>`;
     li.querySelector('button').onclick = () => {
       // Watching another job: a browser run pauses, a server job goes on without us.
-      if (current && current.source === 'browser') pause();
-      else if (current && current.source === 'server') server.detach(current);
-      const run = server.watch(j.id, j.spec);
-      if (run) { current = run; scrubIndex = -1; hoverStep = null; setPlaying(true); refreshCharts(); setScrub(); }
+      if (lab.current && lab.current.source === 'browser') pause();
+      else if (lab.current && lab.current.source === 'server') lab.server.detach(lab.current);
+      const run = lab.server.watch(j.id, j.spec);
+      if (run) { lab.current = run; lab.scrubIndex = -1; lab.hoverStep = null; setPlaying(true); refreshCharts(); setScrub(); }
     };
     ul.appendChild(li);
   }
@@ -805,14 +818,14 @@ function renderJobs(jobs) {
 
 // For tests and the console.
 window.dlsmLab = {
-  get current() { return current; },
+  get current() { return lab.current; },
   get runs() { return runs; },
-  get view() { return view; },
+  get view() { return lab.view; },
   get ui() { return ui; },
-  brokenPixels: () => view.brokenPixels(),
+  brokenPixels: () => lab.view.brokenPixels(),
   /** The crack-event label boxes of each chart as drawn ({text, x, y, w, h}, CSS px). */
   eventLabels: () => charts.map((c) => c.eventLabels || []),
-  dropConnection: () => server.drop(current),
+  dropConnection: () => lab.server.drop(lab.current),
 };
 
 main().catch((e) => { setStatus(`failed to start: ${e.message || e}`); console.error(e); });
