@@ -12,6 +12,7 @@
 //! row order, so the result is bit-identical for any number of threads or chunks.
 
 use crate::model::{Model, State};
+pub use crate::simd::Simd;
 use crate::spec::ShearForce;
 
 /// Calls `$f` in the build for the stepper's SIMD level.
@@ -21,9 +22,9 @@ macro_rules! wide {
         {
             // SAFETY: a stepper holds a level only where the CPU reported it at run time.
             match $simd {
-                $crate::kernel::Simd::Avx512 => unsafe { $crate::kernel::wide::avx512::$f($($a),*) },
-                $crate::kernel::Simd::Avx2 => unsafe { $crate::kernel::wide::avx2::$f($($a),*) },
-                $crate::kernel::Simd::Portable => $crate::kernel::wide::plain::$f($($a),*),
+                $crate::simd::Simd::Avx512 => unsafe { $crate::kernel::wide::avx512::$f($($a),*) },
+                $crate::simd::Simd::Avx2 => unsafe { $crate::kernel::wide::avx2::$f($($a),*) },
+                $crate::simd::Simd::Portable => $crate::kernel::wide::plain::$f($($a),*),
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
@@ -151,42 +152,6 @@ pub struct Stepper {
     steps_timed: u32,
     #[cfg(feature = "parallel")]
     workers: Option<crate::workers::Workers>,
-}
-
-/// The builds of the vectorised passes. Each gives the same bits; only the speed differs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Simd {
-    /// The target's baseline (SSE2 on x86-64, simd128 on the WASM build).
-    Portable,
-    /// 4 lanes of f64.
-    Avx2,
-    /// 8 lanes of f64.
-    Avx512,
-}
-
-impl Simd {
-    /// The widest build this CPU runs.
-    pub fn best() -> Simd {
-        #[cfg(target_arch = "x86_64")]
-        {
-            // Every AVX-512 CPU has POPCNT; the flag scan's build asks for both.
-            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("popcnt") {
-                return Simd::Avx512;
-            }
-            if std::is_x86_feature_detected!("avx2") {
-                return Simd::Avx2;
-            }
-        }
-        Simd::Portable
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Simd::Portable => "portable",
-            Simd::Avx2 => "avx2",
-            Simd::Avx512 => "avx512",
-        }
-    }
 }
 
 /// Below this many swept sites (`RowSpans`) a step is too short to share between threads.

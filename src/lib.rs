@@ -6,7 +6,7 @@
 //!
 //! The modules follow what things are, each layer using only the ones above it
 //! (`scripts/module-cycles.py` checks that no two modules import each other, however indirectly):
-//! - [`error`]: the one error type, a refused field;
+//! - [`error`]: the one error type, a refused field; [`simd`]: the SIMD levels and builds;
 //! - [`material`], [`law`], [`params`]: macroscopic materials, bond laws, micro-parameters;
 //! - [`geometry`], [`lattice`], [`cluster`]: the specimen, the triangular lattice, cluster strains;
 //! - [`model`], [`kernel`], [`reference`], [`statics`], [`workers`]: flat-array model and state,
@@ -36,6 +36,7 @@ pub mod probe;
 pub mod reference;
 pub mod scenario;
 pub mod sim;
+pub mod simd;
 pub mod spec;
 pub mod statics;
 #[cfg(feature = "parallel")]

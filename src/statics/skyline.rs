@@ -38,45 +38,17 @@ fn dot4(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
-/// Whether this CPU has AVX2 (the kernels below then run a copy compiled for it; no FMA, which
-/// would change the bits). Detected once, cached by the standard library.
-#[cfg(target_arch = "x86_64")]
-#[inline]
-fn wide() -> bool {
-    std::is_x86_feature_detected!("avx2")
-}
+use crate::simd::two_builds;
 
-/// `fn $name(args)` calling `$body(args)`, compiled twice: as written and for AVX2, the second
-/// chosen at run time where the CPU has it.
-macro_rules! wide_kernel {
-    ($(#[$m:meta])* $vis:vis fn $name:ident($($a:ident: $t:ty),*) $(-> $r:ty)? = $body:ident) => {
-        $(#[$m])*
-        $vis fn $name($($a: $t),*) $(-> $r)? {
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx2")]
-                unsafe fn avx2($($a: $t),*) $(-> $r)? {
-                    $body($($a),*)
-                }
-                if wide() {
-                    // SAFETY: the CPU has AVX2 (checked just now).
-                    return unsafe { avx2($($a),*) };
-                }
-            }
-            $body($($a),*)
-        }
-    };
-}
-
-wide_kernel!(
+two_builds!(
     /// Σ a_k b_k in four interleaved lanes combined as (l0 + l1) + (l2 + l3), then the tail: a
     /// fixed order on every target.
     pub fn lane_dot(a: &[f64], b: &[f64]) -> f64 = dot4
 );
-wide_kernel!(fn factor_wide(s: &mut Skyline, end: usize) -> Result<(), usize> = factor_body);
-wide_kernel!(fn forward_wide(s: &Skyline, b: &mut [f64], end: usize) = forward_body);
-wide_kernel!(fn backward_wide(s: &Skyline, b: &mut [f64], end: usize, stop: usize) = backward_body);
-wide_kernel!(fn mul_sym_wide(s: &Skyline, x: &[f64], y: &mut [f64]) = mul_sym_body);
+two_builds!(fn factor_wide(s: &mut Skyline, end: usize) -> Result<(), usize> = factor_body);
+two_builds!(fn forward_wide(s: &Skyline, b: &mut [f64], end: usize) = forward_body);
+two_builds!(fn backward_wide(s: &Skyline, b: &mut [f64], end: usize, stop: usize) = backward_body);
+two_builds!(fn mul_sym_wide(s: &Skyline, x: &[f64], y: &mut [f64]) = mul_sym_body);
 
 #[inline(always)]
 fn factor_body(s: &mut Skyline, end: usize) -> Result<(), usize> {
