@@ -101,12 +101,12 @@ fn bounds(v: Option<[f64; 2]>, field: &str) -> ApiResult<Option<(f64, f64)>> {
 /// Parse and check a calibration request: the spec's text (as stored and run), the spec, and
 /// what the runner needs. Every refusal is 422 naming its field: the body's shape is checked as
 /// a spec's is ([`dlsm::error::from_json_named`]), then its values.
-pub fn parse_request(body_text: &str, state: &AppState) -> ApiResult<(String, Spec, Request)> {
+pub fn parse_request(sent: &JsonBody, state: &AppState) -> ApiResult<(String, Spec, Request)> {
     object_body(
-        body_text,
+        sent,
         "must be an object with `spec`, `target_peak_load_kN` and `target_cmod_at_peak_mm`",
     )?;
-    let body: CalibrationBody = dlsm::error::from_json_named(body_text, "body", &[])?;
+    let body: CalibrationBody = dlsm::error::from_json_named(&sent.text, "body", &[])?;
     let spec_value = body
         .spec
         .filter(|v| v.is_object())
@@ -376,9 +376,9 @@ async fn calibration_row(state: &AppState, id: &str) -> ApiResult<JobRow> {
         (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
 pub async fn create_calibration(
     State(state): State<AppState>,
-    JsonBody { text, .. }: JsonBody,
+    sent: JsonBody,
 ) -> ApiResult<Response> {
-    let (spec_json, _, request) = parse_request(&text, &state)?;
+    let (spec_json, _, request) = parse_request(&sent, &state)?;
     check_queue_room(&state, 1).await?;
     let id = uuid::Uuid::new_v4().to_string();
     let request = serde_json::to_string(&request).map_err(|e| ApiError::Internal(e.to_string()))?;

@@ -18,8 +18,8 @@ pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> ApiError
 }
 
 /// A body that must be one JSON object (serde would read a list as a struct's fields in order).
-pub fn object_body(text: &str, what: &str) -> ApiResult<()> {
-    match text.trim_start().starts_with('{') {
+pub fn object_body(body: &JsonBody, what: &str) -> ApiResult<()> {
+    match body.value.is_object() {
         true => Ok(()),
         false => Err(invalid("body", what)),
     }

@@ -116,12 +116,9 @@ struct SweepBody {
         (status = 400, body = ErrorBody), (status = 413, body = ErrorBody),
         (status = 415, body = ErrorBody), (status = 422, body = ErrorBody),
         (status = 503, description = "Queue full or shutting down (`Retry-After`)", body = ErrorBody)))]
-pub async fn create_sweep(
-    State(state): State<AppState>,
-    JsonBody { text, .. }: JsonBody,
-) -> ApiResult<Response> {
-    super::extract::object_body(&text, "must be an object with `spec` and `vary`")?;
-    let body: SweepBody = dlsm::error::from_json_named(&text, "body", &[])?;
+pub async fn create_sweep(State(state): State<AppState>, sent: JsonBody) -> ApiResult<Response> {
+    super::extract::object_body(&sent, "must be an object with `spec` and `vary`")?;
+    let body: SweepBody = dlsm::error::from_json_named(&sent.text, "body", &[])?;
     let spec = body
         .spec
         .filter(Value::is_object)
