@@ -23,6 +23,7 @@ pub mod closed_form;
 pub mod cluster;
 pub mod error;
 pub mod export;
+pub mod exterior;
 pub mod frame;
 pub mod geometry;
 pub mod heterogeneity;

@@ -25,6 +25,9 @@ pub enum Dof {
     Fixed,
     /// Prescribed velocity (m/s) at loading rate 1; the loading control scales it.
     Velocity(f64),
+    /// Free, with an external force (N) besides the bonds': the run sets it before each step
+    /// (the exterior rock of `src/exterior.rs`), and its work is external work.
+    Force(f64),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

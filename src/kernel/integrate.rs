@@ -29,6 +29,15 @@ pub fn integrate_dof(
             v
         }
         Dof::Fixed => 0.0,
+        Dof::Force(f_ext) => {
+            let f = f + f_ext;
+            let damp = alpha * f.abs() * sgn(v_old);
+            let v = v_old + (f - damp) * (dt / mass);
+            let v_mid = 0.5 * (v_old + v);
+            sums.damping += damp * v_mid * dt;
+            sums.external_work += f_ext * v_mid * dt;
+            v
+        }
         Dof::Velocity(v_ref) => {
             let v = v_ref * rate;
             // The boundary supplies the inertia change and balances the internal force.

@@ -5,12 +5,12 @@ use super::{
     assemble, concrete_materials, material_envelopes, row_of, row_range, slots_where, Built, Probes,
 };
 use crate::closed_form::{LinedOpening, PlaneElastic};
+use crate::exterior::ExteriorRock;
 use crate::geometry::{Geometry, Region, Shape};
-use crate::lattice::ABSENT;
 use crate::material::Plane;
 use crate::model::{BcRule, Dof};
 use crate::probe::{RingWatch, SlotSet};
-use crate::spec::{InSituBoundary, ScenarioSpec, Spec, SpecError};
+use crate::spec::{InSituBoundary, LiningInRockSpec, ScenarioSpec, Spec, SpecError};
 
 /// The far field per unit of a face's mean stress in the elastic solution, for σ_xx (right
 /// face), σ_yy (top face) and σ_xy (top face, across it) in the lattice's frame: a face's reaction
@@ -130,6 +130,9 @@ pub(super) fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
     let ScenarioSpec::LiningInRock(t) = &spec.scenario else {
         unreachable!()
     };
+    if t.boundary == InSituBoundary::Exterior {
+        return build_in_exterior_rock(spec, t);
+    }
     let mm = 1e-3;
     let (ri, ro) = (
         t.inner_radius_mm * mm,
@@ -222,6 +225,7 @@ pub(super) fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
             });
             Some(ratio)
         }
+        InSituBoundary::Exterior => unreachable!("built by build_in_exterior_rock"),
         InSituBoundary::FarField => {
             let lining = spec.material.resolve();
             let plane = spec.plane();
@@ -339,12 +343,151 @@ pub(super) fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
         top_shear: Some(top_shear),
         ..Default::default()
     };
-    let _ = ABSENT;
     Ok(Built {
         model,
         probes,
         materials: mats,
         load_velocity_m_s: v,
         plane: spec.plane(),
+    })
+}
+
+/// The lining and `rock_annulus_mm` of rock in a disc, the infinite rock beyond as the
+/// exterior's forces on the disc's outermost particles.
+fn build_in_exterior_rock(spec: &Spec, t: &LiningInRockSpec) -> Result<Built, SpecError> {
+    let mm = 1e-3;
+    let (ri, ro) = (
+        t.inner_radius_mm * mm,
+        (t.inner_radius_mm + t.lining_thickness_mm) * mm,
+    );
+    let rb = ro + t.rock_annulus_mm * mm;
+    let d = spec.particle_size_mm * mm;
+    // A margin of a particle around the disc, so that its edge is the disc's, not the box's.
+    let half = rb + d;
+    let c = [half, half];
+    let bbox = [0.0, 0.0, 2.0 * half, 2.0 * half];
+    let ring = Shape::Annulus {
+        cx: c[0],
+        cy: c[1],
+        r_in: ri,
+        r_out: ro,
+    };
+    let (mut mats, aggs) = concrete_materials(
+        spec,
+        &ring,
+        bbox,
+        std::f64::consts::PI * (ro * ro - ri * ri),
+        &[],
+    );
+    let rock_m = t.rock.resolve();
+    let rock_idx = mats.len() as u8;
+    mats.push(material_envelopes(spec, "rock", &rock_m, 1.0));
+    let mut geom = Geometry {
+        regions: vec![
+            Region::solid(
+                Shape::Circle {
+                    cx: c[0],
+                    cy: c[1],
+                    r: rb,
+                },
+                rock_idx,
+            ),
+            Region::solid(ring, 0),
+        ],
+    };
+    geom.regions.extend(aggs);
+    geom.regions.push(Region::cut(Shape::Circle {
+        cx: c[0],
+        cy: c[1],
+        r: ri,
+    }));
+    let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
+    let lat = model.lattice.clone();
+    // The disc's outermost particles: rock, in the outer half of the annulus, with a bond missing.
+    let ring_sites: Vec<(u32, f64, f64)> = lat
+        .particles()
+        .filter_map(|s| {
+            let p = lat.position(s);
+            let (x, y) = (p[0] - c[0], p[1] - c[1]);
+            let outer = libm::hypot(x, y) > 0.5 * (ro + rb);
+            let open = (0..6).any(|k| !lat.has_bond(s, k));
+            (outer && open).then_some((s as u32, x, y))
+        })
+        .collect();
+    if ring_sites.len() < 16 || ring_sites.len() > u16::MAX as usize {
+        return Err(SpecError::single(
+            "particle_size_mm",
+            format!(
+                "the rock's outer ring holds {} particles; the exterior boundary takes 16 to {}: change particle_size_mm or scenario.rock_annulus_mm",
+                ring_sites.len(),
+                u16::MAX
+            ),
+        ));
+    }
+    let plane = spec.plane();
+    let lining = spec.material.resolve();
+    let rock = PlaneElastic::new(rock_m.youngs_modulus_pa, rock_m.poisson_ratio, plane);
+    // The rate: σ_v grows as fast as it would in the far-field block of `block_size_mm` whose top
+    // face's middle moves at the scenario's velocity (the same in-situ stress rate either way).
+    let opening = LinedOpening {
+        inner_radius_m: ri,
+        outer_radius_m: ro,
+        lining: PlaneElastic::new(lining.youngs_modulus_pa, lining.poisson_ratio, plane),
+        rock,
+    };
+    let top_mid = opening
+        .solve(1.0, t.lambda)
+        .displacement_xy(0.0, 0.5 * t.block_size_mm * mm)[1]
+        .abs();
+    let v = t.load_velocity_mm_s * mm;
+    let pa_per_s = if top_mid > 0.0 { v / top_mid } else { 0.0 };
+    let phi = spec.lattice.orientation_deg.to_radians();
+    let exterior = ExteriorRock::new(
+        &ring_sites,
+        rock,
+        t.lambda,
+        phi,
+        spec.thickness_m(),
+        pa_per_s,
+    );
+    let index: std::collections::HashMap<usize, u16> = ring_sites
+        .iter()
+        .enumerate()
+        .map(|(k, r)| (r.0 as usize, k as u16))
+        .collect();
+    model.set_bcs(exterior.rules(), |s| index.get(&s).copied());
+    // The load the rock puts through the disc's top and right halves (N): what the curve's load
+    // column reads; the in-situ stresses are the far field itself.
+    let half_of = |axis: usize| {
+        slots_where(&model, |s, _| {
+            let p = lat.position(s);
+            p[axis] > c[axis]
+        })
+    };
+    let (top, right) = (half_of(1), half_of(0));
+    let at = |slots: &Vec<usize>, axis: usize| SlotSet {
+        slots: slots.clone(),
+        axis,
+        sign: 1.0,
+    };
+    let probes = Probes {
+        applied: at(&top, 1),
+        reaction: at(&top, 1),
+        load_point: at(&top, 1),
+        horizontal: Some(at(&right, 0)),
+        stress_area_m2: 2.0 * exterior.radius_m * spec.thickness_m(),
+        ring: Some(RingWatch {
+            orientation_rad: phi,
+            ..RingWatch::new(c, ri, ro, 0, d)
+        }),
+        exterior: Some(exterior),
+        ..Default::default()
+    };
+    Ok(Built {
+        model,
+        probes,
+        materials: mats,
+        load_velocity_m_s: v,
+        plane,
     })
 }

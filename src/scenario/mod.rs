@@ -66,6 +66,8 @@ pub struct Probes {
     pub far_field: Option<FarField>,
     /// Lining in rock: the top face's reaction across it (the shear a turned far field puts on it).
     pub top_shear: Option<SlotSet>,
+    /// Lining in rock with the exterior boundary: the rock beyond the modelled disc.
+    pub exterior: Option<crate::exterior::ExteriorRock>,
 }
 
 pub struct Built {

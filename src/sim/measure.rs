@@ -34,6 +34,10 @@ impl Simulation {
     /// far-field boundary, the far field those reactions carry (`Probes::far_field`).
     pub(super) fn in_situ_mpa(&self) -> Option<(f64, f64)> {
         let p = &self.built.probes;
+        if let Some(ext) = &p.exterior {
+            let p_v = ext.pa_per_s * self.loaded_s / 1e6;
+            return Some((p_v, ext.lambda * p_v));
+        }
         let h = p.horizontal.as_ref()?;
         let bc = &self.report.bc_force;
         let to_mpa = |f: f64| f / p.stress_area_m2 / 1e6;

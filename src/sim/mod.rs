@@ -79,6 +79,8 @@ pub struct Simulation {
     statics: Option<Box<StaticSolver>>,
     /// Lining in rock: the minor faces' velocity over the major's (`StressRatio`).
     stress_ratio_q: f64,
+    /// Time at loading rate 1 so far (s): the exterior rock's far field is its rate times this.
+    loaded_s: f64,
 }
 
 /// Largest stiffness profile the static solver factors (8 bytes an entry: 1.6 GB).
@@ -179,6 +181,7 @@ impl Simulation {
             settle_s,
             stress_ratio_q: built_q,
             statics,
+            loaded_s: 0.0,
         })
     }
 
@@ -303,8 +306,15 @@ impl Simulation {
             alpha: self.spec.solver.damping,
             state_energies,
         };
+        // The exterior rock's forces at the step's start, as the bonds' are.
+        if let Some(ext) = &self.built.probes.exterior {
+            let p_v = ext.pa_per_s * self.loaded_s;
+            let (u, rules) = (&self.state, &mut self.built.model.bc_rules);
+            ext.apply(p_v, &u.ux, &u.uy, rules);
+        }
         self.stepper
             .step(&self.built.model, &mut self.state, p, &mut self.report);
+        self.loaded_s += self.rate * self.dt;
         let s = &self.report.sums;
         self.energies.external += s.external_work;
         self.energies.damping += s.damping;

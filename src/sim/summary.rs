@@ -153,6 +153,7 @@ impl Simulation {
                 ScenarioSpec::LiningInRock(r) => Some(match r.boundary {
                     crate::spec::InSituBoundary::FarField => "sigma_v_MPa, the vertical in-situ stress (the paper's hρg): the far field the top face's reaction carries; sigma_h_MPa beside it".into(),
                     crate::spec::InSituBoundary::Uniform => "sigma_v_MPa, the vertical in-situ stress (the paper's hρg): the top face's reaction over its area; sigma_h_MPa beside it".into(),
+                    crate::spec::InSituBoundary::Exterior => "sigma_v_MPa, the vertical in-situ stress (the paper's hρg): the far field of the infinite rock beyond the modelled disc, as driven; sigma_h_MPa = λ sigma_v beside it".into(),
                 }),
                 _ => None,
             },

@@ -164,6 +164,10 @@ impl Spec {
                 let r = 2.0 * (s.inner_radius_mm + s.lining_thickness_mm);
                 (r, r)
             }
+            ScenarioSpec::LiningInRock(s) if s.boundary == InSituBoundary::Exterior => {
+                let r = 2.0 * (s.inner_radius_mm + s.lining_thickness_mm + s.rock_annulus_mm);
+                (r, r)
+            }
             ScenarioSpec::LiningInRock(s) => (s.block_size_mm, s.block_size_mm),
         }
     }
@@ -219,14 +223,20 @@ impl Spec {
                 ),
             );
         } else if phi != 0.0
-            && !matches!(&self.scenario, ScenarioSpec::LiningInRock(r) if r.boundary == InSituBoundary::FarField)
+            && !matches!(&self.scenario, ScenarioSpec::LiningInRock(r) if r.boundary != InSituBoundary::Uniform)
         {
             c.err(
                 "lattice.orientation_deg",
-                "a turned lattice is for the lining in rock with the far-field boundary (scenario.kind \"lining_in_rock\", boundary \"far_field\"), where the far field turns instead; the other specimens' faces lie along the lattice rows".to_string(),
+                "a turned lattice is for the lining in rock with the far-field or exterior boundary (scenario.kind \"lining_in_rock\", boundary \"far_field\" or \"exterior\"), where the far field turns instead; the other specimens' faces lie along the lattice rows".to_string(),
             );
         }
         if let ScenarioSpec::LiningInRock(r) = &self.scenario {
+            if l.control == Some(LoadingControl::Static) && r.boundary == InSituBoundary::Exterior {
+                c.err(
+                    "loading.control",
+                    "\"static\" needs the lining in rock's far-field boundary (scenario.boundary \"far_field\"): the exterior rock's forces follow the displacements, which the static solver does not take; use \"adaptive\"".to_string(),
+                );
+            }
             if l.control == Some(LoadingControl::Static) && r.boundary == InSituBoundary::Uniform {
                 c.err(
                     "loading.control",

@@ -149,6 +149,9 @@ pub struct LiningInRockSpec {
     pub rock: MaterialSpec,
     /// How the block's faces are driven (docs/model.md, "Lining in rock").
     pub boundary: InSituBoundary,
+    /// With `exterior`: the rock modelled around the lining (mm of rock beyond its outer face);
+    /// the rock beyond is the exterior's.
+    pub rock_annulus_mm: f64,
 }
 
 /// The lining in rock's outer boundary.
@@ -164,6 +167,12 @@ pub enum InSituBoundary {
     /// reactions to hold σ_h / σ_v at λ (the paper's velocity boundary): the hole softens a
     /// finite block, so the lining feels more than the faces' stress (1.8× at 15 m).
     Uniform,
+    /// No block: the lattice holds the lining and `rock_annulus_mm` of rock, and the infinite
+    /// elastic rock beyond pulls on the annulus's outermost particles with its far field and its
+    /// own stiffness (`src/exterior.rs`). σ_v and σ_h = λ σ_v are the far field itself, driven
+    /// at the rate the far-field block of `block_size_mm` would see; the rock beyond stays
+    /// elastic while the lining cracks.
+    Exterior,
 }
 
 impl Default for LiningInRockSpec {
@@ -180,6 +189,7 @@ impl Default for LiningInRockSpec {
                 ..MaterialSpec::empty()
             },
             boundary: InSituBoundary::FarField,
+            rock_annulus_mm: 1000.0,
         }
     }
 }
@@ -396,6 +406,23 @@ impl ScenarioSpec {
                     "mm/s",
                 );
                 check_material(c, "scenario.rock", &s.rock.resolve(), plane);
+                if s.boundary == InSituBoundary::Exterior {
+                    // Three particles of rock at least, so that the ring the exterior pulls on
+                    // is rock and the lining's outer face has rock around it.
+                    let least = if d.is_finite() && d > 0.0 {
+                        3.0 * d
+                    } else {
+                        0.0
+                    };
+                    c.range(
+                        "scenario.rock_annulus_mm",
+                        s.rock_annulus_mm,
+                        least,
+                        1e6,
+                        true,
+                        "mm (at least three particles of rock around the lining)",
+                    );
+                }
                 if d.is_finite() && d > 0.0 && s.lining_thickness_mm < 3.0 * d {
                     c.err(
                     "particle_size_mm",

@@ -257,6 +257,12 @@ impl StaticSolver {
     pub fn new(m: &Model, max_profile_entries: usize) -> Result<StaticSolver, String> {
         let r = m.particle_graph();
         let n = r.pos.len();
+        if r.rule
+            .iter()
+            .any(|b| matches!(b.x, Dof::Force(_)) || matches!(b.y, Dof::Force(_)))
+        {
+            return Err("the static solver takes displacements and supports, not forces that follow the displacement (the exterior rock): use \"adaptive\"".to_string());
+        }
         let nb: Vec<[u32; 6]> =
             r.nb.iter()
                 .map(|a| a.map(|o| o.map(|j| j as u32).unwrap_or(NONE)))
@@ -308,7 +314,7 @@ impl StaticSolver {
                         free_of[2 * p + a] = free_dofs.len() as u32;
                         free_dofs.push((2 * p + a) as u32);
                     }
-                    Dof::Fixed => {}
+                    Dof::Fixed | Dof::Force(_) => {}
                     Dof::Velocity(v) => v_presc[2 * p + a] = v,
                 }
             }

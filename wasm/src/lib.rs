@@ -240,7 +240,7 @@ pub fn markers(sim: &Simulation) -> Markers {
             m.loads.push((at(s), [vx / n, vy / n]));
             continue;
         }
-        let held = |d: Dof| !matches!(d, Dof::Free);
+        let held = |d: Dof| matches!(d, Dof::Fixed | Dof::Velocity(_));
         match (held(rule.x), held(rule.y)) {
             (true, true) => m.fixed.push(at(s)),
             (true, false) => m.rollers.push((at(s), 0)),

@@ -1,0 +1,155 @@
+//! The lining in rock with the exterior boundary (`boundary: "exterior"`, src/exterior.rs): a
+//! disc of lining and rock whose outermost particles feel the infinite rock's far field and
+//! stiffness. Elastic, it must give the closed form of the lined opening in an infinite plane
+//! (src/closed_form.rs), which a block needs 12–15 m of lattice for, from a disc 1 m of rock
+//! wider than the lining.
+mod common;
+use dlsm::closed_form::{LinedOpening, PlaneElastic};
+use dlsm::material::Plane;
+use dlsm::{Limits, Simulation};
+use serde_json::json;
+
+const RI: f64 = 2.7;
+const D_MM: f64 = 100.0;
+
+fn exterior_run(lambda: f64, d_mm: f64, elastic: bool, extra: serde_json::Value) -> Simulation {
+    let mut v = json!({
+        "scenario": {"kind": "lining_in_rock", "boundary": "exterior", "lambda": lambda},
+        "material": {"grade": "C60", "elastic": elastic},
+        "particle_size_mm": d_mm,
+        "stop": {"stress_MPa": 10.0}
+    });
+    if let (Some(o), Some(e)) = (v.as_object_mut(), extra.as_object()) {
+        for (k, x) in e {
+            o.insert(k.clone(), x.clone());
+        }
+    }
+    let spec = common::spec(v);
+    let mut sim = Simulation::new(&spec, &Limits::default(), 1).expect("valid spec");
+    sim.run();
+    assert!(sim.summary().error.is_none(), "{:?}", sim.summary().error);
+    sim
+}
+
+/// The inner face's hoop strain at θ from a fit over the whole face: u_r = A + B cos 2θ and
+/// u_θ = C sin 2θ by least squares over the innermost particles give ε_θθ = (u_r + ∂u_θ/∂θ) / r
+/// = (A + (B + 2C) cos 2θ) / r. A chord between two particles reads the face's staircase (±5–12%
+/// at D = 100 mm, docs/model.md); the fit reads the lining's modes 0 and 2, which the closed form
+/// is. The lattice's displacements and the closed form's at the same particles go through the
+/// same fit.
+fn hoop_strains(sim: &Simulation, lambda: f64, theta: f64) -> (f64, f64) {
+    let ring = sim.built.probes.ring.as_ref().expect("a ring watch");
+    let c = ring.centre;
+    let lat = &sim.built.model.lattice;
+    let st = &sim.state;
+    let sol = LinedOpening {
+        inner_radius_m: RI,
+        outer_radius_m: 3.0,
+        lining: PlaneElastic::new(35.7e9, 0.2, Plane::Strain),
+        rock: PlaneElastic::new(80e9, 0.2, Plane::Strain),
+    }
+    .solve(1.0, lambda);
+    let p_v = *sim.curve().column("sigma_v_MPa").unwrap().last().unwrap() * 1e6;
+    let (mut lattice, mut closed) = (Vec::new(), Vec::new());
+    for s in lat.particles() {
+        let q = lat.position(s);
+        let (x, y) = (q[0] - c[0], q[1] - c[1]);
+        let r = (x * x + y * y).sqrt();
+        if lat.site_material[s] != 0 || r > RI + 0.5 * lat.d {
+            continue;
+        }
+        let polar = |u: [f64; 2]| ((u[0] * x + u[1] * y) / r, (-u[0] * y + u[1] * x) / r);
+        let t = y.atan2(x);
+        lattice.push((r, t, polar([st.ux[s], st.uy[s]])));
+        let u = sol.displacement_xy(x, y);
+        closed.push((r, t, polar([p_v * u[0], p_v * u[1]])));
+    }
+    let fit = |pts: &[(f64, f64, (f64, f64))]| {
+        // u_r on (1, cos 2θ): 2×2 normal equations; u_θ on sin 2θ: one coefficient.
+        let (mut s11, mut s12, mut s22, mut b1, mut b2, mut ss, mut bs, mut rm) =
+            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for &(r, t, (ur, ut)) in pts {
+            let (c2, s2) = ((2.0 * t).cos(), (2.0 * t).sin());
+            s11 += 1.0;
+            s12 += c2;
+            s22 += c2 * c2;
+            b1 += ur;
+            b2 += ur * c2;
+            ss += s2 * s2;
+            bs += ut * s2;
+            rm += r;
+        }
+        let det = s11 * s22 - s12 * s12;
+        let a = (b1 * s22 - b2 * s12) / det;
+        let b = (s11 * b2 - s12 * b1) / det;
+        let cc = bs / ss;
+        let r = rm / pts.len() as f64;
+        (a + (b + 2.0 * cc) * (2.0 * theta).cos()) / r
+    };
+    (fit(&lattice), fit(&closed))
+}
+
+#[test]
+fn the_elastic_lining_in_exterior_rock_has_the_closed_form_hoop_strain() {
+    let runs: Vec<(f64, Simulation)> = std::thread::scope(|s| {
+        let h: Vec<_> = [0.5, 1.0, 2.0]
+            .into_iter()
+            .map(|l| s.spawn(move || (l, exterior_run(l, D_MM, true, json!({})))))
+            .collect();
+        h.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let mut faces = Vec::new();
+    for (lambda, sim) in &runs {
+        for (name, theta) in [("springline", 0.0), ("crown", std::f64::consts::FRAC_PI_2)] {
+            let (lattice, closed) = hoop_strains(sim, *lambda, theta);
+            println!(
+                "λ = {lambda} {name}: hoop strain lattice {lattice:.4e}, closed form {closed:.4e} (ratio {:.4})",
+                lattice / closed
+            );
+            faces.push((*lambda, name, lattice, closed));
+        }
+    }
+    for (lambda, sim) in &runs {
+        let face: Vec<_> = faces.iter().filter(|f| f.0 == *lambda).collect();
+        // Within 5% of the face's larger hoop strain: where λ ≠ 1 puts one of the two near zero
+        // (−5.7e-5 at λ = 2's springline against −3.2e-4 at its crown), that one is the small
+        // difference of the face's two modes, and its own ratio shows more (0.93 at D = 100 mm).
+        let scale = face.iter().map(|f| f.3.abs()).fold(0.0, f64::max);
+        for &&(_, name, lattice, closed) in &face {
+            assert!(
+                (lattice - closed).abs() < 0.05 * scale,
+                "λ = {lambda} {name}: hoop strain {lattice:.4e} against the closed form's {closed:.4e} (scale {scale:.4e})"
+            );
+        }
+        // σ_h / σ_v is λ by construction: the far field is driven, not measured.
+        let c = sim.curve();
+        let sv = *c.column("sigma_v_MPa").unwrap().last().unwrap();
+        let sh = *c.column("sigma_h_MPa").unwrap().last().unwrap();
+        assert!(
+            (sh / sv / lambda - 1.0).abs() < 1e-12,
+            "σ_h/σ_v = {}",
+            sh / sv
+        );
+        let s = sim.summary();
+        assert!(
+            s.energy_balance_error_max < 0.02,
+            "energy balance {}",
+            s.energy_balance_error_max
+        );
+    }
+}
+
+#[test]
+fn the_exterior_boundary_refuses_static_and_a_thin_annulus() {
+    let spec = common::spec(json!({
+        "scenario": {"kind": "lining_in_rock", "boundary": "exterior", "rock_annulus_mm": 150},
+        "particle_size_mm": 100,
+        "loading": {"control": "static"}
+    }));
+    let err = Simulation::new(&spec, &Limits::default(), 1)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("scenario.rock_annulus_mm"), "{err}");
+    assert!(err.contains("loading.control"), "{err}");
+}
