@@ -2,7 +2,8 @@
 # Build the browser lab: the core in WebAssembly (web/pkg/, and web/pkg-node/ for the Node.js
 # determinism test) and the page's npm packages (web/node_modules/). Idempotent: it installs what
 # is missing (the wasm32 target, wasm-bindgen-cli at exactly the version the crate pins, npm
-# packages) and rebuilds only what changed.
+# packages) and rebuilds only what changed; copies the validation specs the lessons use into
+# web/lessons/.
 #
 #   scripts/build-web.sh            # release build (what the page serves)
 #   DLSM_WEB_SKIP_NODE=1 ...        # skip the Node.js build used by the tests
@@ -64,5 +65,26 @@ if [ ! -d web/node_modules/uplot ] || [ web/package-lock.json -nt web/node_modul
   log "npm ci in web/"
   (cd web && npm ci --no-audit --no-fund)
 fi
+
+# 5. The lessons' specs (web/js/lessons.js): the validation suite's own files, copied rather than
+# kept twice in git, so that `dlsm serve` and the static test server both serve them from web/.
+# The quick studies, and the full linings study for the lining in granite at λ = 0.5 and 2 (the
+# quick one has λ = 1 only); index.json lists each study's cases.
+log "validation specs → web/lessons/"
+rm -rf web/lessons
+mkdir -p web/lessons/quick web/lessons/full
+cp -R validation/quick/. web/lessons/quick/
+cp -R validation/full/9-linings web/lessons/full/
+node -e '
+  const fs = require("fs"), path = require("path");
+  const root = "web/lessons", index = {};
+  for (const set of ["quick", "full"]) {
+    for (const study of fs.readdirSync(path.join(root, set)).sort()) {
+      const files = fs.readdirSync(path.join(root, set, study)).filter((f) => f.endsWith(".json")).sort();
+      index[`${set}/${study}`] = files;
+    }
+  }
+  fs.writeFileSync(path.join(root, "index.json"), JSON.stringify({ source: "validation/", studies: index }, null, 1) + "\n");
+'
 
 log "done: $(du -h web/pkg/dlsm_wasm_bg.wasm | cut -f1) of wasm in web/pkg/"
