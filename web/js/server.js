@@ -79,6 +79,7 @@ export class ServerRuns {
       return;
     }
     run.jobId = body.id;
+    if (this.h.onJob) this.h.onJob(run);
     try { sessionStorage.setItem(`dlsm.job.${body.id}`, JSON.stringify(run.spec)); } catch (_) { /* private mode */ }
     this.listJobs();
     this.connect(run);
