@@ -6,6 +6,9 @@ import { SpecimenView } from './view.js';
 import { Chart, CHARTS, RUN_COLOURS, drawLaw, fmt } from './charts.js';
 import { ServerRuns, authHeaders } from './server.js';
 import { hudLines, headline } from './readouts.js';
+import { estimateRun, formatSeconds } from './estimate.js';
+import { watchedJobId, linkSpec, fetchWatchedJob, showWatch, wireWatch } from './watch.js';
+import { Lessons } from './lessons.js';
 import { GRADES, SCN, ui, buildSpec as specOf, specToUi, round, staticAllowed, dToSlider, sliderToD } from './spec-form.js';
 
 const $ = (id) => document.getElementById(id);
@@ -35,9 +38,10 @@ const lab = {
   hoverStep: null,
   lastChartAt: 0,
   replayTimer: null,
-  /** The canvas view and the server connection, made in `main`. */
+  /** The canvas view, the server connection and the lessons, made in `main`. */
   view: null,
   server: null,
+  lessons: null,
   reloadTimer: null,
 };
 
@@ -55,7 +59,12 @@ function applySpec(s) {
 function writeUrl() {
   const spec = buildSpec();
   const h = '#spec=' + encodeURIComponent(JSON.stringify(spec)) + (ui.where === 'server' ? '&where=server' : '');
-  history.replaceState(null, '', h);
+  // `?watch=` stays while the page watches the job of a watch link (a reload watches it again).
+  const q = new URLSearchParams(location.search);
+  const watching = lab.current && lab.current.watchOnly && lab.current.jobId;
+  if (watching) q.set('watch', watching); else q.delete('watch');
+  const search = q.toString() ? `?${q}` : '';
+  history.replaceState(null, '', location.pathname + search + h);
 }
 
 function readUrl() {
@@ -136,52 +145,17 @@ function updateParams() {
 }
 
 function updateEstimate() {
-  const c = SCN[ui.kind];
-  const chk = JSON.parse(checkSpec(JSON.stringify(buildSpec())));
+  const spec = buildSpec();
+  const chk = JSON.parse(checkSpec(JSON.stringify(spec)));
   // The checkbox shows the control the run gets (the spec's, or the core's default for it).
   $('statics').checked = chk.control === 'static';
-  const particles = Math.round(estimateParticles(buildSpec()) || chk.sites * c.fill);
-  const bonds = 3 * particles;
-  const learnt = Number(localStorage.getItem(`dlsm.steps.${ui.kind}`));
-  const steps = (learnt || c.stepsRef) * (c.dRef / ui.d);
-  // Static increments, measured in WebAssembly under Node.js (web/test/run-node.mjs, process
-  // start included), against this page's own bond estimate (3 × the particles below): the C20
-  // beam 0.9 s at D = 10 mm (1 918 estimated bonds), 2.5 s at D = 5 mm (7 300; its damage zone
-  // keeps the cost nearly linear); the C60 lining test 1.0 s at D = 100 mm (1 860), 17.4 s at
-  // D = 50 mm (7 443: more increments and iterations as the ring gets finer); the uniaxial block
-  // (no zone) 6.7 s at D = 5 mm (2 973).
-  const [refBonds, refSecs, power] = c.staticRef || [1, 0, 1];
-  const secs = chk.control === 'static' ? refSecs * (bonds / refBonds) ** power : (steps * bonds) / lab.measuredRate;
-  const t = secs < 10 ? `${Math.max(0.1, secs).toFixed(1)} s` : secs < 90 ? `${Math.round(secs)} s` : `${Math.round(secs / 60)} min`;
+  const { seconds, particles, bonds } = estimateRun(spec, chk, lab.measuredRate);
   const over = chk.sites > chk.max_sites;
-  $('dsize-info').innerHTML = `≈ ${particles.toLocaleString()} particles, ${bonds.toLocaleString()} bonds · run ≈ ${t} in this browser` +
+  $('dsize-info').innerHTML = `≈ ${particles.toLocaleString()} particles, ${bonds.toLocaleString()} bonds · run ≈ ${formatSeconds(seconds)} in this browser` +
     `<br>browser limit: ${chk.max_sites.toLocaleString()} lattice sites${over ? ' — <b>too large here: run it on the server</b>' : ''}`;
   const errs = chk.errors.filter((e) => !(ui.where === 'server' && over && e.field === 'particle_size_mm'));
   $('spec-errors').textContent = errs.map((e) => `${e.field}: ${e.message}`).join('\n');
   return { fits: chk.fits, errors: errs };
-}
-
-/** Particles of the specimen from its geometry (scenario defaults as in src/spec/scenario.rs). */
-function estimateParticles(spec) {
-  const s = spec.scenario, D = spec.particle_size_mm, row = D * Math.sqrt(3) / 2;
-  const rect = (w, h) => (w / D + 1) * (h / row + 1);
-  const area = (a) => a / (D * row);
-  switch (s.kind) {
-    case 'three_point_bending': {
-      const L = s.length_mm ?? 500, H = s.depth_mm ?? 100, n = s.notch_depth_mm ?? 40, nw = s.notch_width_mm ?? 2;
-      return rect(L, H) - (n / row) * Math.max(0, nw / D);
-    }
-    case 'uniaxial': return rect(s.width_mm ?? 100, s.height_mm ?? 200);
-    case 'lining_test': {
-      const ri = s.inner_radius_mm ?? 2700, t = s.lining_thickness_mm ?? 300;
-      return area(Math.PI * ((ri + t) ** 2 - ri ** 2));
-    }
-    case 'lining_in_rock': {
-      const ri = s.inner_radius_mm ?? 2700, b = s.block_size_mm ?? 15000;
-      return rect(b, b) - area(Math.PI * ri * ri);
-    }
-    default: return 0;
-  }
 }
 
 function showWhere() {
@@ -251,6 +225,7 @@ const onWorkerMessage = {
   },
   error(m) {
     $('busy').hidden = true;
+    if (lab.current && lab.current.lesson) { lab.current.lesson.reject(new Error(m.message)); lab.current.lesson = null; }
     $('spec-errors').textContent = m.fields && m.fields.length ? m.fields.map((f) => `${f.field}: ${f.message}`).join('\n') : m.message;
     setStatus('the spec was refused');
     setPlaying(false);
@@ -288,9 +263,11 @@ worker.onmessage = (e) => {
 
 function loadRun() {
   const spec = buildSpec();
+  interruptLesson();
   setPlaying(false);
   if (ui.where === 'server') {
     lab.current = newRun(spec, 'server');
+    showWatch(lab.current);
     lab.view.setLattice({ particles: 0, bonds: 0, particleSize: 1, x: new Float32Array(), y: new Float32Array(), a: new Uint32Array(), b: new Uint32Array(), bbox: [0, 0, 1, 1] }, null);
     renderLegend();
     setStatus('on the server: press Submit to send the job');
@@ -300,16 +277,61 @@ function loadRun() {
     return;
   }
   lab.current = newRun(spec, 'browser');
+  startInWorker(lab.current);
+}
+
+/** Load `run`'s spec in the worker (it plays at once when `lab.autoPlay`). */
+function startInWorker(run) {
+  showWatch(run);
   $('busy').hidden = false;
-  const msg = { type: 'load', spec };
+  const msg = { type: 'load', spec: run.request };
   if (lab.workerReady) worker.postMessage(msg); else lab.pendingLoad = msg;
   setScrub();
   refreshCharts();
 }
 
+// ---------------------------------------------------------------- lessons
+
+/** A lesson's case in the worker: the controls show its spec, it runs to its end; resolves with
+ *  the finished run (finishRun), rejects when the core refuses it or another run takes over. */
+function runCase(spec, label) {
+  return new Promise((resolve, reject) => {
+    clearTimeout(lab.reloadTimer);
+    clearInterval(lab.replayTimer);
+    if (lab.current && lab.current.source === 'server' && lab.current.jobId) lab.server.detach(lab.current);
+    ui.where = 'browser';
+    applySpec(spec);
+    syncControls();
+    lab.scrubIndex = -1;
+    lab.hoverStep = null;
+    document.body.dataset.runState = 'idle';
+    setPlaying(false);
+    const run = newRun(spec, 'browser');
+    run.label = label;
+    run.lesson = { resolve, reject };
+    lab.current = run;
+    writeUrl();
+    lab.autoPlay = true;
+    startInWorker(run);
+  });
+}
+
+/** Another run takes the worker or the screen: the lesson in progress stops there. */
+function interruptLesson() {
+  const run = lab.current;
+  if (run && run.lesson) {
+    const l = run.lesson;
+    run.lesson = null;
+    l.reject(new Error('interrupted by another run'));
+  }
+  if (lab.lessons && lab.lessons.running) lab.lessons.stop('interrupted by another run');
+}
+
 function play() {
   if (!lab.current) return;
   if (lab.current.done) { lab.autoPlay = true; loadRun(); return; }
+  // A job watched from a link and let go: watch it again (never submit it a second time).
+  if (lab.current.watchOnly) { watchJob(lab.current.jobId, lab.current.inferKind ? null : lab.current.request, true); return; }
   if (lab.current.source === 'server') { lab.server.submit(lab.current); setPlaying(true); return; }
   worker.postMessage({ type: 'play' });
   setPlaying(true);
@@ -317,7 +339,10 @@ function play() {
 
 function pause() {
   if (lab.current && lab.current.source === 'browser') worker.postMessage({ type: 'pause' });
-  if (lab.current && lab.current.source === 'server' && lab.current.jobId && lab.current.running) {
+  if (lab.current && lab.current.watchOnly) {
+    // A class watching the teacher's job: stopping here must not cancel it for everyone.
+    if (lab.current.running) { lab.server.detach(lab.current); setStatus('stopped watching: the job goes on on the server'); }
+  } else if (lab.current && lab.current.source === 'server' && lab.current.jobId && lab.current.running) {
     // A server job cannot pause: the button cancels it.
     fetch(`/api/jobs/${lab.current.jobId}`, { method: 'DELETE', headers: authHeaders() }).then(() => setStatus('job cancelled')).catch(() => {});
   }
@@ -327,7 +352,8 @@ function pause() {
 function setPlaying(p) {
   lab.playing = p;
   const srv = lab.current && lab.current.source === 'server';
-  $('play').textContent = srv ? (p ? '■ Cancel job' : '▶ Submit') : (p ? '❚❚ Pause' : '▶ Play');
+  const watching = srv && lab.current.watchOnly;
+  $('play').textContent = watching ? (p ? '■ Stop watching' : '▶ Watch') : srv ? (p ? '■ Cancel job' : '▶ Submit') : (p ? '❚❚ Pause' : '▶ Play');
   $('play').classList.toggle('playing', p);
   $('step').disabled = !!srv;
 }
@@ -412,6 +438,7 @@ function finishRun(run) {
     localStorage.setItem(`dlsm.steps.${run.kind}`, String(Math.round(run.summary.steps * run.spec.particle_size_mm / c.dRef)));
   }
   while (runs.length > 12) runs.pop();
+  if (run.lesson) { const l = run.lesson; run.lesson = null; l.resolve(run); }
   renderRuns();
   setScrub();
   const s = run.summary || {};
@@ -501,7 +528,9 @@ function renderRuns() {
 
 function openRun(r) {
   pause();
+  interruptLesson();
   lab.current = r;
+  showWatch(r);
   lab.scrubIndex = -1;
   lab.hoverStep = null;
   if (r.lattice) showLattice(r);
@@ -692,20 +721,92 @@ async function main() {
     },
     onJobs: (jobs) => renderJobs(jobs),
     run: () => lab.current,
-    onLattice: (run) => { if (run === lab.current) showLattice(run); },
+    onLattice: (run) => {
+      if (run !== lab.current) return;
+      // A job watched from a link without its spec: the controls show its particle size.
+      if (run.watchOnly && run.inferKind && run.lattice.particleSize > 0) { ui.d = round(run.lattice.particleSize, 1); syncControls(); }
+      showLattice(run);
+    },
+    onJob: (run) => { if (run === lab.current) showWatch(run); },
     onUpdate: (run) => liveUpdate(run),
     onDone: (run) => finishRun(run),
     onError: (run, msg) => { setStatus(msg); setPlaying(false); },
     newRun: (spec) => newRun(spec, 'server'),
-    onKind: (run) => { run.scenarioName = SCN[run.kind].name; if (run === lab.current) refreshCharts(); },
+    onKind: (run) => {
+      run.scenarioName = SCN[run.kind].name;
+      if (run !== lab.current) return;
+      // ... and its scenario, from the stream's curve columns.
+      if (run.watchOnly) { ui.kind = run.kind; lab.baseSpec = { scenario: { kind: run.kind } }; syncControls(); }
+      refreshCharts();
+    },
+  });
+  lab.lessons = new Lessons({
+    runCase,
+    stop: () => { interruptLesson(); if (lab.current && lab.current.source === 'browser') pause(); },
+    estimate: (spec) => {
+      const chk = JSON.parse(checkSpec(JSON.stringify(spec)));
+      return { seconds: estimateRun(spec, chk, lab.measuredRate).seconds, fits: chk.fits };
+    },
+    params: (grade, d) => JSON.parse(microParams(grade, d, 1.5, 0.5, 0.8, 'strain', 1000)),
+    drawLaw,
+    // The lesson's curves alone on the charts: earlier runs stay in the list, unticked.
+    onStart: () => { for (const r of runs) r.overlay = false; renderRuns(); },
+    formatSeconds,
   });
   readUrl();
   syncControls();
   wire();
+  wireWatch();
+  lab.lessons.wire();
   $('about').textContent = `renderer: ${lab.view.renderer}`;
   document.body.dataset.ready = '1';
-  forceReload();
+  const watchId = watchedJobId();
+  if (watchId) watchFromLink(watchId); else forceReload();
   lab.server.check();
+}
+
+/** The page opened from a watch link: the job from the server, the controls from its spec, then
+ *  its stream (live, or the replay of a finished job). Anything else: a line saying why, and the
+ *  lab as usual. */
+async function watchFromLink(id) {
+  document.body.dataset.runState = 'idle';
+  setStatus(`looking for job ${id} on the server…`);
+  const job = await fetchWatchedJob(id);
+  if (!job) {
+    lab.current = null;
+    forceReload();
+    writeUrl(); // the link's ?watch= goes: a reload is the plain lab
+    return;
+  }
+  // A server that gives a job's spec (a `spec` field) is believed first, then the link's.
+  const spec = job.spec || linkSpec();
+  if (spec) applySpec(spec);
+  ui.where = 'server';
+  syncControls();
+  watchJob(job.id, spec, true);
+  setStatus(`watching job ${String(job.id).slice(0, 8)} (${job.status}${job.status === 'queued' ? ': it starts when the server has a free runner' : ''})`);
+}
+
+/** Show job `id` from the server (`spec` where known). `watchOnly`: opened from a watch link,
+ *  so ■ stops watching rather than cancelling the job for everyone. */
+function watchJob(id, spec, watchOnly) {
+  // Watching another job: a browser run pauses, a server job goes on without us.
+  interruptLesson();
+  if (lab.current && lab.current.source === 'browser') pause();
+  else if (lab.current && lab.current.source === 'server' && lab.current.jobId) lab.server.detach(lab.current);
+  const run = lab.server.watch(id, spec);
+  if (!run) return null;
+  run.watchOnly = watchOnly;
+  lab.current = run;
+  lab.scrubIndex = -1;
+  lab.hoverStep = null;
+  document.body.dataset.runState = 'idle';
+  setPlaying(true);
+  refreshCharts();
+  setScrub();
+  showWatch(run);
+  writeUrl();
+  return run;
 }
 
 function renderJobs(jobs) {
@@ -725,13 +826,7 @@ function renderJobs(jobs) {
     const vtk = j.status === 'done' ? ` <a class="small" href="/api/jobs/${j.id}/vtk.zip" download>VTK</a>` : '';
     li.innerHTML = `<span class="name" title="${j.id}">job ${String(j.id).slice(0, 8)} · ${when}</span>` +
       `<span class="meta">${j.status}${pct}</span>${vtk}<button class="small">${j.status === 'running' || j.status === 'queued' ? 'watch' : 'replay'}</button>`;
-    li.querySelector('button').onclick = () => {
-      // Watching another job: a browser run pauses, a server job goes on without us.
-      if (lab.current && lab.current.source === 'browser') pause();
-      else if (lab.current && lab.current.source === 'server') lab.server.detach(lab.current);
-      const run = lab.server.watch(j.id, j.spec);
-      if (run) { lab.current = run; lab.scrubIndex = -1; lab.hoverStep = null; setPlaying(true); refreshCharts(); setScrub(); }
-    };
+    li.querySelector('button').onclick = () => watchJob(j.id, j.spec, false);
     ul.appendChild(li);
   }
 }
@@ -746,6 +841,8 @@ window.dlsmLab = {
   /** The crack-event label boxes of each chart as drawn ({text, x, y, w, h}, CSS px). */
   eventLabels: () => charts.map((c) => c.eventLabels || []),
   dropConnection: () => lab.server.drop(lab.current),
+  /** The series each chart draws (the runs' labels, the live run first). */
+  chartSeries: () => charts.map((c) => (c.runs || []).map((r) => r.label)),
 };
 
 main().catch((e) => { setStatus(`failed to start: ${e.message || e}`); console.error(e); });
