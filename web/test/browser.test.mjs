@@ -1,8 +1,9 @@
 // The browser lab in headless Chromium (Debian's /usr/bin/chromium, driven by playwright-core):
 // load the page, check it with axe-core, run a small beam in the browser to the end, check the
 // curve, the canvas and the HUD, move sliders, start and pause with Space, run a lining in rock
-// (its tints, crack labels and readouts), (with a job server) submit a lining job and watch frames
-// arrive, take screenshots.
+// (its tints, crack labels and readouts), run a lesson (the grades of the paper, the validation's
+// specs) to its end, (with a job server) submit a lining job, watch frames arrive, open its watch
+// link in a second page and watch them arrive there, take screenshots.
 //
 //   node web/test/browser.test.mjs BASE_URL [--server]
 // Prints one line per check and "browser: N passed, M failed"; exits non-zero on any failure.
@@ -340,6 +341,73 @@ try {
   await p6.screenshot({ path: path.join(outDir, 'lab-rock.png') });
   await p6.close();
 
+  // Lessons: the grades C20–C100 of the validation's quick study, chosen and started from the
+  // keyboard, run one after the other in the worker; curves overlaid, a table of paper and lab.
+  const p7 = await context.newPage();
+  p7.on('pageerror', (e) => errors.push(String(e)));
+  p7.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  await p7.goto(base);
+  await p7.waitForSelector('body[data-ready="1"]', { timeout: 30000 });
+  await p7.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.lattice, null, { timeout: 30000 });
+  const GRADES = ['C20', 'C40', 'C60', 'C80', 'C100'];
+  await p7.focus('#lesson');
+  await p7.selectOption('#lesson', 'grades');
+  await p7.keyboard.press('Tab');
+  const onRun = await p7.evaluate(() => document.activeElement.id);
+  const t7 = Date.now();
+  await p7.keyboard.press('Enter');
+  await p7.waitForFunction(() => ['done', 'failed', 'stopped'].includes(document.getElementById('lesson-panel').dataset.lessonState), null, { timeout: 120000 });
+  const secs7 = (Date.now() - t7) / 1000;
+  const les = await p7.evaluate((grades) => {
+    const byLabel = new Map(window.dlsmLab.runs.map((r) => [r.label, r]));
+    return {
+      state: document.getElementById('lesson-panel').dataset.lessonState,
+      status: document.getElementById('lesson-status').textContent,
+      note: document.getElementById('lesson-note').textContent,
+      summaries: grades.map((g) => { const r = byLabel.get(g); return r && r.summary ? { status: r.summary.status, peak: r.summary.peak_load_kN, D: r.request.particle_size_mm, control: r.spec.loading && r.spec.loading.control } : null; }),
+      series: window.dlsmLab.chartSeries()[0],
+      legend: document.querySelectorAll('#chart1 .u-legend .u-series').length,
+      rows: [...document.querySelectorAll('#lesson-table tbody tr:not(.look)')].map((tr) => ({ head: tr.querySelector('th').textContent, lab: tr.querySelector('.lab-number').textContent })),
+    };
+  }, GRADES);
+  check('a lesson is chosen and started from the keyboard, and runs to its end', onRun === 'lesson-run' && les.state === 'done',
+    `${les.status} (${secs7.toFixed(1)} s in the test); ${les.note}`);
+  check('every case of the lesson produced a summary', les.summaries.every((x) => x && x.status === 'done'),
+    les.summaries.map((x, i) => `${GRADES[i]}: ${x ? `${x.status}, D ${x.D} mm, ${x.control}, peak ${x.peak && x.peak.toFixed(3)} kN` : 'none'}`).join('; '));
+  check('the lesson\'s chart has one series per case', les.series.length === GRADES.length && GRADES.every((g) => les.series.includes(g)) && les.legend === GRADES.length + 1,
+    `series ${les.series.join(', ')}; ${les.legend} legend entries (x included)`);
+  check('the lesson\'s table has a lab number for each case', les.rows.length === GRADES.length && les.rows.every((r, i) => r.head.startsWith(GRADES[i]) && /\d+(\.\d+)? kN/.test(r.lab)),
+    les.rows.map((r) => `${r.head}: ${r.lab}`).join('; '));
+  const peaks = les.summaries.map((x) => (x ? x.peak : NaN));
+  check('the grades\' peaks rise with the grade (the paper\'s trend)', peaks.every((v, i) => i === 0 || v > peaks[i - 1]), peaks.map((v) => v && v.toFixed(3)).join(' < '));
+  const axeLesson = await axeViolations(p7);
+  check('axe-core finds no serious or critical violation with a lesson on the page', axeLesson.length === 0, axeLesson.length ? `\n    ${axeLesson.join('\n    ')}` : '');
+  await p7.screenshot({ path: path.join(outDir, 'lab-lesson.png') });
+  // The bond law (Fig. 3) needs no run: Table 4 from the core's calculator.
+  await p7.selectOption('#lesson', 'bond-law');
+  await p7.click('#lesson-run');
+  await p7.waitForFunction(() => document.getElementById('lesson-panel').dataset.lessonState === 'done', null, { timeout: 10000 });
+  const law = await p7.evaluate(() => [...document.querySelectorAll('#lesson-table tbody tr:not(.look)')].map((tr) => [...tr.querySelectorAll('td')].map((td) => td.textContent)));
+  const nums = (t) => (t.match(/\d+\.\d+/g) || []).map(Number);
+  check('the bond-law lesson puts Table 4 beside the calculator', law.length === 2 && law.every(([paper, lab]) => nums(paper).length === 3 && nums(paper).every((v, i) => Math.abs(v - nums(lab)[i]) <= 1.5e-4)),
+    law.map(([paper, lab]) => `${paper} | ${lab}`).join('; '));
+  await p7.close();
+
+  // A watch link to a job that is not there: a polite line on the page, the lab as usual.
+  const p8 = await context.newPage();
+  const errors8 = [];
+  p8.on('pageerror', (e) => errors8.push(String(e)));
+  p8.on('console', (m) => { if (m.type() === 'error') errors8.push(m.text()); });
+  await p8.goto(`${base}?watch=00000000-0000-4000-8000-000000000000`);
+  await p8.waitForSelector('body[data-ready="1"]', { timeout: 30000 });
+  await p8.waitForFunction(() => document.getElementById('watch-note').textContent.length > 0, null, { timeout: 15000 });
+  await p8.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.lattice, null, { timeout: 30000 });
+  const bad = await p8.evaluate(() => ({ note: document.getElementById('watch-note').textContent, shown: !document.getElementById('watch').hidden, search: location.search, source: window.dlsmLab.current.source }));
+  const otherErrors8 = errors8.filter((e) => !/404|ERR_CONNECTION_REFUSED/.test(e));
+  check('a watch link to an unknown job says so politely and the lab runs as usual', bad.shown && /no such job/i.test(bad.note) && bad.search === '' && bad.source === 'browser' && otherErrors8.length === 0,
+    `"${bad.note}"; console: ${errors8.length} failed fetch(es)${otherErrors8.length ? ', other errors: ' + otherErrors8.join(' | ') : ''}`);
+  await p8.close();
+
   // 4. On the server: a lining job watched over the websocket.
   if (withServer) {
     const avail = await page.evaluate(() => document.getElementById('server-state').textContent);
@@ -357,6 +425,32 @@ try {
     const ws = await page.evaluate(() => ({ frames: window.dlsmLab.current.wsFrames, job: window.dlsmLab.current.jobId, points: (window.dlsmLab.current.data.stress_MPa || []).length }));
     check('websocket frames of the server job arrive', ws.frames >= 3, `job ${ws.job}: ${ws.frames} frames, ${ws.points} curve points`);
     await page.screenshot({ path: path.join(outDir, 'lab-server.png') });
+
+    // The watch link: shown beside the job; a second page opens it and watches the same job.
+    await page.waitForFunction((id) => document.getElementById('watch-link').value.includes(`?watch=${id}`), ws.job, { timeout: 10000 });
+    const link = await page.inputValue('#watch-link');
+    await page.click('#watch-copy');
+    const copyNote = await page.textContent('#watch-note');
+    const pb = await context.newPage();
+    pb.on('pageerror', (e) => errors.push(String(e)));
+    pb.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+    await pb.goto(link);
+    await pb.waitForSelector('body[data-ready="1"]', { timeout: 30000 });
+    await pb.waitForFunction((id) => { const r = window.dlsmLab.current; return r && r.jobId === id && (r.wsFrames || 0) >= 2 && (r.data.stress_MPa || []).length >= 2; }, ws.job, { timeout: 120000 });
+    const b1 = await pb.evaluate(() => ({ frames: window.dlsmLab.current.wsFrames, points: window.dlsmLab.current.data.stress_MPa.length, done: window.dlsmLab.current.done }));
+    // Live: more arrive (or the job ended meanwhile and its replay ran to the end).
+    await pb.waitForFunction((b) => { const r = window.dlsmLab.current; return r.wsFrames > b.frames || r.data.stress_MPa.length > b.points || r.done; }, b1, { timeout: 60000 });
+    const wb = await pb.evaluate(() => ({
+      frames: window.dlsmLab.current.wsFrames, points: window.dlsmLab.current.data.stress_MPa.length, done: window.dlsmLab.current.done,
+      kind: window.dlsmLab.ui.kind, active: document.querySelector('.scn.active') && document.querySelector('.scn.active').dataset.kind,
+      d: document.getElementById('dsize-out').textContent, play: document.getElementById('play').textContent, source: window.dlsmLab.current.source,
+    }));
+    check('the page shows the job\'s watch link with a copy button', link.startsWith(base) && link.includes(`?watch=${ws.job}`) && copyNote.length > 0, `${link.slice(0, 90)}…; copy: "${copyNote}"`);
+    check('a second page opened on the watch link watches the same job', wb.source === 'server' && (wb.frames > b1.frames || wb.points > b1.points || wb.done) && wb.frames >= 2 && wb.play.includes('Stop watching'),
+      `frames ${b1.frames} → ${wb.frames}, points ${b1.points} → ${wb.points}${wb.done ? ' (the job ended: replayed)' : ''}; button "${wb.play}"`);
+    check('the watching page\'s controls show the job\'s scenario and D', wb.kind === 'lining_test' && wb.active === 'lining_test' && wb.d === '50 mm', `${wb.kind}, active ${wb.active}, D ${wb.d}`);
+    await pb.screenshot({ path: path.join(outDir, 'lab-watch.png') });
+    await pb.close();
 
     // A lost connection reconnects and catches up: no curve point twice, frames keep coming.
     const before = ws.frames;
