@@ -153,3 +153,29 @@ fn the_exterior_boundary_refuses_static_and_a_thin_annulus() {
     assert!(err.contains("scenario.rock_annulus_mm"), "{err}");
     assert!(err.contains("loading.control"), "{err}");
 }
+
+/// The exterior's forces are summed in a fixed order outside the threaded step: one thread and
+/// two give the same run, bit for bit, through the first cracks.
+#[test]
+fn a_lining_in_exterior_rock_cracks_alike_on_one_thread_and_two() {
+    let spec = common::spec(json!({
+        "scenario": {"kind": "lining_in_rock", "boundary": "exterior"},
+        "material": {"grade": "C60"},
+        "particle_size_mm": 100,
+        "stop": {"stress_MPa": 16.5}
+    }));
+    let run = |threads: usize| {
+        let mut sim = Simulation::with_chunks(&spec, &Limits::default(), threads, Some(threads))
+            .expect("valid spec");
+        sim.run();
+        sim
+    };
+    let (one, two) = (run(1), run(2));
+    let (a, b) = (one.summary(), two.summary());
+    assert!(a.broken_bonds > 0, "no crack by 16.5 MPa");
+    assert!(a.first_crack_stress_MPa.is_some());
+    assert_eq!(a.broken_bonds, b.broken_bonds);
+    assert_eq!(a.steps, b.steps);
+    assert_eq!(one.state.ux, two.state.ux, "displacements differ");
+    assert_eq!(one.state.damage, two.state.damage, "damage differs");
+}
