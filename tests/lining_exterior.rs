@@ -179,3 +179,63 @@ fn a_lining_in_exterior_rock_cracks_alike_on_one_thread_and_two() {
     assert_eq!(one.state.ux, two.state.ux, "displacements differ");
     assert_eq!(one.state.damage, two.state.damage, "damage differs");
 }
+
+/// The elastic start (`loading.elastic_start`, on by default) begins the run at the lattice's own
+/// equilibrium below its first crack, solved once: the kernel's first steps find no force out of
+/// balance to speak of, the energy books the far field's work up to there, and the cracking that
+/// follows is the run from zero's, in about half its steps.
+#[test]
+fn the_elastic_start_lands_on_the_equilibrium_and_cracks_as_the_run_from_zero() {
+    let spec = |start: bool| {
+        common::spec(json!({
+            "scenario": {"kind": "lining_in_rock", "boundary": "exterior"},
+            "material": {"grade": "C60"},
+            "particle_size_mm": 100,
+            "loading": {"elastic_start": start},
+            "stop": {"stress_MPa": 25.0}
+        }))
+    };
+    let mut started = Simulation::new(&spec(true), &Limits::default(), 1).expect("valid spec");
+    started.advance(200);
+    let c = started.curve();
+    let (ke, se) = (
+        *c.column("kinetic_energy_J").unwrap().last().unwrap(),
+        *c.column("strain_energy_J").unwrap().last().unwrap(),
+    );
+    let p0 = started
+        .summary()
+        .elastic_start_MPa
+        .expect("an elastic start");
+    println!("start at {p0:.3} MPa; after 200 steps KE {ke:.3e} J, SE {se:.3e} J");
+    assert!(p0 > 5.0 && p0 < 15.0, "began at {p0} MPa");
+    assert!(
+        ke < 1e-4 * se,
+        "the start is out of balance: KE {ke} against SE {se}"
+    );
+    started.run();
+    let mut zero = Simulation::new(&spec(false), &Limits::default(), 1).expect("valid spec");
+    zero.run();
+    let (a, b) = (started.summary(), zero.summary());
+    assert!(b.elastic_start_MPa.is_none());
+    let (fa, fb) = (
+        a.first_crack_stress_MPa.unwrap(),
+        b.first_crack_stress_MPa.unwrap(),
+    );
+    let (ua, ub) = (a.failure_stress_MPa.unwrap(), b.failure_stress_MPa.unwrap());
+    println!(
+        "first crack {fa:.3} against {fb:.3} MPa, failure {ua:.3} against {ub:.3} MPa, {} against {} steps, balance {:.2e}",
+        a.steps, b.steps, a.energy_balance_error_max
+    );
+    assert!(
+        (fa / fb - 1.0).abs() < 0.02,
+        "first crack {fa} against {fb}"
+    );
+    assert!((ua / ub - 1.0).abs() < 0.02, "failure {ua} against {ub}");
+    assert!(
+        a.steps * 10 < b.steps * 7,
+        "{} steps against {}",
+        a.steps,
+        b.steps
+    );
+    assert!(a.energy_balance_error_max < 0.02);
+}

@@ -81,6 +81,8 @@ pub struct Simulation {
     stress_ratio_q: f64,
     /// Time at loading rate 1 so far (s): the exterior rock's far field is its rate times this.
     loaded_s: f64,
+    /// The far field p_v (Pa) an elastic start began at.
+    elastic_start_pa: Option<f64>,
 }
 
 /// Largest stiffness profile the static solver factors (8 bytes an entry: 1.6 GB).
@@ -140,7 +142,7 @@ impl Simulation {
         } else {
             None
         };
-        Ok(Simulation {
+        let mut sim = Simulation {
             curve: Curve {
                 columns: columns.iter().map(|c| c.to_string()).collect(),
                 rows: Vec::new(),
@@ -182,7 +184,61 @@ impl Simulation {
             stress_ratio_q: built_q,
             statics,
             loaded_s: 0.0,
-        })
+            elastic_start_pa: None,
+        };
+        sim.start_elastic()?;
+        Ok(sim)
+    }
+
+    /// The lining in exterior rock's elastic start (`loading.elastic_start`): the state jumps to
+    /// the lattice's elastic equilibrium at a far field below its first bond's elastic limit,
+    /// with the work the far field did to get there, and the curve keeps the unloaded origin.
+    fn start_elastic(&mut self) -> Result<(), SpecError> {
+        let Some(ext) = &self.built.probes.exterior else {
+            return Ok(());
+        };
+        if !self.spec.loading.elastic_start || self.statics.is_some() {
+            return Ok(());
+        }
+        let start = StaticSolver::exterior_elastic_start(&self.built.model, ext)
+            .map_err(|e| SpecError::single("loading.elastic_start", e))?;
+        let stop_pa = self.stop.stress_MPa.unwrap_or(f64::INFINITY) * 1e6;
+        // σ_v stops the run where it is the larger stress; a λ > 1 stops on σ_h = λ σ_v.
+        let stop_v = stop_pa / ext.lambda.max(1.0);
+        let p0 = (crate::spec::ELASTIC_START_SHARE * start.first_limit_pa).min(0.5 * stop_v);
+        if !(p0.is_finite() && p0 > 0.0) || ext.pa_per_s <= 0.0 {
+            return Ok(());
+        }
+        self.curve.rows.push(vec![0.0; self.columns.len()]);
+        for &(site, u) in &start.u_per_pa {
+            self.state.ux[site] = p0 * u[0];
+            self.state.uy[site] = p0 * u[1];
+        }
+        self.loaded_s = p0 / ext.pa_per_s;
+        self.state.time_s = self.loaded_s;
+        // At an equilibrium both are the lattice's strain energy.
+        self.energies.external = start.work_per_pa2 * p0 * p0;
+        self.last_strain = self.energies.external;
+        self.elastic_start_pa = Some(p0);
+        // The adaptive control's speed-up where its own criterion would have it: the quasi-static
+        // motion v = ṗ u₁ has kinetic energy ½ ṗ² Σ m |u₁|² against the strain energy w p₀², and
+        // the control grows the speed while that ratio is under half its threshold.
+        if self.spec.loading_control() == LoadingControl::Adaptive {
+            let lat = &self.built.model.lattice;
+            let m_u2: f64 = start
+                .u_per_pa
+                .iter()
+                .map(|&(site, u)| {
+                    self.built.model.mass[lat.site_material[site] as usize]
+                        * (u[0] * u[0] + u[1] * u[1])
+                })
+                .sum();
+            let ratio = 0.5 * 0.1 * self.spec.loading.max_load_gap;
+            let p_dot = p0 * (2.0 * start.work_per_pa2 * ratio / m_u2).sqrt();
+            let l = &self.spec.loading;
+            self.speedup = (p_dot / ext.pa_per_s).clamp(1.0, l.max_speedup);
+        }
+        Ok(())
     }
 
     pub fn columns(&self) -> &[&'static str] {
@@ -248,7 +304,7 @@ impl Simulation {
     /// Step until the run ends or `max_steps` more steps have been taken; returns steps taken.
     pub fn advance(&mut self, max_steps: u64) -> u64 {
         let mut taken = 0;
-        if self.state.step == 0 && self.curve.rows.is_empty() {
+        if self.state.step == 0 && self.last_point_step.is_none() {
             self.record_point();
             self.push_snapshot();
         }

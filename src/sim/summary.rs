@@ -97,6 +97,10 @@ pub struct Summary {
     /// Linings: what `stress_MPa`, the first-crack and the failure stresses are.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stress_measure: Option<String>,
+    /// Lining in exterior rock: the σ_v (MPa) the run began at from its elastic equilibrium
+    /// (`loading.elastic_start`); the curve's first row is the unloaded origin.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elastic_start_MPa: Option<f64>,
     pub error: Option<String>,
 }
 
@@ -158,6 +162,7 @@ impl Simulation {
                 _ => None,
             },
             error: self.error.clone(),
+            elastic_start_MPa: self.elastic_start_pa.map(|p| p / 1e6),
         };
         if is_beam {
             if let ScenarioSpec::ThreePointBending(b) = &self.spec.scenario {

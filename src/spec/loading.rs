@@ -65,7 +65,16 @@ pub struct LoadingSpec {
     /// cluster members it no longer lowers the largest load gap (docs/model.md).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_dissipation_share: Option<f64>,
+    /// Lining in rock with the exterior boundary, explicit controls: begin at
+    /// [`ELASTIC_START_SHARE`] of the far field at which the first bond leaves its elastic range,
+    /// from the lattice's elastic equilibrium there (solved once, src/statics/elastic_start.rs),
+    /// instead of loading up to it step by step. `false`: from zero.
+    pub elastic_start: bool,
 }
+
+/// Where the elastic start begins, as a share of the first bond's elastic limit (and at most
+/// half the stop stress).
+pub const ELASTIC_START_SHARE: f64 = 0.8;
 
 impl Default for LoadingSpec {
     fn default() -> Self {
@@ -76,6 +85,7 @@ impl Default for LoadingSpec {
             min_speedup: 0.1,
             ramp_steps: 2000,
             max_dissipation_share: None,
+            elastic_start: true,
         }
     }
 }

@@ -18,7 +18,7 @@ pub mod solver;
 
 pub use crate::error::{FieldError, SpecError};
 pub use law::{BrittleSpec, LawSpec, QuasiBrittleSpec, DEFAULT_FRICTION};
-pub use loading::{default_stop, LoadingControl, LoadingSpec, StopSpec};
+pub use loading::{default_stop, LoadingControl, LoadingSpec, StopSpec, ELASTIC_START_SHARE};
 pub use material::{AggregateSpec, HeterogeneitySpec, MaterialSpec};
 pub use scenario::{
     BeamSpec, InSituBoundary, LiningInRockSpec, LiningTestSpec, ScenarioSpec, UniaxialMode,

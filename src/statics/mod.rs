@@ -43,6 +43,7 @@
 //! profile Cholesky factor.
 
 mod bonds;
+mod elastic_start;
 pub mod skyline;
 mod solve;
 mod zone;
@@ -50,6 +51,7 @@ mod zone;
 use crate::cluster::{Fade, Weights};
 use crate::kernel::{bond_energy, kernel_classes, BondEvent, KClass};
 use crate::model::{Dof, Model, State, NO_BC};
+pub use elastic_start::ElasticStart;
 use skyline::{lane_dot, Skyline};
 use solve::Anderson;
 use zone::Zone;
@@ -255,14 +257,20 @@ impl StaticSolver {
     /// The solver for a model at rest. Fails with a message when the profile of the stiffness
     /// would take more than `max_profile_entries` (8 bytes each).
     pub fn new(m: &Model, max_profile_entries: usize) -> Result<StaticSolver, String> {
-        let r = m.particle_graph();
-        let n = r.pos.len();
-        if r.rule
+        if m.bc_rules
             .iter()
             .any(|b| matches!(b.x, Dof::Force(_)) || matches!(b.y, Dof::Force(_)))
         {
             return Err("the static solver takes displacements and supports, not forces that follow the displacement (the exterior rock): use \"adaptive\"".to_string());
         }
+        Self::build(m, max_profile_entries)
+    }
+
+    /// The solver's set-up; `Force` dofs are free (for the elastic start, `elastic_start.rs`,
+    /// which adds their forces itself).
+    fn build(m: &Model, max_profile_entries: usize) -> Result<StaticSolver, String> {
+        let r = m.particle_graph();
+        let n = r.pos.len();
         let nb: Vec<[u32; 6]> =
             r.nb.iter()
                 .map(|a| a.map(|o| o.map(|j| j as u32).unwrap_or(NONE)))
@@ -310,11 +318,11 @@ impl StaticSolver {
             let rule = r.rule[p];
             for (a, dof) in [rule.x, rule.y].into_iter().enumerate() {
                 match dof {
-                    Dof::Free => {
+                    Dof::Free | Dof::Force(_) => {
                         free_of[2 * p + a] = free_dofs.len() as u32;
                         free_dofs.push((2 * p + a) as u32);
                     }
-                    Dof::Fixed | Dof::Force(_) => {}
+                    Dof::Fixed => {}
                     Dof::Velocity(v) => v_presc[2 * p + a] = v,
                 }
             }
