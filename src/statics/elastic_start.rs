@@ -48,7 +48,7 @@ impl StaticSolver {
             .iter()
             .map(|&q| p_of[q as usize] as usize)
             .collect();
-        if ring.iter().any(|&p| p == NONE as usize) {
+        if ring.contains(&(NONE as usize)) {
             return Err("the exterior's particles are not the lattice's".into());
         }
         let (mut ux, mut uy) = (vec![0.0; sites], vec![0.0; sites]);
