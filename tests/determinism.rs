@@ -297,7 +297,7 @@ fn fast_kernel_matches_the_reference_step_with_aggregates_shear_damage_and_a_bri
 #[test]
 fn fast_kernel_matches_the_reference_step_on_a_lining_in_rock() {
     let seen = compare_with_reference(
-        json!({"scenario": {"kind": "lining_in_rock", "block_size_mm": 9000, "inner_radius_mm": 1950, "lambda": 0.5},
+        json!({"scenario": {"kind": "lining_in_rock", "boundary": "far_field", "block_size_mm": 9000, "inner_radius_mm": 1950, "lambda": 0.5},
                "material": {"grade": "C60"}, "particle_size_mm": 150,
                "law": {"kind": "quasi_brittle", "shear_damage": true}}),
         2000,

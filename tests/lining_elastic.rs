@@ -14,7 +14,7 @@ const BLOCK_MM: f64 = 12000.0;
 
 fn elastic_lining(lambda: f64, d_mm: f64, block_mm: f64) -> Simulation {
     let spec = common::spec(json!({
-        "scenario": {"kind": "lining_in_rock", "lambda": lambda, "block_size_mm": block_mm},
+        "scenario": {"kind": "lining_in_rock", "boundary": "far_field", "lambda": lambda, "block_size_mm": block_mm},
         "material": {"grade": "C60", "elastic": true},
         "particle_size_mm": d_mm,
         "loading": {"control": "static"},
@@ -161,7 +161,7 @@ fn the_elastic_lining_in_rock_has_the_closed_form_hoop_strain_at_crown_and_sprin
 fn a_turned_lattice_reads_the_same_in_situ_stresses_in_the_specimens_axes() {
     for phi in [15.0, 30.0] {
         let spec = common::spec(json!({
-            "scenario": {"kind": "lining_in_rock", "lambda": 0.5, "block_size_mm": 12000},
+            "scenario": {"kind": "lining_in_rock", "boundary": "far_field", "lambda": 0.5, "block_size_mm": 12000},
             "material": {"grade": "C60", "elastic": true},
             "particle_size_mm": 100,
             "lattice": {"orientation_deg": phi},

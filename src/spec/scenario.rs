@@ -161,7 +161,6 @@ pub enum InSituBoundary {
     /// Every face particle moves as the infinite rock around the elastic lined opening would
     /// under far-field stresses p_v and λ p_v (`closed_form`): the block answers as an infinite
     /// one while the lining is elastic, whatever its size.
-    #[default]
     FarField,
     /// Each face moves as a whole, inward on rollers, the minor faces' speed adjusted from the
     /// reactions to hold σ_h / σ_v at λ (the paper's velocity boundary): the hole softens a
@@ -171,7 +170,9 @@ pub enum InSituBoundary {
     /// elastic rock beyond pulls on the annulus's outermost particles with its far field and its
     /// own stiffness (`src/exterior.rs`). σ_v and σ_h = λ σ_v are the far field itself, driven
     /// at the rate the far-field block of `block_size_mm` would see; the rock beyond stays
-    /// elastic while the lining cracks.
+    /// elastic while the lining cracks. The default: it needs no block-size study and, with
+    /// the elastic start, is the fastest (docs/model.md, "Lining in rock").
+    #[default]
     Exterior,
 }
 
@@ -188,7 +189,7 @@ impl Default for LiningInRockSpec {
                 grade: Some(Grade::Granite),
                 ..MaterialSpec::empty()
             },
-            boundary: InSituBoundary::FarField,
+            boundary: InSituBoundary::Exterior,
             rock_annulus_mm: 1000.0,
         }
     }

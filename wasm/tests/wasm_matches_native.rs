@@ -25,9 +25,14 @@ const SPEC_STATIC: &str = r#"{"scenario":{"kind":"three_point_bending"},"particl
 /// A lining in rock past its first cracks, with crack closure (the default): damaged bonds in
 /// compression take the full law's path in both builds, and the far-field boundary's velocities
 /// come from the closed form (`libm`'s trigonometry on both targets).
-const SPEC_LINING: &str = r#"{"scenario":{"kind":"lining_in_rock","lambda":0.5,"block_size_mm":9000,
+const SPEC_LINING: &str = r#"{"scenario":{"kind":"lining_in_rock","boundary":"far_field","lambda":0.5,"block_size_mm":9000,
     "inner_radius_mm":1950},"material":{"grade":"C60"},"particle_size_mm":100,
     "law":{"kind":"quasi_brittle","shear_damage":true},"stop":{"stress_MPa":16}}"#;
+
+/// A lining in exterior rock (the default boundary) past its first cracks: the elastic start's
+/// conjugate-gradient solve and the exterior's Fourier sums run in a fixed order on both targets.
+const SPEC_EXTERIOR: &str = r#"{"scenario":{"kind":"lining_in_rock","lambda":0.5},
+    "material":{"grade":"C60"},"particle_size_mm":100,"stop":{"stress_MPa":14}}"#;
 
 fn web_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../web")
@@ -53,6 +58,11 @@ fn static_loading_agrees() {
 #[test]
 fn a_cracking_lining_in_rock_with_crack_closure_agrees() {
     compare(SPEC_LINING);
+}
+
+#[test]
+fn a_cracking_lining_in_exterior_rock_agrees() {
+    compare(SPEC_EXTERIOR);
 }
 
 fn compare(spec: &str) {

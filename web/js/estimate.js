@@ -20,6 +20,11 @@ export function estimateParticles(spec) {
     }
     case 'lining_in_rock': {
       const ri = s.inner_radius_mm ?? 2700, b = s.block_size_mm ?? 15000;
+      // The exterior boundary (the default) models a disc: the lining and rock_annulus_mm of rock.
+      if ((s.boundary ?? 'exterior') === 'exterior') {
+        const rb = ri + (s.lining_thickness_mm ?? 300) + (s.rock_annulus_mm ?? 1000);
+        return area(Math.PI * (rb * rb - ri * ri));
+      }
       return rect(b, b) - area(Math.PI * ri * ri);
     }
     default: return 0;

@@ -231,10 +231,12 @@ pub(super) fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
         "The lining load test: a C60 ring (inner radius 2.7 m, 0.3 m thick, 1 m long; the paper's \
          dimensions were in a missing figure), the crown pad driven down at a constant 5 mm/s, the \
          invert held. A sector cracks when it holds max(2, 0.3 × thickness/D) broken bonds. The \
-         lining in granite: the ring in a 15 m elastic granite block whose face particles move as \
-         the infinite rock around the elastic lined opening would (the far-field boundary, \
-         src/closed_form.rs) under σ_v and σ_h = λ σ_v; in-situ stress = σ_v, the far field the top \
-         face's reaction carries, up to 60 MPa in the larger of the two; complete failure = four \
+         lining in granite: the ring and 1 m of elastic granite around it in a disc, the infinite \
+         rock beyond as its far field and its stiffness on the disc's edge (the exterior boundary, \
+         src/exterior.rs; the specs that name `far_field` use a 15 m block whose face particles \
+         move as the infinite rock around the elastic lined opening would), begun from the \
+         lattice's elastic equilibrium below the first crack; in-situ stress = σ_v, the far field \
+         as driven, up to 60 MPa in the larger of the two; complete failure = four \
          through-thickness cracks (hinges). The crack order after the \
          crown is not a robust result of this model: the ring and its loads are symmetric left–right \
          and nearly top–bottom (an elastic ring under two opposite loads has its largest moments \
