@@ -142,7 +142,7 @@ impl Simulation {
         } else {
             None
         };
-        let mut sim = Simulation {
+        let sim = Simulation {
             curve: Curve {
                 columns: columns.iter().map(|c| c.to_string()).collect(),
                 rows: Vec::new(),
@@ -186,14 +186,15 @@ impl Simulation {
             loaded_s: 0.0,
             elastic_start_pa: None,
         };
-        sim.start_elastic()?;
         Ok(sim)
     }
 
     /// The lining in exterior rock's elastic start (`loading.elastic_start`): the state jumps to
     /// the lattice's elastic equilibrium at a far field below its first bond's elastic limit,
     /// with the work the far field did to get there, and the curve keeps the unloaded origin.
-    fn start_elastic(&mut self) -> Result<(), SpecError> {
+    /// Part of the run (its first `advance`), not of building it: a spec is checked and built
+    /// without the solve.
+    fn start_elastic(&mut self) -> Result<(), String> {
         let Some(ext) = &self.built.probes.exterior else {
             return Ok(());
         };
@@ -201,7 +202,7 @@ impl Simulation {
             return Ok(());
         }
         let start = StaticSolver::exterior_elastic_start(&self.built.model, ext)
-            .map_err(|e| SpecError::single("loading.elastic_start", e))?;
+            .map_err(|e| format!("loading.elastic_start: {e}; set it false to load from zero"))?;
         let stop_pa = self.stop.stress_MPa.unwrap_or(f64::INFINITY) * 1e6;
         // σ_v stops the run where it is the larger stress; a λ > 1 stops on σ_h = λ σ_v.
         let stop_v = stop_pa / ext.lambda.max(1.0);
@@ -305,6 +306,10 @@ impl Simulation {
     pub fn advance(&mut self, max_steps: u64) -> u64 {
         let mut taken = 0;
         if self.state.step == 0 && self.last_point_step.is_none() {
+            if let Err(e) = self.start_elastic() {
+                self.fail(e);
+                return 0;
+            }
             self.record_point();
             self.push_snapshot();
         }

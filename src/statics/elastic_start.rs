@@ -36,7 +36,7 @@ const TOLERANCE: f64 = 1e-9;
 
 impl StaticSolver {
     pub fn exterior_elastic_start(m: &Model, ext: &ExteriorRock) -> Result<ElasticStart, String> {
-        let mut s = StaticSolver::build(m, usize::MAX)?;
+        let mut s = StaticSolver::build(m, 0, false)?;
         let n = s.site.len();
         let sites = m.lattice.sites();
         let mut p_of = vec![NONE; sites];

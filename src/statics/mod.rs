@@ -263,12 +263,12 @@ impl StaticSolver {
         {
             return Err("the static solver takes displacements and supports, not forces that follow the displacement (the exterior rock): use \"adaptive\"".to_string());
         }
-        Self::build(m, max_profile_entries)
+        Self::build(m, max_profile_entries, true)
     }
 
     /// The solver's set-up; `Force` dofs are free (for the elastic start, `elastic_start.rs`,
-    /// which adds their forces itself).
-    fn build(m: &Model, max_profile_entries: usize) -> Result<StaticSolver, String> {
+    /// which adds their forces itself and needs no factor: `factor` false makes none).
+    fn build(m: &Model, max_profile_entries: usize, factor: bool) -> Result<StaticSolver, String> {
         let r = m.particle_graph();
         let n = r.pos.len();
         let nb: Vec<[u32; 6]> =
@@ -370,7 +370,7 @@ impl StaticSolver {
             .map(|(fi, &g)| reach[g as usize / 2].min(fi))
             .collect();
         let entries = Skyline::entries_of(&first);
-        if entries > max_profile_entries {
+        if factor && entries > max_profile_entries {
             return Err(format!(
                 "loading.control \"static\": the stiffness profile of this lattice has {entries} entries ({} MB), over the limit of {max_profile_entries}; use a coarser lattice (larger particle_size_mm) or \"adaptive\"",
                 entries * 8 / 1_000_000
@@ -408,7 +408,7 @@ impl StaticSolver {
             g_blk: vec![[0.0; 4]; g_part.len()],
             g_start,
             g_part,
-            sky: Skyline::new(first),
+            sky: Skyline::new(if factor { first } else { Vec::new() }),
             factored_at: None,
             version: 0,
             u: vec![0.0; 2 * n],
