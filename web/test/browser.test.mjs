@@ -306,15 +306,16 @@ try {
   await p6.goto(`${base}#spec=${encodeURIComponent(JSON.stringify(ROCK))}`);
   await p6.waitForFunction(() => { const r = window.dlsmLab && window.dlsmLab.current; return r && r.lattice && r.materials; }, null, { timeout: 60000 });
   const tint = await p6.evaluate(() => {
-    // A particle halfway through the lining (on its mean radius) and one in the rock at 1.8 times
-    // that radius, both on the horizontal through the opening's centre.
+    // A particle halfway through the lining (on its mean radius) and one in the rock at 1.2 times
+    // that radius (the middle of the default disc's metre of rock, well inside its edge), both on
+    // the horizontal through the opening's centre.
     const r = window.dlsmLab.current, L = r.lattice, names = r.materials;
     const cx = (L.bbox[0] + L.bbox[2]) / 2, cy = (L.bbox[1] + L.bbox[3]) / 2;
     const of = (name) => [...L.material.keys()].filter((i) => names[L.material[i]] === name);
     const lining = of('concrete'), rock = of('rock');
     const radius = lining.reduce((s, i) => s + Math.hypot(L.x[i] - cx, L.y[i] - cy), 0) / lining.length;
     const nearest = (list, x, y) => list.reduce((b, i) => (Math.hypot(L.x[i] - x, L.y[i] - y) < Math.hypot(L.x[b] - x, L.y[b] - y) ? i : b), list[0]);
-    const a = nearest(lining, cx + radius, cy), b = nearest(rock, cx + 1.8 * radius, cy);
+    const a = nearest(lining, cx + radius, cy), b = nearest(rock, cx + 1.2 * radius, cy);
     const v = window.dlsmLab.view;
     return { names, lining: v.colourAround(L.x[a], L.y[a]), rock: v.colourAround(L.x[b], L.y[b]), legend: document.querySelector('.legend').textContent.replace(/\s+/g, ' ') };
   });
