@@ -1,14 +1,16 @@
 //! The lining in rock: a ring in an elastic rock block whose faces are driven inward (Fig.
-//! 14c), by the far field of the lined opening or uniformly with σ_h / σ_v held at λ.
+//! 14c), by the far field of the lined opening or uniformly with σ_h / σ_v held at λ; or, with
+//! the exterior boundary (the default), in a disc of rock with the infinite rock beyond.
 
 use super::{
-    assemble, concrete_materials, material_envelopes, row_of, row_range, slots_where, Built, Probes,
+    assemble, concrete_materials, material_envelopes, row_of, row_range, slots_where, Built,
+    LatticeMaterial, Probes,
 };
 use crate::closed_form::{LinedOpening, PlaneElastic};
 use crate::exterior::ExteriorRock;
 use crate::geometry::{Geometry, Region, Shape};
-use crate::material::Plane;
-use crate::model::{BcRule, Dof};
+use crate::material::{MacroMaterial, Plane};
+use crate::model::{BcRule, Dof, Model};
 use crate::probe::{RingWatch, SlotSet};
 use crate::spec::{InSituBoundary, LiningInRockSpec, ScenarioSpec, Spec, SpecError};
 
@@ -126,21 +128,20 @@ impl StressRatio {
     }
 }
 
-pub(super) fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
-    let ScenarioSpec::LiningInRock(t) = &spec.scenario else {
-        unreachable!()
-    };
-    if t.boundary == InSituBoundary::Exterior {
-        return build_in_exterior_rock(spec, t);
-    }
+/// The lining (centre `c`) in rock of `rock_shape`, the opening cut out, assembled over `bbox`:
+/// the model, its materials (the concrete's, then the rock's) and the rock's constants.
+fn ring_in_rock(
+    spec: &Spec,
+    t: &LiningInRockSpec,
+    c: [f64; 2],
+    bbox: [f64; 4],
+    rock_shape: Shape,
+) -> Result<(Model, Vec<LatticeMaterial>, MacroMaterial), SpecError> {
     let mm = 1e-3;
     let (ri, ro) = (
         t.inner_radius_mm * mm,
         (t.inner_radius_mm + t.lining_thickness_mm) * mm,
     );
-    let b = t.block_size_mm * mm;
-    let c = [b / 2.0, b / 2.0];
-    let bbox = [0.0, 0.0, b, b];
     let ring = Shape::Annulus {
         cx: c[0],
         cy: c[1],
@@ -158,18 +159,7 @@ pub(super) fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
     let rock_idx = mats.len() as u8;
     mats.push(material_envelopes(spec, "rock", &rock_m, 1.0));
     let mut geom = Geometry {
-        regions: vec![
-            Region::solid(
-                Shape::Rect {
-                    x0: 0.0,
-                    y0: 0.0,
-                    x1: b,
-                    y1: b,
-                },
-                rock_idx,
-            ),
-            Region::solid(ring, 0),
-        ],
+        regions: vec![Region::solid(rock_shape, rock_idx), Region::solid(ring, 0)],
     };
     geom.regions.extend(aggs);
     geom.regions.push(Region::cut(Shape::Circle {
@@ -177,7 +167,32 @@ pub(super) fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
         cy: c[1],
         r: ri,
     }));
-    let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
+    let (model, mats) = assemble(spec, &geom, bbox, mats)?;
+    Ok((model, mats, rock_m))
+}
+
+pub(super) fn build_lining_in_rock(spec: &Spec) -> Result<Built, SpecError> {
+    let ScenarioSpec::LiningInRock(t) = &spec.scenario else {
+        unreachable!()
+    };
+    if t.boundary == InSituBoundary::Exterior {
+        return build_in_exterior_rock(spec, t);
+    }
+    let mm = 1e-3;
+    let (ri, ro) = (
+        t.inner_radius_mm * mm,
+        (t.inner_radius_mm + t.lining_thickness_mm) * mm,
+    );
+    let b = t.block_size_mm * mm;
+    let c = [b / 2.0, b / 2.0];
+    let bbox = [0.0, 0.0, b, b];
+    let rock_shape = Shape::Rect {
+        x0: 0.0,
+        y0: 0.0,
+        x1: b,
+        y1: b,
+    };
+    let (mut model, mats, rock_m) = ring_in_rock(spec, t, c, bbox, rock_shape)?;
     let lat = model.lattice.clone();
     let v = t.load_velocity_mm_s * mm;
     let ratio = StressRatio::new(t.lambda, v, rock_m.poisson_ratio, spec.plane());
@@ -366,42 +381,12 @@ fn build_in_exterior_rock(spec: &Spec, t: &LiningInRockSpec) -> Result<Built, Sp
     let half = rb + d;
     let c = [half, half];
     let bbox = [0.0, 0.0, 2.0 * half, 2.0 * half];
-    let ring = Shape::Annulus {
+    let rock_shape = Shape::Circle {
         cx: c[0],
         cy: c[1],
-        r_in: ri,
-        r_out: ro,
+        r: rb,
     };
-    let (mut mats, aggs) = concrete_materials(
-        spec,
-        &ring,
-        bbox,
-        std::f64::consts::PI * (ro * ro - ri * ri),
-        &[],
-    );
-    let rock_m = t.rock.resolve();
-    let rock_idx = mats.len() as u8;
-    mats.push(material_envelopes(spec, "rock", &rock_m, 1.0));
-    let mut geom = Geometry {
-        regions: vec![
-            Region::solid(
-                Shape::Circle {
-                    cx: c[0],
-                    cy: c[1],
-                    r: rb,
-                },
-                rock_idx,
-            ),
-            Region::solid(ring, 0),
-        ],
-    };
-    geom.regions.extend(aggs);
-    geom.regions.push(Region::cut(Shape::Circle {
-        cx: c[0],
-        cy: c[1],
-        r: ri,
-    }));
-    let (mut model, mats) = assemble(spec, &geom, bbox, mats)?;
+    let (mut model, mats, rock_m) = ring_in_rock(spec, t, c, bbox, rock_shape)?;
     let lat = model.lattice.clone();
     // The disc's outermost particles: rock, in the outer half of the annulus, with a bond missing.
     let ring_sites: Vec<(u32, f64, f64)> = lat
