@@ -39,8 +39,8 @@ const BEAM = {
   stop: { cmod_mm: 0.1 },
 };
 
-// The lining in rock as the page offers it (C60, D = 100 mm, λ = 1): its four faces crack within
-// 0.3 % of the same σ_v (about a minute in the browser).
+// The lining in rock as the page offers it (C60, D = 100 mm, λ = 1, the exterior boundary's disc):
+// its four faces crack within about 1 % of the same σ_v (12 660 steps, ~15 s in the browser).
 const ROCK = {
   scenario: { kind: 'lining_in_rock', lambda: 1 },
   material: { grade: 'C60' },
