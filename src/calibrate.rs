@@ -10,7 +10,7 @@
 //! Pure computation: no I/O; a callback sees every trial (for progress and a trials table), so the
 //! command line and the server can both wrap it.
 
-use crate::sim::col;
+use crate::sim::Column;
 use crate::spec::{LawSpec, Limits, ScenarioSpec, Spec, SpecError};
 use crate::Simulation;
 use serde::{Deserialize, Serialize};
@@ -163,8 +163,8 @@ pub fn measure(
     if let Some(e) = sim.summary().error {
         return Err(e);
     }
-    let load = sim.curve().column(col::LOAD).ok_or("no load column")?;
-    let cmod = sim.curve().column(col::CMOD).ok_or("no CMOD column")?;
+    let load = sim.curve().column(Column::Load).ok_or("no load column")?;
+    let cmod = sim.curve().column(Column::Cmod).ok_or("no CMOD column")?;
     peak_of(&load, &cmod).ok_or_else(|| "the run recorded no positive load".to_string())
 }
 

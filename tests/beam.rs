@@ -1,7 +1,7 @@
 //! The notched beam: the quasi-brittle law gives a curved pre-peak load–CMOD curve, the brittle
 //! law a straight one (the paper's Figs. 7 and 12).
 mod common;
-use dlsm::sim::col;
+use dlsm::sim::Column;
 use serde_json::json;
 
 fn beam(law: serde_json::Value) -> dlsm::Simulation {
@@ -17,9 +17,9 @@ fn beam(law: serde_json::Value) -> dlsm::Simulation {
 /// Secant stiffness (load / CMOD) at 90% of the peak before the peak, over the initial stiffness.
 /// With `to_first_break`, "peak" means the load at which the first bond broke.
 fn secant_ratio(sim: &dlsm::Simulation, to_first_break: bool) -> f64 {
-    let load = sim.curve().column(col::LOAD).unwrap();
-    let cmod = sim.curve().column(col::CMOD).unwrap();
-    let broken = sim.curve().column(col::BROKEN).unwrap();
+    let load = sim.curve().column(Column::Load).unwrap();
+    let cmod = sim.curve().column(Column::Cmod).unwrap();
+    let broken = sim.curve().column(Column::BrokenBonds).unwrap();
     let (mut ipk, mut peak) =
         load.iter()
             .enumerate()

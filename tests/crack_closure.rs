@@ -1,6 +1,7 @@
 //! Crack closure (`law.crack_closure`): a broken bond in compression carries the intact k_n u_n
 //! (its faces are in contact), and in tension nothing.
 mod common;
+use dlsm::sim::Column;
 use dlsm::{Limits, Simulation};
 use serde_json::json;
 
@@ -40,7 +41,7 @@ fn block(mode: &str, cracked: bool, closure: bool) -> (f64, f64) {
     sim.run();
     let s = sim.summary();
     assert!(s.error.is_none(), "run failed: {:?}", s.error);
-    let stress = sim.curve().column("stress_MPa").expect("a stress column");
+    let stress = sim.curve().column(Column::Stress).expect("a stress column");
     (s.E_GPa.expect("an E"), *stress.last().unwrap())
 }
 

@@ -4,6 +4,7 @@
 mod common;
 use dlsm::closed_form::{LinedOpening, LinedSolution, PlaneElastic};
 use dlsm::material::Plane;
+use dlsm::sim::Column;
 use dlsm::{Limits, Simulation};
 use serde_json::json;
 
@@ -133,8 +134,8 @@ fn the_elastic_lining_in_rock_has_the_closed_form_hoop_strain_at_crown_and_sprin
         // The faces' reactions, read as the far field they carry, are the far field the
         // boundary imposes.
         let c = sim.curve();
-        let sv = *c.column("sigma_v_MPa").unwrap().last().unwrap();
-        let sh = *c.column("sigma_h_MPa").unwrap().last().unwrap();
+        let sv = *c.column(Column::SigmaV).unwrap().last().unwrap();
+        let sh = *c.column(Column::SigmaH).unwrap().last().unwrap();
         let (_, p_v) = hoop_strain(sim, &sol, 0.0);
         println!(
             "λ = {lambda}: σ_v {sv:.3}, σ_h {sh:.3} MPa from the faces; far field p_v {:.3}, p_h {:.3} MPa",
@@ -171,8 +172,8 @@ fn a_turned_lattice_reads_the_same_in_situ_stresses_in_the_specimens_axes() {
         let mut sim = Simulation::new(&spec, &Limits::default(), 1).expect("valid spec");
         sim.run();
         let c = sim.curve();
-        let sv = *c.column("sigma_v_MPa").unwrap().last().unwrap();
-        let sh = *c.column("sigma_h_MPa").unwrap().last().unwrap();
+        let sv = *c.column(Column::SigmaV).unwrap().last().unwrap();
+        let sh = *c.column(Column::SigmaH).unwrap().last().unwrap();
         println!("φ = {phi}°: σ_v {sv:.3}, σ_h {sh:.3} MPa");
         // The stop reads the larger stress, σ_v here, past 10 MPa by at most an increment's step.
         assert!(

@@ -6,6 +6,7 @@
 mod common;
 use dlsm::closed_form::{LinedOpening, PlaneElastic};
 use dlsm::material::Plane;
+use dlsm::sim::Column;
 use dlsm::{Limits, Simulation};
 use serde_json::json;
 
@@ -49,7 +50,7 @@ fn hoop_strains(sim: &Simulation, lambda: f64, theta: f64) -> (f64, f64) {
         rock: PlaneElastic::new(80e9, 0.2, Plane::Strain),
     }
     .solve(1.0, lambda);
-    let p_v = *sim.curve().column("sigma_v_MPa").unwrap().last().unwrap() * 1e6;
+    let p_v = *sim.curve().column(Column::SigmaV).unwrap().last().unwrap() * 1e6;
     let (mut lattice, mut closed) = (Vec::new(), Vec::new());
     for s in lat.particles() {
         let q = lat.position(s);
@@ -123,8 +124,8 @@ fn the_elastic_lining_in_exterior_rock_has_the_closed_form_hoop_strain() {
         }
         // σ_h / σ_v is λ by construction: the far field is driven, not measured.
         let c = sim.curve();
-        let sv = *c.column("sigma_v_MPa").unwrap().last().unwrap();
-        let sh = *c.column("sigma_h_MPa").unwrap().last().unwrap();
+        let sv = *c.column(Column::SigmaV).unwrap().last().unwrap();
+        let sh = *c.column(Column::SigmaH).unwrap().last().unwrap();
         assert!(
             (sh / sv / lambda - 1.0).abs() < 1e-12,
             "σ_h/σ_v = {}",
@@ -199,8 +200,8 @@ fn the_elastic_start_lands_on_the_equilibrium_and_cracks_as_the_run_from_zero() 
     started.advance(200);
     let c = started.curve();
     let (ke, se) = (
-        *c.column("kinetic_energy_J").unwrap().last().unwrap(),
-        *c.column("strain_energy_J").unwrap().last().unwrap(),
+        *c.column(Column::KineticEnergy).unwrap().last().unwrap(),
+        *c.column(Column::StrainEnergy).unwrap().last().unwrap(),
     );
     let p0 = started
         .summary()

@@ -1,7 +1,7 @@
 //! Softening to the end (issue 8): the notched beam is driven until its load is below 5% of the peak
 //! without blowing up, and the energy balance closes through the peak and the tail.
 mod common;
-use dlsm::sim::col;
+use dlsm::sim::Column;
 use serde_json::json;
 
 fn to_the_end(d_mm: f64, theta: f64, xi: f64, solver: serde_json::Value) -> dlsm::Simulation {
@@ -17,16 +17,17 @@ fn to_the_end(d_mm: f64, theta: f64, xi: f64, solver: serde_json::Value) -> dlsm
 
 /// Every named column finite, and no particle speed beyond a physical bound: the kinetic energy
 /// stays a small part of the work put in (a blow-up makes it exceed the work).
-fn finite_and_bounded(sim: &dlsm::Simulation, columns: &[&str]) {
+fn finite_and_bounded(sim: &dlsm::Simulation, columns: &[Column]) {
     let c = sim.curve();
-    for name in columns {
+    for &name in columns {
         assert!(
             c.column(name).unwrap().iter().all(|v| v.is_finite()),
-            "{name} has NaN"
+            "{} has NaN",
+            name.name()
         );
     }
-    let ke = c.column(col::KINETIC).unwrap();
-    let w = c.column(col::EXT_WORK).unwrap();
+    let ke = c.column(Column::KineticEnergy).unwrap();
+    let w = c.column(Column::ExternalWork).unwrap();
     let w_end = *w.last().unwrap();
     for (k, w) in ke.iter().zip(&w) {
         assert!(
@@ -43,10 +44,18 @@ fn check(sim: &dlsm::Simulation, drop: f64) {
         format!("load fell below {drop} of its peak"),
         "{s:?}"
     );
-    finite_and_bounded(sim, &[col::LOAD, col::CMOD, col::KINETIC, col::STRAIN_E]);
+    finite_and_bounded(
+        sim,
+        &[
+            Column::Load,
+            Column::Cmod,
+            Column::KineticEnergy,
+            Column::StrainEnergy,
+        ],
+    );
     let c = sim.curve();
     // The softening curve is continuous: no load jump bigger than a fifth of the peak between points.
-    let load = c.column(col::LOAD).unwrap();
+    let load = c.column(Column::Load).unwrap();
     for p in load.windows(2) {
         assert!(
             (p[1] - p[0]).abs() < 0.2 * s.peak_load_kN,
@@ -104,7 +113,7 @@ fn published_shear_springs_do_not_close_the_energy_balance_in_the_tail() {
     let s = sim.summary();
     assert_eq!(s.stop_reason, "CMOD reached 3 mm", "{s:?}");
     assert!(s.energy_balance_error > 0.1, "{}", s.energy_balance_error);
-    let load = sim.curve().column(col::LOAD).unwrap();
+    let load = sim.curve().column(Column::Load).unwrap();
     assert!(*load.last().unwrap() > 0.05 * s.peak_load_kN);
 }
 
@@ -127,7 +136,12 @@ fn lining_load_test_through_complete_failure_stays_bounded_and_balanced() {
     assert_eq!(s.stop_reason, "max_steps 650000 reached", "{s:?}");
     finite_and_bounded(
         &sim,
-        &[col::LOAD, col::KINETIC, col::STRAIN_E, col::EXT_WORK],
+        &[
+            Column::Load,
+            Column::KineticEnergy,
+            Column::StrainEnergy,
+            Column::ExternalWork,
+        ],
     );
     let seq = s.crack_sequence.as_ref().expect("a crack sequence");
     assert_eq!(seq.len(), 4, "every sector cracks: {seq:?}");
@@ -139,15 +153,15 @@ fn lining_load_test_through_complete_failure_stays_bounded_and_balanced() {
     );
     // The refits take energy out as members fade (the damage's doing), never put it in beyond
     // rounding: before the embedding rule they created 46% of the work.
-    let refit = sim.curve().column(col::REFIT_E).unwrap();
-    let w = sim.curve().column(col::EXT_WORK).unwrap();
+    let refit = sim.curve().column(Column::RefitEnergy).unwrap();
+    let w = sim.curve().column(Column::ExternalWork).unwrap();
     for (r, w) in refit.iter().zip(w) {
         assert!(*r <= 0.01 * w, "refits put in {r} J of {w} J");
     }
     // After the fourth crack the mechanism carries well under the peak.
     let last_crack = seq.last().unwrap().step as f64;
-    let steps = sim.curve().column(col::STEP).unwrap();
-    let load = sim.curve().column(col::LOAD).unwrap();
+    let steps = sim.curve().column(Column::Step).unwrap();
+    let load = sim.curve().column(Column::Load).unwrap();
     let after: Vec<f64> = steps
         .iter()
         .zip(&load)

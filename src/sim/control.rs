@@ -94,6 +94,26 @@ impl Simulation {
                 }
             }
         }
+        if let Some(share) = stop.past_failure_share {
+            // Toward the ring's failure by its through-cracks (each a quarter of 0.9), then the
+            // stress past it.
+            let hinges = self
+                .built
+                .probes
+                .ring
+                .as_ref()
+                .map_or(0, |r| r.hinges().min(4));
+            prog = prog.max(0.9 * hinges as f64 / 4.0);
+            if let Some(f) = self.failure_stress {
+                let s = self.stress_mpa();
+                prog = prog.max(0.9 + 0.1 * ((s - f) / (share * f).max(1e-12)).clamp(0.0, 1.0));
+                if s >= f * (1.0 + share) {
+                    return self.finish(format!(
+                        "the lining failed (four through-cracks) at {f:.2} MPa and σ_v rose {share} beyond it"
+                    ));
+                }
+            }
+        }
         if let (Some(lim), Some(e)) = (stop.strain, axial) {
             prog = prog.max(e / lim);
             if e >= lim {
@@ -106,7 +126,8 @@ impl Simulation {
                 return self.finish(format!("max_steps {n} reached"));
             }
         }
-        self.progress = prog;
+        // Never back: a load that recovers after a crack is not the run going backwards.
+        self.progress = self.progress.max(prog);
     }
 
     /// Drive as fast as the response stays quasi-static: the gap between the load put in and the

@@ -5,30 +5,61 @@ use super::Simulation;
 use crate::spec::ScenarioSpec;
 use serde::{Deserialize, Serialize};
 
-/// The curve columns, with units in their names. Which ones a scenario records: [`Simulation::columns`].
-pub mod col {
-    pub const TIME: &str = "time_s";
-    pub const STEP: &str = "step";
-    pub const LOAD_POINT: &str = "load_point_displacement_mm";
-    pub const LOAD: &str = "load_kN";
-    pub const CMOD: &str = "cmod_mm";
-    pub const GAUGE: &str = "gauge_strain";
-    pub const BROKEN: &str = "broken_bonds";
-    pub const KINETIC: &str = "kinetic_energy_J";
-    pub const STRAIN_E: &str = "strain_energy_J";
-    pub const APPLIED: &str = "applied_load_kN";
-    pub const EXT_WORK: &str = "external_work_J";
-    pub const DAMAGE_E: &str = "damage_dissipation_J";
-    pub const DAMPING_E: &str = "damping_dissipation_J";
-    pub const REFIT_E: &str = "cluster_refit_energy_J";
-    pub const BALANCE: &str = "energy_balance_error";
-    pub const RATE: &str = "loading_rate";
-    pub const STRESS: &str = "stress_MPa";
+/// A curve column. Its name, units in it, is what curves.csv, the stream and the browser carry;
+/// which ones a scenario records: [`Simulation::columns`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Column {
+    Time,
+    Step,
+    LoadPoint,
+    Load,
+    Cmod,
+    Gauge,
+    BrokenBonds,
+    KineticEnergy,
+    StrainEnergy,
+    AppliedLoad,
+    ExternalWork,
+    DamageDissipation,
+    DampingDissipation,
+    RefitEnergy,
+    EnergyBalanceError,
+    LoadingRate,
+    Stress,
     /// Lining in rock: the boundary stresses, compression positive; `stress_MPa` is σ_v.
-    pub const SIGMA_V: &str = "sigma_v_MPa";
-    pub const SIGMA_H: &str = "sigma_h_MPa";
-    pub const AXIAL: &str = "axial_strain";
-    pub const LATERAL: &str = "lateral_strain";
+    SigmaV,
+    SigmaH,
+    AxialStrain,
+    LateralStrain,
+}
+
+impl Column {
+    /// The column's name in curves.csv and on the wire.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Column::Time => "time_s",
+            Column::Step => "step",
+            Column::LoadPoint => "load_point_displacement_mm",
+            Column::Load => "load_kN",
+            Column::Cmod => "cmod_mm",
+            Column::Gauge => "gauge_strain",
+            Column::BrokenBonds => "broken_bonds",
+            Column::KineticEnergy => "kinetic_energy_J",
+            Column::StrainEnergy => "strain_energy_J",
+            Column::AppliedLoad => "applied_load_kN",
+            Column::ExternalWork => "external_work_J",
+            Column::DamageDissipation => "damage_dissipation_J",
+            Column::DampingDissipation => "damping_dissipation_J",
+            Column::RefitEnergy => "cluster_refit_energy_J",
+            Column::EnergyBalanceError => "energy_balance_error",
+            Column::LoadingRate => "loading_rate",
+            Column::Stress => "stress_MPa",
+            Column::SigmaV => "sigma_v_MPa",
+            Column::SigmaH => "sigma_h_MPa",
+            Column::AxialStrain => "axial_strain",
+            Column::LateralStrain => "lateral_strain",
+        }
+    }
 }
 
 /// How often the controller and the stop criteria look at the probes (steps). The explicit steps
@@ -52,8 +83,8 @@ pub struct Curve {
 }
 
 impl Curve {
-    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
-        let i = self.columns.iter().position(|c| c == name)?;
+    pub fn column(&self, column: Column) -> Option<Vec<f64>> {
+        let i = self.columns.iter().position(|c| c == column.name())?;
         Some(self.rows.iter().map(|r| r[i]).collect())
     }
 
@@ -69,50 +100,58 @@ impl Curve {
     }
 }
 
-pub(super) fn columns_for(s: &ScenarioSpec) -> Vec<&'static str> {
-    use col::*;
-    let head = [TIME, LOAD_POINT, LOAD];
+pub(super) fn columns_for(s: &ScenarioSpec) -> Vec<Column> {
+    use Column::*;
+    let head = [Time, LoadPoint, Load];
     let tail = [
-        BROKEN, KINETIC, STRAIN_E, APPLIED, EXT_WORK, DAMAGE_E, DAMPING_E, REFIT_E, BALANCE, RATE,
-        STEP,
+        BrokenBonds,
+        KineticEnergy,
+        StrainEnergy,
+        AppliedLoad,
+        ExternalWork,
+        DamageDissipation,
+        DampingDissipation,
+        RefitEnergy,
+        EnergyBalanceError,
+        LoadingRate,
+        Step,
     ];
-    let mid: &[&'static str] = match s {
-        ScenarioSpec::ThreePointBending(_) => &[CMOD, GAUGE],
-        ScenarioSpec::Uniaxial(_) => &[STRESS, AXIAL, LATERAL],
-        ScenarioSpec::LiningTest(_) => &[STRESS],
-        ScenarioSpec::LiningInRock(_) => &[STRESS, SIGMA_V, SIGMA_H],
+    let mid: &[Column] = match s {
+        ScenarioSpec::ThreePointBending(_) => &[Cmod, Gauge],
+        ScenarioSpec::Uniaxial(_) => &[Stress, AxialStrain, LateralStrain],
+        ScenarioSpec::LiningTest(_) => &[Stress],
+        ScenarioSpec::LiningInRock(_) => &[Stress, SigmaV, SigmaH],
     };
     head.iter().chain(mid).chain(tail.iter()).copied().collect()
 }
 
 impl Simulation {
-    pub(super) fn value(&self, c: &str) -> f64 {
+    pub(super) fn value(&self, c: Column) -> f64 {
         let p = &self.built.probes;
         let st = &self.state;
         let m = &self.built.model;
         match c {
-            col::TIME => st.time_s,
-            col::STEP => st.step as f64,
-            col::LOAD_POINT => p.load_point.displacement(m, st) * 1e3,
-            col::LOAD => self.load_kn(),
-            col::APPLIED => self.applied_kn(),
-            col::CMOD => p.cmod.map(|q| q.value(st) * 1e3).unwrap_or(f64::NAN),
-            col::GAUGE => p.gauge.map(|q| q.value(st)).unwrap_or(f64::NAN),
-            col::BROKEN => self.broken as f64,
-            col::KINETIC => self.last_kinetic,
-            col::STRAIN_E => self.last_strain,
-            col::EXT_WORK => self.energies.external,
-            col::DAMAGE_E => self.energies.damage,
-            col::DAMPING_E => self.energies.damping,
-            col::REFIT_E => self.energies.refit,
-            col::BALANCE => self.energy_error(),
-            col::RATE => self.rate,
-            col::STRESS => self.stress_mpa(),
-            col::SIGMA_V => self.in_situ_mpa().map_or(f64::NAN, |s| s.0),
-            col::SIGMA_H => self.in_situ_mpa().map_or(f64::NAN, |s| s.1),
-            col::AXIAL => p.axial.map(|q| q.value(st)).unwrap_or(f64::NAN),
-            col::LATERAL => p.lateral.map(|q| q.value(st)).unwrap_or(f64::NAN),
-            _ => f64::NAN,
+            Column::Time => st.time_s,
+            Column::Step => st.step as f64,
+            Column::LoadPoint => p.load_point.displacement(m, st) * 1e3,
+            Column::Load => self.load_kn(),
+            Column::AppliedLoad => self.applied_kn(),
+            Column::Cmod => p.cmod.map(|q| q.value(st) * 1e3).unwrap_or(f64::NAN),
+            Column::Gauge => p.gauge.map(|q| q.value(st)).unwrap_or(f64::NAN),
+            Column::BrokenBonds => self.broken as f64,
+            Column::KineticEnergy => self.last_kinetic,
+            Column::StrainEnergy => self.last_strain,
+            Column::ExternalWork => self.energies.external,
+            Column::DamageDissipation => self.energies.damage,
+            Column::DampingDissipation => self.energies.damping,
+            Column::RefitEnergy => self.energies.refit,
+            Column::EnergyBalanceError => self.energy_error(),
+            Column::LoadingRate => self.rate,
+            Column::Stress => self.stress_mpa(),
+            Column::SigmaV => self.in_situ_mpa().map_or(f64::NAN, |s| s.0),
+            Column::SigmaH => self.in_situ_mpa().map_or(f64::NAN, |s| s.1),
+            Column::AxialStrain => p.axial.map(|q| q.value(st)).unwrap_or(f64::NAN),
+            Column::LateralStrain => p.lateral.map(|q| q.value(st)).unwrap_or(f64::NAN),
         }
     }
 
@@ -121,7 +160,7 @@ impl Simulation {
             return;
         }
         self.last_point_step = Some(self.state.step);
-        let row: Vec<f64> = self.columns.iter().map(|c| self.value(c)).collect();
+        let row: Vec<f64> = self.columns.iter().map(|&c| self.value(c)).collect();
         self.curve.rows.push(row);
         self.points += 1;
         let e = &self.energies;

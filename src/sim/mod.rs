@@ -20,7 +20,7 @@ mod measure;
 mod summary;
 
 use curve::columns_for;
-pub use curve::{col, sums_state_energies, Curve, CHECK_EVERY, DEFAULT_CURVE_EVERY};
+pub use curve::{sums_state_energies, Column, Curve, CHECK_EVERY, DEFAULT_CURVE_EVERY};
 pub use summary::{CrackEvent, Status, Summary};
 
 /// Checks (every [`CHECK_EVERY`] steps) over which the reaction's median gives the peak.
@@ -54,7 +54,7 @@ pub struct Simulation {
     last_kinetic: f64,
     broken: usize,
     curve: Curve,
-    columns: Vec<&'static str>,
+    columns: Vec<Column>,
     curve_every: u64,
     points: u64,
     peak: (f64, f64, f64),
@@ -144,7 +144,7 @@ impl Simulation {
         };
         let sim = Simulation {
             curve: Curve {
-                columns: columns.iter().map(|c| c.to_string()).collect(),
+                columns: columns.iter().map(|c| c.name().to_string()).collect(),
                 rows: Vec::new(),
             },
             columns,
@@ -242,7 +242,7 @@ impl Simulation {
         Ok(())
     }
 
-    pub fn columns(&self) -> &[&'static str] {
+    pub fn columns(&self) -> &[Column] {
         &self.columns
     }
     pub fn curve(&self) -> &Curve {

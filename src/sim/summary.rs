@@ -1,6 +1,6 @@
 //! The run's summary: what `summary.json` says, from the curves, the probes and the events.
 
-use super::curve::col;
+use super::curve::Column;
 use super::Simulation;
 use crate::probe::Location;
 use crate::spec::ScenarioSpec;
@@ -170,7 +170,7 @@ impl Simulation {
                 s.dissipated_energy_per_ligament_area_N_m = Some(self.energies.damage / lig);
             }
             // Load-point displacement at peak is not tracked separately for the beam.
-            s.load_point_displacement_at_peak_mm = self.value_at_peak(col::LOAD_POINT);
+            s.load_point_displacement_at_peak_mm = self.value_at_peak(Column::LoadPoint);
         }
         if let ScenarioSpec::Uniaxial(u) = &self.spec.scenario {
             // Per area of the cross-section between the notch tips (the whole width without).
@@ -200,7 +200,7 @@ impl Simulation {
             s.failure_stress_MPa = match &self.spec.scenario {
                 ScenarioSpec::LiningTest(_) => self
                     .curve
-                    .column(col::STRESS)
+                    .column(Column::Stress)
                     .map(|v| v.into_iter().fold(0.0, f64::max)),
                 _ => self.failure_stress,
             };
@@ -214,9 +214,9 @@ impl Simulation {
     pub(super) fn load_gap_max(&self) -> f64 {
         let p = &self.built.probes;
         let (Some(load), Some(applied), Some(step)) = (
-            self.curve.column(col::LOAD),
-            self.curve.column(col::APPLIED),
-            self.curve.column(col::STEP),
+            self.curve.column(Column::Load),
+            self.curve.column(Column::AppliedLoad),
+            self.curve.column(Column::Step),
         ) else {
             return 0.0;
         };
@@ -233,8 +233,8 @@ impl Simulation {
             .fold(0.0, f64::max)
     }
 
-    pub(super) fn value_at_peak(&self, c: &str) -> f64 {
-        let (Some(load), Some(v)) = (self.curve.column(col::LOAD), self.curve.column(c)) else {
+    pub(super) fn value_at_peak(&self, c: Column) -> f64 {
+        let (Some(load), Some(v)) = (self.curve.column(Column::Load), self.curve.column(c)) else {
             return f64::NAN;
         };
         let mut best = (f64::MIN, f64::NAN);
@@ -249,9 +249,9 @@ impl Simulation {
     /// Uniaxial: 2D modulus and Poisson's ratio from the curve's linear part, peak stress (MPa).
     pub(super) fn fit_elastic(&self) -> (f64, f64, f64) {
         let (Some(sig), Some(ax), Some(lat)) = (
-            self.curve.column(col::STRESS),
-            self.curve.column(col::AXIAL),
-            self.curve.column(col::LATERAL),
+            self.curve.column(Column::Stress),
+            self.curve.column(Column::AxialStrain),
+            self.curve.column(Column::LateralStrain),
         ) else {
             return (f64::NAN, f64::NAN, f64::NAN);
         };
@@ -267,8 +267,11 @@ impl Simulation {
         // strain reached before it (past the start-up), below half the peak. Scaled by the run's
         // largest strain instead (on the softening branch), the window took softened points and
         // gave C20's E 1.5 % low.
-        let broken = self.curve.column(col::BROKEN).unwrap_or_default();
-        let dissipated = self.curve.column(col::DAMAGE_E).unwrap_or_default();
+        let broken = self.curve.column(Column::BrokenBonds).unwrap_or_default();
+        let dissipated = self
+            .curve
+            .column(Column::DamageDissipation)
+            .unwrap_or_default();
         let n = sig.len();
         let i_peak = (0..n)
             .max_by(|&a, &b| sig[a].abs().total_cmp(&sig[b].abs()))

@@ -24,6 +24,11 @@ pub struct StopSpec {
     /// Uniaxial: stop at this strain.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub strain: Option<f64>,
+    /// Lining in rock: stop once the ring has failed (four through-thickness cracks) and σ_v has
+    /// risen this share beyond the failure stress. What follows a mechanism is the rock holding
+    /// the pieces, not the lining: at D = 50 mm it doubled the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub past_failure_share: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_steps: Option<u64>,
 }
@@ -109,6 +114,9 @@ impl StopSpec {
         if let Some(f) = st.load_drop_fraction {
             c.range("stop.load_drop_fraction", f, 0.0, 1.0, false, "");
         }
+        if let Some(f) = st.past_failure_share {
+            c.range("stop.past_failure_share", f, 0.0, 10.0, true, "");
+        }
         if let Some(n) = st.max_steps {
             if n == 0 || n > limits.max_steps {
                 c.err(
@@ -178,6 +186,9 @@ pub fn default_stop(spec: &Spec) -> StopSpec {
         ScenarioSpec::LiningInRock(_) => {
             if s.stress_MPa.is_none() {
                 out.stress_MPa = Some(60.0);
+            }
+            if s.past_failure_share.is_none() {
+                out.past_failure_share = Some(0.1);
             }
         }
     }

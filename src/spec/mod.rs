@@ -230,6 +230,14 @@ impl Spec {
                 "a turned lattice is for the lining in rock with the far-field or exterior boundary (scenario.kind \"lining_in_rock\", boundary \"far_field\" or \"exterior\"), where the far field turns instead; the other specimens' faces lie along the lattice rows".to_string(),
             );
         }
+        if self.stop.past_failure_share.is_some()
+            && !matches!(&self.scenario, ScenarioSpec::LiningInRock(_))
+        {
+            c.err(
+                "stop.past_failure_share",
+                "only the lining in rock records a failure stress (four through-cracks in its ring); use stop.load_drop_fraction or stop.stress_MPa".to_string(),
+            );
+        }
         if let ScenarioSpec::LiningInRock(r) = &self.scenario {
             if l.control == Some(LoadingControl::Static) && r.boundary == InSituBoundary::Exterior {
                 c.err(

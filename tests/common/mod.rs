@@ -1,4 +1,5 @@
 #![allow(dead_code)]
+use dlsm::sim::Column;
 use dlsm::{Limits, Simulation, Spec};
 
 pub fn spec(v: serde_json::Value) -> Spec {
@@ -19,10 +20,10 @@ pub fn run(v: serde_json::Value) -> Simulation {
 /// A run's load–CMOD curve as (CMOD mm, load kN).
 pub fn cmod_load(sim: &Simulation) -> Vec<(f64, f64)> {
     let c = sim.curve();
-    c.column("cmod_mm")
+    c.column(Column::Cmod)
         .expect("the curve has a CMOD")
         .into_iter()
-        .zip(c.column("load_kN").expect("the curve has a load"))
+        .zip(c.column(Column::Load).expect("the curve has a load"))
         .collect()
 }
 

@@ -4,7 +4,7 @@
 use super::lease::{Interrupt, Lease, Outcome, BATCH_STEPS};
 use crate::store::{Heartbeat, JobStatus};
 use dlsm::calibrate::{peak_of, search, with_factors, Calibration, Options, Targets, Trial};
-use dlsm::sim::col;
+use dlsm::sim::Column;
 use dlsm::{Simulation, Spec};
 use serde::{Deserialize, Serialize};
 use std::cell::{Cell, RefCell};
@@ -81,8 +81,8 @@ pub(crate) fn run(lease: &Lease) -> Result<Outcome, String> {
         if let Some(e) = sim.summary().error {
             return Err(e);
         }
-        let load = sim.curve().column(col::LOAD).ok_or("no load column")?;
-        let cmod = sim.curve().column(col::CMOD).ok_or("no CMOD column")?;
+        let load = sim.curve().column(Column::Load).ok_or("no load column")?;
+        let cmod = sim.curve().column(Column::Cmod).ok_or("no CMOD column")?;
         peak_of(&load, &cmod).ok_or_else(|| "the run recorded no positive load".to_string())
     };
     // After each trial: the trials so far into the store (which renews the lease too).

@@ -8,7 +8,7 @@ use super::{
 use crate::validate::plot::{Chart, Series};
 use crate::validate::{Check, RunResult, StudyOut};
 use anyhow::Result;
-use dlsm::sim::col;
+use dlsm::sim::Column;
 use dlsm::spec::ScenarioSpec;
 use std::fmt::Write as _;
 
@@ -31,7 +31,7 @@ pub(super) fn brittle(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             y_label: "load (kN)".into(),
             series: rs
                 .iter()
-                .map(|r| Series::line(label(r), xy(r, col::CMOD, col::LOAD)))
+                .map(|r| Series::line(label(r), xy(r, Column::Cmod, Column::Load)))
                 .collect(),
         },
     )?;
@@ -45,7 +45,7 @@ pub(super) fn brittle(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             y_label: "load (kN)".into(),
             series: rs
                 .iter()
-                .map(|r| Series::line(label(r), xy(r, col::GAUGE, col::LOAD)))
+                .map(|r| Series::line(label(r), xy(r, Column::Gauge, Column::Load)))
                 .collect(),
         },
     )?;
@@ -328,10 +328,10 @@ pub(super) fn weibull(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             None => "homogeneous".into(),
         };
         for (stem, x, x_label, what) in [
-            ("load_cmod", col::CMOD, "CMOD (mm)", "load vs CMOD"),
+            ("load_cmod", Column::Cmod, "CMOD (mm)", "load vs CMOD"),
             (
                 "load_strain",
-                col::GAUGE,
+                Column::Gauge,
                 "gauge strain",
                 "load vs gauge strain",
             ),
@@ -346,7 +346,7 @@ pub(super) fn weibull(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
                     y_label: "load (kN)".into(),
                     series: shown
                         .iter()
-                        .map(|r| Series::line(label(r), xy(r, x, col::LOAD)))
+                        .map(|r| Series::line(label(r), xy(r, x, Column::Load)))
                         .collect(),
                 },
             )?;
@@ -508,7 +508,7 @@ pub(super) fn grades(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             y_label: "load (kN)".into(),
             series: rs
                 .iter()
-                .map(|r| Series::line(grade(r), xy(r, col::CMOD, col::LOAD)))
+                .map(|r| Series::line(grade(r), xy(r, Column::Cmod, Column::Load)))
                 .collect(),
         },
     )?;
@@ -522,7 +522,7 @@ pub(super) fn grades(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             y_label: "load (kN)".into(),
             series: rs
                 .iter()
-                .map(|r| Series::line(grade(r), xy(r, col::GAUGE, col::LOAD)))
+                .map(|r| Series::line(grade(r), xy(r, Column::Gauge, Column::Load)))
                 .collect(),
         },
     )?;
@@ -534,8 +534,8 @@ pub(super) fn grades(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
         let m = r.spec.material.resolve();
         let (p, c) = peak_cmod(r);
         let sr = secant_ratio(r, false);
-        let gauge = column(r, col::GAUGE);
-        let load = column(r, col::LOAD);
+        let gauge = column(r, Column::Gauge);
+        let load = column(r, Column::Load);
         let ipk = load
             .iter()
             .enumerate()
@@ -624,7 +624,7 @@ pub(super) fn particle_size(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
                 .map(|r| {
                     Series::line(
                         format!("D = {} mm", r.spec.particle_size_mm),
-                        xy(r, col::CMOD, col::LOAD),
+                        xy(r, Column::Cmod, Column::Load),
                     )
                 })
                 .collect(),
@@ -653,7 +653,7 @@ pub(super) fn particle_size(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             .summary
             .dissipated_energy_per_ligament_area_N_m
             .unwrap_or(f64::NAN);
-        let last = column(r, col::LOAD).last().copied().unwrap_or(f64::NAN);
+        let last = column(r, Column::Load).last().copied().unwrap_or(f64::NAN);
         table.push_str(&format!(
             "| {} | {p:.4} | {c:.5} | {lattice:.2} | {scaled:.3} | load {:.0}% of the peak | {g:.1} | {:.3} |\n",
             r.spec.particle_size_mm,

@@ -6,7 +6,7 @@ use crate::validate::plot::{Chart, Series};
 use crate::validate::{Check, RunResult, StudyOut};
 use anyhow::Result;
 use dlsm::params::{micro_params, QuasiBrittleFactors, BETA};
-use dlsm::sim::col;
+use dlsm::sim::Column;
 use dlsm::spec::ScenarioSpec;
 use std::fs;
 
@@ -46,8 +46,8 @@ pub(super) fn elasticity(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
         } else {
             nu_strain.push((nu0, nu));
         }
-        let ax = column(r, col::AXIAL);
-        let st = column(r, col::STRESS);
+        let ax = column(r, Column::AxialStrain);
+        let st = column(r, Column::Stress);
         curves.push(Series::line(
             r.name.trim_start_matches("uniaxial_").to_string(),
             ax.iter()
@@ -107,8 +107,8 @@ pub(super) fn elasticity(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             // Half the stress behind a plane front, ρ c v, over the lattice's cross-section.
             let area = (u.width_mm - 0.5 * d) * 1e-3 * u.thickness_mm * 1e-3;
             let front_kn = rho * c_exp * u.load_velocity_mm_s * 1e-3 * area / 1e3;
-            let t = column(r, col::TIME);
-            let l = column(r, col::LOAD);
+            let t = column(r, Column::Time);
+            let l = column(r, Column::Load);
             let ta = t
                 .iter()
                 .zip(&l)

@@ -4,7 +4,7 @@ use super::{column, draw, run_study, Ctx, Runs};
 use crate::validate::plot::{self, Chart, Series};
 use crate::validate::{Check, RunResult, StudyOut};
 use anyhow::Result;
-use dlsm::sim::col;
+use dlsm::sim::Column;
 use dlsm::spec::ScenarioSpec;
 
 fn sequence(r: &RunResult) -> Vec<(String, f64)> {
@@ -98,9 +98,9 @@ pub(super) fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             .full_only(),
         );
         // Pad stress vs load-point displacement, crack events marked.
-        let disp = column(r, col::LOAD_POINT);
-        let stress = column(r, col::STRESS);
-        let steps = column(r, col::STEP);
+        let disp = column(r, Column::LoadPoint);
+        let stress = column(r, Column::Stress);
+        let steps = column(r, Column::Step);
         let mut series = vec![Series::line(
             "pad stress",
             disp.iter()
@@ -156,8 +156,8 @@ pub(super) fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
                 series: rocks
                     .iter()
                     .map(|r| {
-                        let d = column(r, col::LOAD_POINT);
-                        let s = column(r, col::STRESS);
+                        let d = column(r, Column::LoadPoint);
+                        let s = column(r, Column::Stress);
                         Series::line(
                             r.name.trim_start_matches("rock_").to_string(),
                             d.iter().map(|x| x.abs()).zip(s).collect(),

@@ -8,7 +8,7 @@ use super::plot::{self, Chart, Series};
 use super::{Check, RunResult, StudyOut};
 use anyhow::Result;
 use beams::{aggregates, brittle, grades, particle_size, weibull};
-use dlsm::sim::col;
+use dlsm::sim::Column;
 use dlsm::spec::LawSpec;
 use elastic::{bond_law, elasticity, tables};
 use linings::linings;
@@ -105,11 +105,11 @@ pub const STUDIES: &[Study] = &[
 // ---------------------------------------------------------------------------------------------
 // Helpers
 
-fn column(r: &RunResult, name: &str) -> Vec<f64> {
-    r.curve.column(name).unwrap_or_default()
+fn column(r: &RunResult, c: Column) -> Vec<f64> {
+    r.curve.column(c).unwrap_or_default()
 }
 
-fn xy(r: &RunResult, x: &str, y: &str) -> Vec<(f64, f64)> {
+fn xy(r: &RunResult, x: Column, y: Column) -> Vec<(f64, f64)> {
     column(r, x).into_iter().zip(column(r, y)).collect()
 }
 
@@ -165,9 +165,9 @@ fn fit_line(x: &[f64], y: &[f64]) -> (f64, f64, f64) {
 /// (least squares over 15–40% of the peak). With `to_first_break`, "peak" is the load at which
 /// the first bond broke. < 1 means a curved pre-peak part.
 fn secant_ratio(r: &RunResult, to_first_break: bool) -> Option<f64> {
-    let load = column(r, col::LOAD);
-    let cmod = column(r, col::CMOD);
-    let broken = column(r, col::BROKEN);
+    let load = column(r, Column::Load);
+    let cmod = column(r, Column::Cmod);
+    let broken = column(r, Column::BrokenBonds);
     let (mut ipk, mut peak) =
         load.iter()
             .enumerate()
@@ -192,13 +192,13 @@ fn secant_ratio(r: &RunResult, to_first_break: bool) -> Option<f64> {
 }
 
 fn peak_cmod(r: &RunResult) -> (f64, f64) {
-    dlsm::calibrate::peak_of(&column(r, col::LOAD), &column(r, col::CMOD))
+    dlsm::calibrate::peak_of(&column(r, Column::Load), &column(r, Column::Cmod))
         .unwrap_or((f64::NAN, f64::NAN))
 }
 
 fn beam_load_cmod(runs: &Runs, label: impl Fn(&RunResult) -> String) -> Vec<Series> {
     runs.values()
-        .map(|r| Series::line(label(r), xy(r, col::CMOD, col::LOAD)))
+        .map(|r| Series::line(label(r), xy(r, Column::Cmod, Column::Load)))
         .collect()
 }
 
