@@ -2,8 +2,10 @@
 //! row per point.
 
 use super::Simulation;
+use crate::frame::Snapshot;
 use crate::spec::ScenarioSpec;
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 
 /// A curve column. Its name, units in it, is what curves.csv, the stream and the browser carry;
 /// which ones a scenario records: [`Simulation::columns`].
@@ -75,6 +77,19 @@ pub fn sums_state_energies(step: u64, curve_every: u64) -> bool {
     step.is_multiple_of(CHECK_EVERY) || step.is_multiple_of(curve_every)
 }
 
+/// What a run records: the curve, and the damage frames not yet taken.
+#[derive(Debug)]
+pub(super) struct Record {
+    pub curve: Curve,
+    pub columns: Vec<Column>,
+    pub curve_every: u64,
+    pub points: u64,
+    /// The step of the curve's last row: a step is recorded once, however it ends.
+    pub last_point_step: Option<u64>,
+    pub frames: VecDeque<Snapshot>,
+    pub last_snapshot_step: Option<u64>,
+}
+
 /// Recorded curve: a row per point, columns named with units.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Curve {
@@ -138,15 +153,15 @@ impl Simulation {
             Column::AppliedLoad => self.applied_kn(),
             Column::Cmod => p.cmod.map(|q| q.value(st) * 1e3).unwrap_or(f64::NAN),
             Column::Gauge => p.gauge.map(|q| q.value(st)).unwrap_or(f64::NAN),
-            Column::BrokenBonds => self.broken as f64,
-            Column::KineticEnergy => self.last_kinetic,
-            Column::StrainEnergy => self.last_strain,
-            Column::ExternalWork => self.energies.external,
-            Column::DamageDissipation => self.energies.damage,
-            Column::DampingDissipation => self.energies.damping,
-            Column::RefitEnergy => self.energies.refit,
+            Column::BrokenBonds => self.cracking.broken as f64,
+            Column::KineticEnergy => self.energy.kinetic,
+            Column::StrainEnergy => self.energy.strain,
+            Column::ExternalWork => self.energy.external,
+            Column::DamageDissipation => self.energy.damage,
+            Column::DampingDissipation => self.energy.damping,
+            Column::RefitEnergy => self.energy.refit,
             Column::EnergyBalanceError => self.energy_error(),
-            Column::LoadingRate => self.rate,
+            Column::LoadingRate => self.control.rate,
             Column::Stress => self.stress_mpa(),
             Column::SigmaV => self.in_situ_mpa().map_or(f64::NAN, |s| s.0),
             Column::SigmaH => self.in_situ_mpa().map_or(f64::NAN, |s| s.1),
@@ -156,14 +171,14 @@ impl Simulation {
     }
 
     pub(super) fn record_point(&mut self) {
-        if self.last_point_step == Some(self.state.step) {
+        if self.record.last_point_step == Some(self.state.step) {
             return;
         }
-        self.last_point_step = Some(self.state.step);
-        let row: Vec<f64> = self.columns.iter().map(|&c| self.value(c)).collect();
-        self.curve.rows.push(row);
-        self.points += 1;
-        let e = &self.energies;
+        self.record.last_point_step = Some(self.state.step);
+        let row: Vec<f64> = self.record.columns.iter().map(|&c| self.value(c)).collect();
+        self.record.curve.rows.push(row);
+        self.record.points += 1;
+        let e = &self.energy;
         if e.external > 0.0 {
             let err = self.energy_error();
             // During the start-up ramp the work is a few nJ and its bookkeeping is dominated by
@@ -172,7 +187,7 @@ impl Simulation {
             if e.external > 0.05 * self.peak_work_scale()
                 && (self.state.step > self.spec.loading.ramp_steps || self.statics.is_some())
             {
-                self.balance_max = self.balance_max.max(err);
+                self.energy.balance_max = self.energy.balance_max.max(err);
             }
         }
     }

@@ -4,6 +4,19 @@
 use super::Simulation;
 use crate::spec::ScenarioSpec;
 
+/// The energies booked over the run (J), and the balance's worst error so far.
+#[derive(Clone, Debug, Default)]
+pub(super) struct EnergyBook {
+    pub external: f64,
+    pub damping: f64,
+    pub damage: f64,
+    pub refit: f64,
+    /// Strain and kinetic energy at the last step that summed them (every check and curve point).
+    pub strain: f64,
+    pub kinetic: f64,
+    pub balance_max: f64,
+}
+
 impl Simulation {
     pub(super) fn load_kn(&self) -> f64 {
         self.built.probes.reaction.force(&self.report.bc_force) / 1e3
@@ -35,7 +48,7 @@ impl Simulation {
     pub(super) fn in_situ_mpa(&self) -> Option<(f64, f64)> {
         let p = &self.built.probes;
         if let Some(ext) = &p.exterior {
-            let p_v = ext.pa_per_s * self.loaded_s / 1e6;
+            let p_v = ext.pa_per_s * self.control.loaded_s / 1e6;
             return Some((p_v, ext.lambda * p_v));
         }
         let h = p.horizontal.as_ref()?;
@@ -68,8 +81,8 @@ impl Simulation {
     }
 
     pub(super) fn energy_error(&self) -> f64 {
-        let e = &self.energies;
-        let stored = self.last_strain + self.last_kinetic + e.damage + e.damping;
+        let e = &self.energy;
+        let stored = self.energy.strain + self.energy.kinetic + e.damage + e.damping;
         // The refits' energy is the model's own, put in (or taken out) without a force: counted
         // on the supply side, and reported on its own so it cannot hide a leak.
         if e.external.abs() > 0.0 {
@@ -81,6 +94,6 @@ impl Simulation {
 
     /// External work at the peak so far (for deciding when the balance is meaningful).
     pub(super) fn peak_work_scale(&self) -> f64 {
-        self.peak.2.max(1e-30)
+        self.stopping.peak.2.max(1e-30)
     }
 }

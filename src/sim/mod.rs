@@ -10,7 +10,7 @@ use crate::frame::{quantise, Snapshot};
 use crate::kernel::{StepParams, StepReport, Stepper};
 use crate::model::State;
 use crate::scenario::{build, Built};
-use crate::spec::{Limits, LoadingControl, ScenarioSpec, Spec, SpecError, StopSpec};
+use crate::spec::{Limits, LoadingControl, ScenarioSpec, Spec, SpecError};
 use crate::statics::{StaticSolver, StaticStats};
 use std::collections::VecDeque;
 
@@ -19,21 +19,18 @@ mod curve;
 mod measure;
 mod summary;
 
-use curve::columns_for;
+use control::{LoadControl, Stopping};
+use curve::{columns_for, Record};
 pub use curve::{sums_state_energies, Column, Curve, CHECK_EVERY, DEFAULT_CURVE_EVERY};
+use measure::EnergyBook;
 pub use summary::{CrackEvent, Status, Summary};
 
 /// Checks (every [`CHECK_EVERY`] steps) over which the reaction's median gives the peak.
 const PEAK_WINDOW_CHECKS: usize = 51;
 
-#[derive(Clone, Debug, Default)]
-struct Energies {
-    external: f64,
-    damping: f64,
-    damage: f64,
-    refit: f64,
-}
-
+/// A run: its spec and model, the state stepped, and the run's parts, each kept by the module
+/// that changes it: the loading control and the stop criteria (`control`), the energy book
+/// (`measure`), the cracks, the recorded curve and frames (`curve`).
 pub struct Simulation {
     pub spec: Spec,
     pub built: Built,
@@ -41,48 +38,25 @@ pub struct Simulation {
     stepper: Stepper,
     report: StepReport,
     pub dt: f64,
-    stop: StopSpec,
-    /// Adaptive speed-up factor over the scenario's velocity.
-    speedup: f64,
-    measure_filtered: f64,
-    /// External work and damage dissipation at the previous check (for their rates).
-    last_check_energies: (f64, f64),
-    rate: f64,
-    energies: Energies,
-    /// Strain and kinetic energy at the last step that summed them (every check and curve point).
-    last_strain: f64,
-    last_kinetic: f64,
-    broken: usize,
-    curve: Curve,
-    columns: Vec<Column>,
-    curve_every: u64,
-    points: u64,
-    peak: (f64, f64, f64),
-    balance_max: f64,
-    cracks: Vec<CrackEvent>,
-    failure_stress: Option<f64>,
+    /// The quasi-static solver of `loading.control = "static"` (None: explicit steps).
+    statics: Option<Box<StaticSolver>>,
+    control: LoadControl,
+    stopping: Stopping,
+    energy: EnergyBook,
+    cracking: Cracking,
+    record: Record,
     status: Status,
     stop_reason: String,
     error: Option<String>,
-    frames: VecDeque<Snapshot>,
-    /// (reaction, peak abscissa, external work) at the last [`PEAK_WINDOW_CHECKS`] checks.
-    recent: VecDeque<(f64, f64, f64)>,
-    last_snapshot_step: Option<u64>,
-    /// The step of the curve's last row: a step is recorded once, however it ends.
-    last_point_step: Option<u64>,
-    progress: f64,
-    /// Simulated time before which a load drop is not a failure: ten P-wave transits of the
-    /// lattice's box, the start-up transient in which the reaction still rings around a small
-    /// value (a very weak bond, e.g. of a Weibull m = 1.5, can break in it).
-    settle_s: f64,
-    /// The quasi-static solver of `loading.control = "static"` (None: explicit steps).
-    statics: Option<Box<StaticSolver>>,
-    /// Lining in rock: the minor faces' velocity over the major's (`StressRatio`).
-    stress_ratio_q: f64,
-    /// Time at loading rate 1 so far (s): the exterior rock's far field is its rate times this.
-    loaded_s: f64,
-    /// The far field p_v (Pa) an elastic start began at.
-    elastic_start_pa: Option<f64>,
+}
+
+/// Broken bonds and, for the linings, where and at what stress the ring cracked.
+#[derive(Debug, Default)]
+struct Cracking {
+    broken: usize,
+    cracks: Vec<CrackEvent>,
+    /// Lining in rock: σ_v (MPa) at which the ring had four through-cracks.
+    failure_stress: Option<f64>,
 }
 
 /// Largest stiffness profile the static solver factors (8 bytes an entry: 1.6 GB).
@@ -143,12 +117,18 @@ impl Simulation {
             None
         };
         let sim = Simulation {
-            curve: Curve {
-                columns: columns.iter().map(|c| c.name().to_string()).collect(),
-                rows: Vec::new(),
+            record: Record {
+                curve: Curve {
+                    columns: columns.iter().map(|c| c.name().to_string()).collect(),
+                    rows: Vec::new(),
+                },
+                columns,
+                curve_every: spec.output.curve_every_steps.unwrap_or(DEFAULT_CURVE_EVERY),
+                points: 0,
+                last_point_step: None,
+                frames: VecDeque::new(),
+                last_snapshot_step: None,
             },
-            columns,
-            curve_every: spec.output.curve_every_steps.unwrap_or(DEFAULT_CURVE_EVERY),
             spec,
             built,
             state,
@@ -158,33 +138,28 @@ impl Simulation {
                 ..StepReport::default()
             },
             dt,
-            stop,
-            speedup: 1.0,
-            measure_filtered: 0.0,
-            last_check_energies: (0.0, 0.0),
-            rate: 0.0,
-            energies: Energies::default(),
-            last_strain: 0.0,
-            last_kinetic: 0.0,
-            broken: 0,
-            points: 0,
-            peak: (0.0, 0.0, 0.0),
-            balance_max: 0.0,
-            cracks: Vec::new(),
-            failure_stress: None,
+            statics,
+            control: LoadControl {
+                speedup: 1.0,
+                measure_filtered: 0.0,
+                last_check_energies: (0.0, 0.0),
+                rate: 0.0,
+                stress_ratio_q: built_q,
+                loaded_s: 0.0,
+                elastic_start_pa: None,
+            },
+            stopping: Stopping {
+                criteria: stop,
+                peak: (0.0, 0.0, 0.0),
+                recent: VecDeque::with_capacity(PEAK_WINDOW_CHECKS + 1),
+                settle_s,
+                progress: 0.0,
+            },
+            energy: EnergyBook::default(),
+            cracking: Cracking::default(),
             status: Status::Running,
             stop_reason: String::new(),
             error: None,
-            frames: VecDeque::new(),
-            recent: VecDeque::with_capacity(PEAK_WINDOW_CHECKS + 1),
-            last_snapshot_step: None,
-            last_point_step: None,
-            progress: 0.0,
-            settle_s,
-            stress_ratio_q: built_q,
-            statics,
-            loaded_s: 0.0,
-            elastic_start_pa: None,
         };
         Ok(sim)
     }
@@ -203,24 +178,27 @@ impl Simulation {
         }
         let start = StaticSolver::exterior_elastic_start(&self.built.model, ext)
             .map_err(|e| format!("loading.elastic_start: {e}; set it false to load from zero"))?;
-        let stop_pa = self.stop.stress_MPa.unwrap_or(f64::INFINITY) * 1e6;
+        let stop_pa = self.stopping.criteria.stress_MPa.unwrap_or(f64::INFINITY) * 1e6;
         // σ_v stops the run where it is the larger stress; a λ > 1 stops on σ_h = λ σ_v.
         let stop_v = stop_pa / ext.lambda.max(1.0);
         let p0 = (crate::spec::ELASTIC_START_SHARE * start.first_limit_pa).min(0.5 * stop_v);
         if !(p0.is_finite() && p0 > 0.0) || ext.pa_per_s <= 0.0 {
             return Ok(());
         }
-        self.curve.rows.push(vec![0.0; self.columns.len()]);
+        self.record
+            .curve
+            .rows
+            .push(vec![0.0; self.record.columns.len()]);
         for &(site, u) in &start.u_per_pa {
             self.state.ux[site] = p0 * u[0];
             self.state.uy[site] = p0 * u[1];
         }
-        self.loaded_s = p0 / ext.pa_per_s;
-        self.state.time_s = self.loaded_s;
+        self.control.loaded_s = p0 / ext.pa_per_s;
+        self.state.time_s = self.control.loaded_s;
         // At an equilibrium both are the lattice's strain energy.
-        self.energies.external = start.work_per_pa2 * p0 * p0;
-        self.last_strain = self.energies.external;
-        self.elastic_start_pa = Some(p0);
+        self.energy.external = start.work_per_pa2 * p0 * p0;
+        self.energy.strain = self.energy.external;
+        self.control.elastic_start_pa = Some(p0);
         // The adaptive control's speed-up where its own criterion would have it: the quasi-static
         // motion v = ṗ u₁ has kinetic energy ½ ṗ² Σ m |u₁|² against the strain energy w p₀², and
         // the control grows the speed while that ratio is under half its threshold.
@@ -237,16 +215,16 @@ impl Simulation {
             let ratio = 0.5 * 0.1 * self.spec.loading.max_load_gap;
             let p_dot = p0 * (2.0 * start.work_per_pa2 * ratio / m_u2).sqrt();
             let l = &self.spec.loading;
-            self.speedup = (p_dot / ext.pa_per_s).clamp(1.0, l.max_speedup);
+            self.control.speedup = (p_dot / ext.pa_per_s).clamp(1.0, l.max_speedup);
         }
         Ok(())
     }
 
     pub fn columns(&self) -> &[Column] {
-        &self.columns
+        &self.record.columns
     }
     pub fn curve(&self) -> &Curve {
-        &self.curve
+        &self.record.curve
     }
     pub fn is_running(&self) -> bool {
         self.status == Status::Running
@@ -265,7 +243,7 @@ impl Simulation {
     /// Fraction of the way to the nearest stop criterion, 0–1.
     pub fn progress(&self) -> f64 {
         if self.status == Status::Running {
-            self.progress.clamp(0.0, 0.999)
+            self.stopping.progress.clamp(0.0, 0.999)
         } else {
             1.0
         }
@@ -273,7 +251,7 @@ impl Simulation {
 
     /// Snapshots taken since the last call, oldest first.
     pub fn take_frames(&mut self) -> Vec<Snapshot> {
-        self.frames.drain(..).collect()
+        self.record.frames.drain(..).collect()
     }
 
     /// The current damage (and displacement) snapshot.
@@ -305,7 +283,7 @@ impl Simulation {
     /// Step until the run ends or `max_steps` more steps have been taken; returns steps taken.
     pub fn advance(&mut self, max_steps: u64) -> u64 {
         let mut taken = 0;
-        if self.state.step == 0 && self.last_point_step.is_none() {
+        if self.state.step == 0 && self.record.last_point_step.is_none() {
             if let Err(e) = self.start_elastic() {
                 self.fail(e);
                 return 0;
@@ -330,10 +308,11 @@ impl Simulation {
                 self.check();
             }
             if self.status == Status::Running
-                && (quasi_static || step.is_multiple_of(self.curve_every))
+                && (quasi_static || step.is_multiple_of(self.record.curve_every))
             {
                 self.record_point();
                 if self
+                    .record
                     .points
                     .is_multiple_of(self.spec.output.frame_every_points)
                 {
@@ -357,36 +336,36 @@ impl Simulation {
         // Smooth start: a sudden velocity is an impact.
         // libm, not the platform's cos: the WASM build must take the same steps bit for bit.
         let ramp_f = 0.5 * (1.0 - libm::cos(std::f64::consts::PI * t));
-        self.rate = ramp_f * self.speedup;
+        self.control.rate = ramp_f * self.control.speedup;
         // The strain and kinetic energies are read only where this step is checked or recorded
         // (`advance`), and the run-away tests below need no more: a blown-up state stays so.
-        let state_energies = sums_state_energies(self.state.step + 1, self.curve_every);
+        let state_energies = sums_state_energies(self.state.step + 1, self.record.curve_every);
         let p = StepParams {
             dt: self.dt,
-            rate: self.rate,
+            rate: self.control.rate,
             alpha: self.spec.solver.damping,
             state_energies,
         };
         // The exterior rock's forces at the step's start, as the bonds' are.
         if let Some(ext) = &self.built.probes.exterior {
-            let p_v = ext.pa_per_s * self.loaded_s;
+            let p_v = ext.pa_per_s * self.control.loaded_s;
             let (u, rules) = (&self.state, &mut self.built.model.bc_rules);
             ext.apply(p_v, &u.ux, &u.uy, rules);
         }
         self.stepper
             .step(&self.built.model, &mut self.state, p, &mut self.report);
-        self.loaded_s += self.rate * self.dt;
+        self.control.loaded_s += self.control.rate * self.dt;
         let s = &self.report.sums;
-        self.energies.external += s.external_work;
-        self.energies.damping += s.damping;
-        self.energies.damage += s.damage;
-        self.energies.refit += self.report.refit_energy;
+        self.energy.external += s.external_work;
+        self.energy.damping += s.damping;
+        self.energy.damage += s.damage;
+        self.energy.refit += self.report.refit_energy;
         if !self.report.state_energies {
             self.book_events();
             return;
         }
-        self.last_strain = s.strain;
-        self.last_kinetic = s.kinetic;
+        self.energy.strain = s.strain;
+        self.energy.kinetic = s.kinetic;
         if !s.kinetic.is_finite() || !s.strain.is_finite() {
             self.fail(format!(
                 "the run became unstable at step {} (kinetic energy {}): the time step {:.3e} s is too large for this lattice; leave solver.time_step_s unset or lower solver.time_step_safety",
@@ -396,7 +375,7 @@ impl Simulation {
         }
         // Energy can only come in through the boundaries: much more motion than work done means
         // the explicit integration is running away.
-        let budget = self.energies.external.abs() + self.last_strain;
+        let budget = self.energy.external.abs() + self.energy.strain;
         if s.kinetic > 10.0 * budget + 1e-9 && self.state.step > 100 {
             self.fail(format!(
                 "the run blew up at step {}: kinetic energy {:.3e} J exceeds ten times the work put in ({:.3e} J); reduce solver.time_step_s (now {:.3e} s) or the loading rate",
@@ -414,14 +393,14 @@ impl Simulation {
             if !e.broke {
                 continue;
             }
-            self.broken += 1;
+            self.cracking.broken += 1;
             if let Some(ring) = self.built.probes.ring.as_mut() {
                 let lat = &self.built.model.lattice;
                 let ns = lat.sites();
                 let (k, s) = (e.bond as usize / ns, e.bond as usize % ns);
                 let t = lat.neighbour(s, k);
                 if let Some(loc) = ring.record(lat, s, t) {
-                    self.cracks.push(CrackEvent {
+                    self.cracking.cracks.push(CrackEvent {
                         location: loc,
                         stress_MPa: 0.0,
                         sigma_v_MPa: None,
@@ -435,17 +414,22 @@ impl Simulation {
         if broke_ring {
             let stress = self.stress_mpa();
             let in_situ = self.in_situ_mpa();
-            for c in self.cracks.iter_mut().filter(|c| c.step == self.state.step) {
+            for c in self
+                .cracking
+                .cracks
+                .iter_mut()
+                .filter(|c| c.step == self.state.step)
+            {
                 c.stress_MPa = stress;
                 c.sigma_v_MPa = in_situ.map(|s| s.0);
                 c.sigma_h_MPa = in_situ.map(|s| s.1);
             }
-            if self.failure_stress.is_none()
+            if self.cracking.failure_stress.is_none()
                 && matches!(self.spec.scenario, ScenarioSpec::LiningInRock(_))
             {
                 if let Some(ring) = &self.built.probes.ring {
                     if ring.hinges() >= 4 {
-                        self.failure_stress = Some(stress);
+                        self.cracking.failure_stress = Some(stress);
                     }
                 }
             }
@@ -468,11 +452,11 @@ impl Simulation {
         }
         self.state.step += 1;
         self.state.time_s = solver.s;
-        self.energies.external = solver.external_work;
-        self.energies.damage = solver.damage_energy;
-        self.last_strain = solver.strain_energy();
-        self.last_kinetic = 0.0;
-        self.rate = 0.0;
+        self.energy.external = solver.external_work;
+        self.energy.damage = solver.damage_energy;
+        self.energy.strain = solver.strain_energy();
+        self.energy.kinetic = 0.0;
+        self.control.rate = 0.0;
         self.book_events();
     }
 
@@ -497,15 +481,15 @@ impl Simulation {
     }
 
     fn push_snapshot(&mut self) {
-        if self.last_snapshot_step == Some(self.state.step) {
+        if self.record.last_snapshot_step == Some(self.state.step) {
             return;
         }
-        self.last_snapshot_step = Some(self.state.step);
+        self.record.last_snapshot_step = Some(self.state.step);
         let snap = self.snapshot();
-        self.frames.push_back(snap);
+        self.record.frames.push_back(snap);
         // A caller that never drains frames keeps memory bounded.
-        while self.frames.len() > 4096 {
-            self.frames.pop_front();
+        while self.record.frames.len() > 4096 {
+            self.record.frames.pop_front();
         }
     }
 }

@@ -123,18 +123,18 @@ impl Simulation {
             time_step_s: self.dt,
             simulated_time_s: self.state.time_s,
             wall_seconds: 0.0,
-            peak_load_kN: self.peak.0,
-            cmod_at_peak_mm: if is_beam { Some(self.peak.1) } else { None },
-            load_point_displacement_at_peak_mm: if is_beam { f64::NAN } else { self.peak.1 },
-            broken_bonds: self.broken,
-            dissipated_energy_J: self.energies.damage,
-            damping_energy_J: self.energies.damping,
-            external_work_J: self.energies.external,
-            strain_energy_J: self.last_strain,
-            kinetic_energy_J: self.last_kinetic,
-            cluster_refit_energy_J: self.energies.refit,
+            peak_load_kN: self.stopping.peak.0,
+            cmod_at_peak_mm: if is_beam { Some(self.stopping.peak.1) } else { None },
+            load_point_displacement_at_peak_mm: if is_beam { f64::NAN } else { self.stopping.peak.1 },
+            broken_bonds: self.cracking.broken,
+            dissipated_energy_J: self.energy.damage,
+            damping_energy_J: self.energy.damping,
+            external_work_J: self.energy.external,
+            strain_energy_J: self.energy.strain,
+            kinetic_energy_J: self.energy.kinetic,
+            cluster_refit_energy_J: self.energy.refit,
             energy_balance_error: self.energy_error(),
-            energy_balance_error_max: self.balance_max,
+            energy_balance_error_max: self.energy.balance_max,
             load_gap_max: self.load_gap_max(),
             dissipated_energy_per_ligament_area_N_m: None,
             lattice_ligament_mm: self
@@ -162,12 +162,12 @@ impl Simulation {
                 _ => None,
             },
             error: self.error.clone(),
-            elastic_start_MPa: self.elastic_start_pa.map(|p| p / 1e6),
+            elastic_start_MPa: self.control.elastic_start_pa.map(|p| p / 1e6),
         };
         if is_beam {
             if let ScenarioSpec::ThreePointBending(b) = &self.spec.scenario {
                 let lig = (b.depth_mm - b.notch_depth_mm) * 1e-3 * self.spec.thickness_m();
-                s.dissipated_energy_per_ligament_area_N_m = Some(self.energies.damage / lig);
+                s.dissipated_energy_per_ligament_area_N_m = Some(self.energy.damage / lig);
             }
             // Load-point displacement at peak is not tracked separately for the beam.
             s.load_point_displacement_at_peak_mm = self.value_at_peak(Column::LoadPoint);
@@ -175,7 +175,7 @@ impl Simulation {
         if let ScenarioSpec::Uniaxial(u) = &self.spec.scenario {
             // Per area of the cross-section between the notch tips (the whole width without).
             let lig = (u.width_mm - 2.0 * u.notch_depth_mm) * 1e-3 * self.spec.thickness_m();
-            s.dissipated_energy_per_ligament_area_N_m = Some(self.energies.damage / lig);
+            s.dissipated_energy_per_ligament_area_N_m = Some(self.energy.damage / lig);
             let (e2, nu2, peak) = self.fit_elastic();
             let (e, nu) = match self.spec.plane() {
                 crate::material::Plane::Stress => (e2, nu2),
@@ -187,7 +187,7 @@ impl Simulation {
             s.E_GPa = Some(e / 1e9);
             s.nu = Some(nu);
             // Only a block that cracked has shown its strength.
-            let strength = (self.broken > 0).then_some(peak);
+            let strength = (self.cracking.broken > 0).then_some(peak);
             match &self.spec.scenario {
                 ScenarioSpec::Uniaxial(u) if u.mode == crate::spec::UniaxialMode::Compression => {
                     s.compressive_strength_MPa = strength
@@ -196,15 +196,16 @@ impl Simulation {
             }
         }
         if is_lining {
-            s.first_crack_stress_MPa = self.cracks.first().map(|c| c.stress_MPa);
+            s.first_crack_stress_MPa = self.cracking.cracks.first().map(|c| c.stress_MPa);
             s.failure_stress_MPa = match &self.spec.scenario {
                 ScenarioSpec::LiningTest(_) => self
+                    .record
                     .curve
                     .column(Column::Stress)
                     .map(|v| v.into_iter().fold(0.0, f64::max)),
-                _ => self.failure_stress,
+                _ => self.cracking.failure_stress,
             };
-            s.crack_sequence = Some(self.cracks.clone());
+            s.crack_sequence = Some(self.cracking.cracks.clone());
         }
         s
     }
@@ -214,13 +215,13 @@ impl Simulation {
     pub(super) fn load_gap_max(&self) -> f64 {
         let p = &self.built.probes;
         let (Some(load), Some(applied), Some(step)) = (
-            self.curve.column(Column::Load),
-            self.curve.column(Column::AppliedLoad),
-            self.curve.column(Column::Step),
+            self.record.curve.column(Column::Load),
+            self.record.curve.column(Column::AppliedLoad),
+            self.record.curve.column(Column::Step),
         ) else {
             return 0.0;
         };
-        let peak = self.peak.0;
+        let peak = self.stopping.peak.0;
         if p.applied.slots == p.reaction.slots || peak.is_nan() || peak <= 0.0 {
             return 0.0;
         }
@@ -234,7 +235,10 @@ impl Simulation {
     }
 
     pub(super) fn value_at_peak(&self, c: Column) -> f64 {
-        let (Some(load), Some(v)) = (self.curve.column(Column::Load), self.curve.column(c)) else {
+        let (Some(load), Some(v)) = (
+            self.record.curve.column(Column::Load),
+            self.record.curve.column(c),
+        ) else {
             return f64::NAN;
         };
         let mut best = (f64::MIN, f64::NAN);
@@ -249,9 +253,9 @@ impl Simulation {
     /// Uniaxial: 2D modulus and Poisson's ratio from the curve's linear part, peak stress (MPa).
     pub(super) fn fit_elastic(&self) -> (f64, f64, f64) {
         let (Some(sig), Some(ax), Some(lat)) = (
-            self.curve.column(Column::Stress),
-            self.curve.column(Column::AxialStrain),
-            self.curve.column(Column::LateralStrain),
+            self.record.curve.column(Column::Stress),
+            self.record.curve.column(Column::AxialStrain),
+            self.record.curve.column(Column::LateralStrain),
         ) else {
             return (f64::NAN, f64::NAN, f64::NAN);
         };
@@ -267,8 +271,13 @@ impl Simulation {
         // strain reached before it (past the start-up), below half the peak. Scaled by the run's
         // largest strain instead (on the softening branch), the window took softened points and
         // gave C20's E 1.5 % low.
-        let broken = self.curve.column(Column::BrokenBonds).unwrap_or_default();
+        let broken = self
+            .record
+            .curve
+            .column(Column::BrokenBonds)
+            .unwrap_or_default();
         let dissipated = self
+            .record
             .curve
             .column(Column::DamageDissipation)
             .unwrap_or_default();
