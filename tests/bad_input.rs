@@ -310,3 +310,27 @@ fn a_lattice_turned_outside_zero_to_sixty_degrees_or_under_a_beam_is_refused_nam
     );
     assert!(errors(r#"{"scenario": {"kind": "lining_in_rock"}, "particle_size_mm": 100, "lattice": {"orientation_deg": 30}}"#).is_empty());
 }
+
+#[test]
+fn a_stop_past_failure_outside_a_lining_in_rock_or_a_bad_kinetic_share_is_refused_naming_the_field()
+{
+    assert_field(
+        &format!(r#"{{{BEAM}, "stop": {{"past_failure_share": 0.1}}}}"#),
+        "stop.past_failure_share",
+    );
+    for share in ["-0.1", "11"] {
+        assert_field(
+            &format!(
+                r#"{{"scenario": {{"kind": "lining_in_rock"}}, "stop": {{"past_failure_share": {share}}}}}"#
+            ),
+            "stop.past_failure_share",
+        );
+    }
+    for share in ["0", "0.6"] {
+        assert_field(
+            &format!(r#"{{{BEAM}, "loading": {{"max_kinetic_share": {share}}}}}"#),
+            "loading.max_kinetic_share",
+        );
+    }
+    assert!(errors(r#"{"scenario": {"kind": "lining_in_rock"}, "particle_size_mm": 100, "stop": {"past_failure_share": 0}, "loading": {"max_kinetic_share": 2e-4}}"#).is_empty());
+}

@@ -155,6 +155,40 @@ fn the_exterior_boundary_refuses_static_and_a_thin_annulus() {
     assert!(err.contains("loading.control"), "{err}");
 }
 
+/// The default lining in rock runs until its ring is a mechanism and a tenth past it
+/// (`stop.past_failure_share`), not on to the stop stress, and its progress rises through the run
+/// and never goes back.
+#[test]
+fn the_lining_in_rock_stops_a_tenth_past_its_failure_with_progress_that_only_rises() {
+    let spec = common::spec(json!({
+        "scenario": {"kind": "lining_in_rock"},
+        "material": {"grade": "C60"},
+        "particle_size_mm": 100
+    }));
+    let mut sim = Simulation::new(&spec, &Limits::default(), 2).expect("valid spec");
+    let mut seen = vec![0.0];
+    while sim.is_running() {
+        sim.advance(500);
+        seen.push(sim.progress());
+    }
+    let s = sim.summary();
+    let failure = s.failure_stress_MPa.expect("the ring failed");
+    let end = *sim.curve().column(Column::SigmaV).unwrap().last().unwrap();
+    println!(
+        "failure {failure:.2} MPa, stopped at {end:.2} MPa after {} steps: {}; progress {seen:.2?}",
+        s.steps, s.stop_reason
+    );
+    assert!(s.stop_reason.contains("failed"), "{}", s.stop_reason);
+    assert!(
+        end >= 1.1 * failure && end < 1.12 * failure,
+        "stopped at {end} MPa, failure {failure} MPa"
+    );
+    assert!(end < 60.0);
+    assert!(seen.windows(2).all(|w| w[1] >= w[0]), "{seen:?}");
+    let mid = seen[seen.len() / 2];
+    assert!(mid > 0.1 && mid < 0.99, "progress halfway {mid}");
+}
+
 /// The exterior's forces are summed in a fixed order outside the threaded step: one thread and
 /// two give the same run, bit for bit, through the first cracks.
 #[test]

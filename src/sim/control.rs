@@ -176,7 +176,7 @@ impl Simulation {
             gap / target
         } else if self.energy.strain > 0.0 {
             // Kinetic energy a small fraction of the strain energy.
-            (self.energy.kinetic / self.energy.strain) / (0.1 * target)
+            (self.energy.kinetic / self.energy.strain) / self.spec.max_kinetic_share()
         } else {
             0.0
         };

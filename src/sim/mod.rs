@@ -212,7 +212,7 @@ impl Simulation {
                         * (u[0] * u[0] + u[1] * u[1])
                 })
                 .sum();
-            let ratio = 0.5 * 0.1 * self.spec.loading.max_load_gap;
+            let ratio = 0.5 * self.spec.max_kinetic_share();
             let p_dot = p0 * (2.0 * start.work_per_pa2 * ratio / m_u2).sqrt();
             let l = &self.spec.loading;
             self.control.speedup = (p_dot / ext.pa_per_s).clamp(1.0, l.max_speedup);

@@ -57,6 +57,11 @@ pub struct LoadingSpec {
     pub control: Option<LoadingControl>,
     /// Adaptive: largest tolerated gap between applied load and support reaction, as a fraction.
     pub max_load_gap: f64,
+    /// Adaptive, where no separate support measures a gap (the uniaxial block, the lining in
+    /// rock): the largest kinetic energy as a share of the strain energy. Absent: 0.1 ×
+    /// `max_load_gap`, except the lining in exterior rock's 1e-4 (`Spec::max_kinetic_share`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_kinetic_share: Option<f64>,
     /// Adaptive: the boundary speed never exceeds this multiple of the scenario's velocity.
     pub max_speedup: f64,
     /// Adaptive: once damage has begun, the boundary may slow down to this multiple of the
@@ -86,6 +91,7 @@ impl Default for LoadingSpec {
         LoadingSpec {
             control: None,
             max_load_gap: 0.005,
+            max_kinetic_share: None,
             max_speedup: 1000.0,
             min_speedup: 0.1,
             ramp_steps: 2000,
@@ -132,6 +138,9 @@ impl LoadingSpec {
     pub(super) fn check(&self, c: &mut Checker) {
         let l = self;
         c.range("loading.max_load_gap", l.max_load_gap, 0.0, 0.5, false, "");
+        if let Some(k) = l.max_kinetic_share {
+            c.range("loading.max_kinetic_share", k, 0.0, 0.5, false, "");
+        }
         c.range("loading.max_speedup", l.max_speedup, 1.0, 1e6, true, "");
         c.range("loading.min_speedup", l.min_speedup, 0.0, 1.0, false, "");
         if let Some(share) = l.max_dissipation_share {

@@ -108,6 +108,20 @@ impl Spec {
             .unwrap_or_else(|| self.default_control())
     }
 
+    /// The adaptive control's largest kinetic over strain energy where it has no load gap to hold.
+    /// The lining in exterior rock's is 1e-4: cracking goes on through its ring while σ_v rises, and the
+    /// crack growth lags a fast far field. Its failure stress at D = 50 mm (C60, λ = 1) came
+    /// +4.7 % over the constant 5 mm/s run's at 5e-4, +2.4 % at 2e-4, +1.3 % at 1e-4
+    /// (docs/performance.md, "The lining in rock's control").
+    pub fn max_kinetic_share(&self) -> f64 {
+        self.loading
+            .max_kinetic_share
+            .unwrap_or(match &self.scenario {
+                ScenarioSpec::LiningInRock(r) if r.boundary == InSituBoundary::Exterior => 1e-4,
+                _ => 0.1 * self.loading.max_load_gap,
+            })
+    }
+
     /// The fastest control whose answer stays within 2 % of the constant-rate run's
     /// (docs/performance.md, "Which control a spec gets"): the equilibrium increments for the
     /// quasi-brittle beam and lining test (3.4 s instead of 142 s for the default beam, 12 s
@@ -189,6 +203,7 @@ impl Spec {
         }
         s.stop = default_stop(self);
         s.loading.control = Some(self.loading_control());
+        s.loading.max_kinetic_share = Some(self.max_kinetic_share());
         s
     }
 
