@@ -219,6 +219,9 @@ pub(super) fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
             ));
         }
     }
+    if let Some(t) = orientation_table(&rocks) {
+        so.text.push(t);
+    }
     // Final damage pictures.
     for r in runs.values() {
         if let Some(d) = &r.damage {
@@ -236,8 +239,8 @@ pub(super) fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
          src/exterior.rs; the specs that name `far_field` use a 15 m block whose face particles \
          move as the infinite rock around the elastic lined opening would), begun from the \
          lattice's elastic equilibrium below the first crack; in-situ stress = σ_v, the far field \
-         as driven, up to 60 MPa in the larger of the two; complete failure = four \
-         through-thickness cracks (hinges). The crack order after the \
+         as driven, until σ_v is 10% past complete failure (four through-thickness cracks, \
+         hinges) or 60 MPa in the larger of the two. The crack order after the \
          crown is not a robust result of this model: the ring and its loads are symmetric left–right \
          and nearly top–bottom (an elastic ring under two opposite loads has its largest moments \
          under both loads, then at the sides), so the next sector is decided by rounding-level \
@@ -253,4 +256,88 @@ pub(super) fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
     );
     so.text.push(table);
     Ok(so)
+}
+
+/// (λ, orientation in degrees, first crack and failure σ_v in MPa) of one lining in rock.
+type Turned = (f64, f64, Option<f64>, Option<f64>);
+
+/// The C60 lining in rock's stresses by λ and lattice orientation, and the mirror pairs. Swapping
+/// x and y turns λ into 1/λ (σ_v of λ = 0.5 is σ_h = 2σ_v of λ = 2) and a lattice turned by φ
+/// into one turned by 30° − φ (its rows at 90° − φ, and the lattice repeats every 60°): λ = 0.5 at
+/// φ and λ = 2 at 30° − φ are the same problem, mirrored, up to where the lattice's sites fall
+/// against the opening's centre.
+fn orientation_table(rocks: &[&RunResult]) -> Option<String> {
+    let c60: Vec<Turned> = rocks
+        .iter()
+        .filter(|r| r.spec.material.grade.is_some_and(|g| g.name() == "C60"))
+        .filter_map(|r| match &r.spec.scenario {
+            ScenarioSpec::LiningInRock(l) => Some((
+                l.lambda,
+                r.spec.lattice.orientation_deg,
+                r.summary.first_crack_stress_MPa,
+                r.summary.failure_stress_MPa,
+            )),
+            _ => None,
+        })
+        .collect();
+    let find = |lam: f64, phi: f64| {
+        c60.iter()
+            .find(|c| (c.0 - lam).abs() < 1e-9 && (c.1 - phi).abs() < 1e-9)
+    };
+    let turns = [0.0, 15.0, 30.0];
+    if !turns.iter().any(|&p| p > 0.0 && find(1.0, p).is_some()) {
+        return None;
+    }
+    let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.2}"));
+    let mut t = String::from(
+        "C60 lining in granite by lattice orientation, first crack / failure σ_v (MPa):\n\n| λ | 0° | 15° | 30° | failure, largest over smallest |\n|---|---|---|---|---|\n",
+    );
+    for lam in [0.5, 1.0, 2.0] {
+        let cells: Vec<Option<&Turned>> = turns.iter().map(|&p| find(lam, p)).collect();
+        let fails: Vec<f64> = cells.iter().flatten().filter_map(|c| c.3).collect();
+        let spread = if fails.len() > 1 {
+            let (lo, hi) = fails.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+            format!("{:.2}", hi / lo)
+        } else {
+            "—".into()
+        };
+        t.push_str(&format!(
+            "| {lam} | {} | {spread} |\n",
+            cells
+                .iter()
+                .map(|c| c.map_or("—".into(), |c| format!("{} / {}", f(c.2), f(c.3))))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        ));
+    }
+    t.push_str(
+        "\nMirror pairs: λ = 0.5 at φ against λ = 2 at 30° − φ, in the larger in-situ stress (σ_v of λ = 0.5, σ_h = 2σ_v of λ = 2):\n\n| λ = 0.5 at | λ = 2 at | first crack (MPa) | failure (MPa) | failure difference |\n|---|---|---|---|---|\n",
+    );
+    for phi in turns {
+        let (Some(a), Some(b)) = (find(0.5, phi), find(2.0, 30.0 - phi)) else {
+            continue;
+        };
+        let major = |v: Option<f64>| v.map(|v| 2.0 * v);
+        let diff = match (a.3, major(b.3)) {
+            (Some(x), Some(y)) => format!("{:+.1}%", 100.0 * (y / x - 1.0)),
+            _ => "—".into(),
+        };
+        t.push_str(&format!(
+            "| {phi}° | {}° | {} / {} | {} / {} | {diff} |\n",
+            30.0 - phi,
+            f(a.2),
+            f(major(b.2)),
+            f(a.3),
+            f(major(b.3)),
+        ));
+    }
+    t.push_str(
+        "\nThe mirror pairs differ by what the lattice's placement against the opening changes; \
+         the spread along a row of the first table is the regular lattice's anisotropy in where \
+         and when its ring cracks through (a lattice direction radial at the crown or not): \
+         the irregular lattice is the remedy.\n",
+    );
+    Some(t)
 }
