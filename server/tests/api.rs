@@ -262,6 +262,47 @@ async fn sweeps_make_one_job_per_combination() {
     assert_eq!(spec["material"]["grade"], "C100");
 }
 
+/// `GET /api/jobs/{id}` gives the spec the job was submitted with, as submitted (no default filled
+/// in), queued and once done; a sweep's job gives its combination; the list leaves specs out.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_answers_with_its_spec() {
+    let s = start(1, |_| {}).await;
+    let a = s.addr;
+    let text = r#"{"scenario": {"kind": "uniaxial", "height_mm": 150}, "material": {"grade": "C40"},
+        "particle_size_mm": 12.5, "seed": 7, "stop": {"max_steps": 400}}"#;
+    let submitted: Value = serde_json::from_str(text).unwrap();
+    let id = submit(a, text).await;
+    let v = get(a, &format!("/api/jobs/{id}")).await.json();
+    assert_eq!(v["id"], id.as_str());
+    assert_eq!(v["spec"], submitted, "the spec as submitted: {v}");
+    assert!(
+        v["spec"].get("law").is_none(),
+        "no default filled in: {}",
+        v["spec"]
+    );
+    wait_finished(a, &id, Duration::from_secs(60)).await;
+    let v = get(a, &format!("/api/jobs/{id}")).await.json();
+    assert_eq!(v["status"], "done");
+    assert_eq!(v["spec"], submitted);
+
+    let list = get(a, "/api/jobs").await.json();
+    assert_eq!(list["jobs"][0]["id"], id.as_str());
+    assert!(list["jobs"][0].get("spec").is_none(), "{list}");
+
+    let r = post_json(
+        a,
+        "/api/sweeps",
+        r#"{"spec": {"scenario": {"kind": "uniaxial"}, "particle_size_mm": 10, "stop": {"max_steps": 10}},
+            "vary": {"seed": [3, 4]}}"#,
+    )
+    .await;
+    assert_eq!(r.status, 201, "{}", r.text());
+    let second = r.json()["jobs"][1].as_str().unwrap().to_string();
+    let v = get(a, &format!("/api/jobs/{second}")).await.json();
+    assert_eq!(v["spec"]["seed"], 4, "{v}");
+    assert_eq!(v["spec"]["scenario"]["kind"], "uniaxial");
+}
+
 /// A calibration of one short trial.
 const CALIBRATION_BODY: &str = r#"{"spec": {"scenario": {"kind": "three_point_bending"},
     "particle_size_mm": 10, "stop": {"cmod_mm": 0.02}}, "target_peak_load_kN": 2,

@@ -2,11 +2,12 @@
 // to follow the same job live over its websocket, or to replay it once it has finished. The page
 // that opens it must come from the same server (the link is this page's own address).
 //
-// The job API (docs/api.md, GET /api/jobs/{id}) says a job's status but not its spec, so the
-// link also carries the spec the job was submitted with, in the hash as the page's own "Link"
-// does (`#spec=…`): with it the watching page's controls show the job exactly; without it (a
-// link cut to `?watch=<id>`) the page still watches, and its controls follow what the stream
-// tells: the scenario (from the curve columns) and the particle size (from the lattice).
+// The link is the job's id and nothing else: GET /api/jobs/{id} gives the spec the job was
+// submitted with (docs/api.md), and the watching page's controls show it. A link that carries a
+// spec in its hash (`#spec=…`, as the page's own "Link" does; watch links did until 2026-12-21,
+// when the job's answer had no spec) is still read where the server gives none; without either,
+// the page still watches, and its controls follow what the stream tells: the scenario (from the
+// curve columns) and the particle size (from the lattice).
 
 import { authHeaders } from './server.js';
 
@@ -25,12 +26,12 @@ export function linkSpec() {
   try { return JSON.parse(s); } catch (_) { return null; }
 }
 
-/** The link that watches `run`'s job: this page's address with `?watch=` (other query fields, such
- *  as `canvas2d`, are this browser's own and stay out), and its spec where the page knows it. */
+/** The link that watches `run`'s job: this page's address with `?watch=` and nothing else (other
+ *  query fields, such as `canvas2d`, are this browser's own and stay out; the spec comes from the
+ *  server). */
 export function watchLink(run) {
   const url = new URL(location.pathname, location.origin);
   url.searchParams.set('watch', run.jobId);
-  if (!run.inferKind) url.hash = 'spec=' + encodeURIComponent(JSON.stringify(run.request || run.spec));
   return url.href;
 }
 

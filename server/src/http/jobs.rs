@@ -66,6 +66,34 @@ impl From<&JobRow> for JobView {
     }
 }
 
+/// One job as `GET /api/jobs/{id}` shows it: the job, and the spec it was submitted with (for a
+/// calibration, the `spec` of its request). The list and the other answers leave the spec out (a
+/// spec can be as large as a request body, and a page of jobs holds up to 500).
+#[derive(Serialize, ToSchema)]
+pub struct JobDetail {
+    #[serde(flatten)]
+    pub job: JobView,
+    /// The spec as it was submitted (its JSON, defaults not filled in): a watch link needs no
+    /// more than the job's id.
+    #[schema(value_type = Object)]
+    pub spec: serde_json::Value,
+}
+
+impl JobDetail {
+    fn of(row: &JobRow) -> ApiResult<JobDetail> {
+        let spec = serde_json::from_str(&row.spec).map_err(|e| {
+            ApiError::Internal(format!(
+                "the stored spec of job {} is not JSON: {e}",
+                row.id
+            ))
+        })?;
+        Ok(JobDetail {
+            job: JobView::from(row),
+            spec,
+        })
+    }
+}
+
 #[derive(Serialize, ToSchema)]
 pub struct Created {
     pub id: String,
@@ -202,11 +230,14 @@ pub async fn list_jobs(
     }))
 }
 
-/// A job's status, progress and timing.
+/// A job's status, progress and timing, and the spec it was submitted with.
 #[utoipa::path(get, path = "/api/jobs/{id}", tag = "jobs", params(("id" = String, Path)),
-    responses((status = 200, body = JobView), (status = 404, body = ErrorBody)))]
-pub async fn get_job(State(state): State<AppState>, Id(id, _): JobId) -> ApiResult<Json<JobView>> {
-    Ok(Json(JobView::from(&job_row(&state, &id).await?)))
+    responses((status = 200, body = JobDetail), (status = 404, body = ErrorBody)))]
+pub async fn get_job(
+    State(state): State<AppState>,
+    Id(id, _): JobId,
+) -> ApiResult<Json<JobDetail>> {
+    Ok(Json(JobDetail::of(&job_row(&state, &id).await?)?))
 }
 
 /// Cancel a queued or running job.
