@@ -4,7 +4,8 @@
 #  1. WASM and native give the same peak load and broken-bond count (cargo test -p dlsm-wasm,
 #     the wasm side under Node.js), and the same as `dlsm run`;
 #  2. the page in headless Chromium (playwright-core): a beam run to the end in the browser, the
-#     curve, the canvas pixels, the sliders, a lesson (the validation's grades) run to its end, and
+#     curve, the canvas pixels, the sliders, a lesson (the validation's grades) run to its end, the
+#     estimate beside D within a factor of 2 of the run's time (every scenario, two sizes), and
 #     — where `dlsm serve` exists — a lining job on the server watched over the websocket, in a
 #     second page from its watch link too; screenshots in web/test-results/.
 # Exits non-zero on any failure.

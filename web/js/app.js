@@ -6,7 +6,7 @@ import { SpecimenView } from './view.js';
 import { Chart, CHARTS, RUN_COLOURS, drawLaw, fmt } from './charts.js';
 import { ServerRuns, authHeaders } from './server.js';
 import { hudLines, headline } from './readouts.js';
-import { estimateRun, formatSeconds } from './estimate.js';
+import { estimateRun, formatSeconds, modelSteps } from './estimate.js';
 import { watchedJobId, linkSpec, fetchWatchedJob, showWatch, wireWatch } from './watch.js';
 import { Lessons } from './lessons.js';
 import { GRADES, SCN, ui, buildSpec as specOf, specToUi, round, staticAllowed, dToSlider, sliderToD } from './spec-form.js';
@@ -22,8 +22,12 @@ const esc = (t) => String(t).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`)
 const lab = {
   /** The spec from the URL: fields the sliders do not control (stop criteria, geometry) survive. */
   baseSpec: {},
-  /** This browser's explicit speed, bond-steps per second (learnt from its runs). */
-  measuredRate: Number(localStorage.getItem('dlsm.rate')) || 2.5e7,
+  /** This browser's speed, bond-steps per second of the calibration run (browserSpeed); until
+   *  the first calibration answers, the last figure this browser kept, else a typical one (1–3.5 ×
+   *  10⁷ in headless Chromium on a shared 2-core machine, 2026-12-21). */
+  measuredRate: Number(localStorage.getItem('dlsm.rate')) || 2e7,
+  /** The last calibrations' speeds (bond-steps/s). */
+  speeds: [],
   runSeq: 0,
   /** The run on screen. */
   current: null,
@@ -205,11 +209,31 @@ function addFrame(run, buf) {
 
 const worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
 
+const median = (xs) => [...xs].sort((a, b) => a - b)[xs.length >> 1];
+
+/** This browser's speed for the estimates (bond-steps of the calibration run per second): the
+ *  median of the last three calibration runs (one taken while the machine was busy elsewhere does
+ *  not make the estimate), kept for the next page until its own first one answers. */
+function browserSpeed() {
+  const v = median(lab.speeds);
+  try { localStorage.setItem('dlsm.rate', String(Math.round(v))); } catch (_) { /* no storage */ }
+  return v;
+}
+
 /** What the worker says, by message type (worker.js posts these). */
 const onWorkerMessage = {
   ready() {
     lab.workerReady = true;
     if (lab.pendingLoad) { worker.postMessage(lab.pendingLoad); lab.pendingLoad = null; }
+  },
+  /** The calibration run's speed after a build: the estimate beside D. */
+  speed(m) {
+    if (!(m.rate > 0)) return;
+    lab.speeds = [...lab.speeds.slice(-2), m.rate];
+    lab.measuredRate = browserSpeed();
+    // Asked for after this run's lattice was drawn (the worker answers in order): its estimate is current.
+    if (lab.current && lab.current.source === 'browser' && lab.current.lattice) lab.current.calibrated = true;
+    if (document.body.dataset.ready === '1') updateEstimate();
   },
   loaded(m) {
     if (!lab.current || lab.current.source !== 'browser') return;
@@ -220,6 +244,9 @@ const onWorkerMessage = {
     lab.current.materials = m.materials;
     showLattice(lab.current);
     $('busy').hidden = true;
+    // This browser's speed now, for the estimate beside D: once the lattice is on screen.
+    lab.current.calibrated = false;
+    if (!lab.autoPlay) requestAnimationFrame(() => setTimeout(() => worker.postMessage({ type: 'calibrate' }), 0));
     setStatus(`ready: ${lab.current.lattice.particles.toLocaleString()} particles, ${lab.current.lattice.bonds.toLocaleString()} bonds — press Play`);
     if (lab.autoPlay) { lab.autoPlay = false; play(); }
   },
@@ -248,8 +275,6 @@ const onWorkerMessage = {
     if (!run || run.source !== 'browser') return;
     run.summary = m.summary;
     run.running = false;
-    // A static run's "steps" are increments: no step rate to learn from it.
-    if (run.rate && !m.summary.static_solver) { lab.measuredRate = run.rate; localStorage.setItem('dlsm.rate', String(Math.round(run.rate))); }
     finishRun(run);
   },
 };
@@ -433,9 +458,8 @@ function finishRun(run) {
   showHud(run);
   if (!runs.includes(run)) runs.unshift(run);
   if (s0(run).status === 'done' && run.source === 'browser' && run.request.stop == null && !s0(run).static_solver) {
-    // Learn how many steps this scenario takes, for the run-time estimate.
-    const c = SCN[run.kind];
-    localStorage.setItem(`dlsm.steps.${run.kind}`, String(Math.round(run.summary.steps * run.spec.particle_size_mm / c.dRef)));
+    // Learn how many steps this scenario takes against the count model, for the run-time estimate.
+    localStorage.setItem(`dlsm.stepsRatio.${run.kind}`, String(run.summary.steps / modelSteps(run.spec)));
   }
   while (runs.length > 12) runs.pop();
   if (run.lesson) { const l = run.lesson; run.lesson = null; l.resolve(run); }
@@ -837,6 +861,10 @@ window.dlsmLab = {
   get runs() { return runs; },
   get view() { return lab.view; },
   get ui() { return ui; },
+  /** This browser's speed (bond-steps/s of the calibration run) that the estimates use. */
+  get measuredRate() { return lab.measuredRate; },
+  /** The scenarios the page offers (spec-form.js). */
+  scenarios: SCN,
   brokenPixels: () => lab.view.brokenPixels(),
   /** The crack-event label boxes of each chart as drawn ({text, x, y, w, h}, CSS px). */
   eventLabels: () => charts.map((c) => c.eventLabels || []),

@@ -1,7 +1,87 @@
 // How long a spec takes in this browser: the figure beside D, and what a lesson uses to decide
 // whether a case must be coarsened to stay short. No DOM here.
+//
+// The estimate is the scenario's cost, measured in this page in units of one bond-step of a small
+// beam's explicit step, over this browser's speed now in those units (bond-steps per second of the
+// worker's calibration run: the median of the last three, one after each lattice the page draws):
+//  - explicit runs: the steps the run takes at D (steps are the same in WASM and natively) times
+//    the cost of one step at the lattice's size, the page's own overhead included (drawing frames
+//    and curves while the worker steps: the run's wall time is 1.2–1.3 times its stepping time);
+//  - static runs: the whole run's cost at the lattice's size (increments and iterations do not
+//    follow a simple rule in D: more increments and iterations as the ring gets finer).
+// Between the measured sizes the figures are interpolated on log–log axes, beyond them extended
+// along the nearest segment.
 
 import { SCN } from './spec-form.js';
+
+/** Seconds from Play to the finished run on the page beyond what the worker computes (the last
+ *  tick, the summary, the charts): 0.2–0.6 s in the runs below. */
+const PAGE_LATENCY_S = 0.3;
+/** Wall time over stepping time of an explicit run in the page (the frames, curves and ticks the
+ *  page draws meanwhile): 1.21–1.25 in the runs below. */
+const PAGE_EXPLICIT_OVERHEAD = 1.23;
+
+/**
+ * Measured in headless Chromium (the page at fef0d70 with the calibration run of
+ * worker.js, the browser of `scripts/test-web.sh`, on a 2-core machine shared with other work,
+ * 2026-12-21): each scenario's default spec as the page offers it, at the sizes named, from Play
+ * to done, in two passes some minutes apart. A cost is (seconds − PAGE_LATENCY_S) × S, where S is the median
+ * calibration speed of its pass (1.6 and 2.5 × 10⁷ bond-steps/s: the machine's load changed);
+ * where both passes ran a size, the geometric mean of the two (they differ by up to 1.6×: how
+ * much a run and the calibration are slowed by the machine's other work differs). Bonds are the
+ * page's own estimate (3 × estimateParticles) of the default geometry.
+ *  - `steps`: [D mm, steps] of the explicit run (its default, adaptive control), exact counts
+ *    (the same in WASM and natively);
+ *  - `perStep`: [bonds, cost of one explicit step in bond-steps, the page's overhead included];
+ *  - `static`: [bonds, 10⁶ bond-steps for the whole static run].
+ * Where a scenario has no measured explicit cost (the beam and the lining test run static
+ * increments by default), one step costs its bonds times PAGE_EXPLICIT_OVERHEAD, and the steps
+ * grow as 1/D from the one count known.
+ */
+export const COST = {
+  three_point_bending: {
+    // 220 000 steps at D = 10 mm (constant-rate C20 beam to CMOD 0.3 mm; docs/performance.md).
+    steps: [[10, 220000]],
+    // D = 10, 5 mm (both passes), 3.5 mm (the first).
+    static: [[1917, 14.2], [7290, 58.2], [14646, 108.5]],
+  },
+  lining_test: {
+    // 400 000 steps at D = 50 mm (adaptive, to half the peak load).
+    steps: [[50, 400000]],
+    // D = 100, 70 mm (both passes), 50 mm (the first).
+    static: [[1860, 16.5], [3798, 78.2], [7443, 416]],
+  },
+  lining_in_rock: {
+    // The exterior boundary's disc, λ = 1, adaptive, to the 60 MPa stop (D = 50 mm:
+    // docs/model.md, "Lining in rock"; 80–100 mm counted on 2026-12-21).
+    steps: [[50, 24350], [80, 15790], [90, 13080], [100, 12660]],
+    // D = 100 mm (both passes), 90 and 80 mm (the first).
+    perStep: [[9480, 32760], [11703, 35030], [14811, 41350]],
+  },
+  uniaxial: {
+    // The C20 block in tension, adaptive, to 0.3 of its peak (counted on 2026-12-21).
+    steps: [[3.5, 36940], [5, 25340], [10, 20320], [20, 5390]],
+    // D = 10, 5 mm (both passes), 3.5 mm (the first).
+    perStep: [[795, 2577], [2973, 6274], [5943, 8896]],
+    // Static increments (the page's checkbox; not measured here): the figure this page used
+    // before, 6.7 s at D = 5 mm (2 973 estimated bonds) under Node.js, growing as bonds^1.5, at
+    // the calibration run's speed under Node.js (2.1–2.6 × 10⁷ bond-steps/s, 2026-12-21).
+    static: [[2973, 147]],
+    staticPower: 1.5,
+  },
+};
+
+/** y at x on the log–log polyline through `points` ([x, y], any order), extended beyond its ends
+ *  along the end segments; a single point is extended with slope `power`. */
+export function logLog(points, x, power = 1) {
+  const p = [...points].sort((a, b) => a[0] - b[0]);
+  if (p.length === 1) return p[0][1] * (x / p[0][0]) ** power;
+  let i = 0;
+  while (i < p.length - 2 && x > p[i + 1][0]) i++;
+  const [x0, y0] = p[i], [x1, y1] = p[i + 1];
+  const slope = Math.log(y1 / y0) / Math.log(x1 / x0);
+  return y0 * (x / x0) ** slope;
+}
 
 /** Particles of the specimen from its geometry (scenario defaults as in src/spec/scenario.rs). */
 export function estimateParticles(spec) {
@@ -31,27 +111,39 @@ export function estimateParticles(spec) {
   }
 }
 
+/** The explicit steps `spec` takes by the count model (without what this browser learnt). */
+export function modelSteps(spec) {
+  return logLog(COST[spec.scenario.kind].steps, spec.particle_size_mm, -1);
+}
+
+/** What a run of `spec` under `control` costs (bond-steps of the calibration run): `steps` the
+ *  explicit steps it takes (the count model's where not known yet). */
+export function runCost(spec, control, steps, chk) {
+  const kind = spec.scenario.kind, m = COST[kind];
+  const particles = Math.round(estimateParticles(spec) || (chk ? chk.sites * SCN[kind].fill : 0));
+  const bonds = 3 * particles;
+  if (control === 'static') return { cost: m.static ? logLog(m.static, bonds, m.staticPower) * 1e6 : 0, particles, bonds };
+  const perStep = m.perStep ? logLog(m.perStep, bonds) : bonds * PAGE_EXPLICIT_OVERHEAD;
+  return { cost: steps * perStep, particles, bonds };
+}
+
 /**
- * The run time of `spec` in this browser, seconds, with the particles and bonds it was estimated
- * from. `chk` is the core's check_spec answer for it (sites, control), `measuredRate` this
- * browser's explicit speed (bond-steps per second, learnt from its runs).
+ * The run time of `spec` in this browser, seconds, with the particles, bonds and (explicit) steps
+ * it was estimated from. `chk` is the core's check_spec answer for it (sites, control),
+ * `measuredRate` this browser's speed (bond-steps per second of the calibration run).
  */
 export function estimateRun(spec, chk, measuredRate) {
-  const kind = spec.scenario.kind, c = SCN[kind];
-  const particles = Math.round(estimateParticles(spec) || chk.sites * c.fill);
-  const bonds = 3 * particles;
-  let learnt = 0;
-  try { learnt = Number(localStorage.getItem(`dlsm.steps.${kind}`)); } catch (_) { /* no storage */ }
-  const steps = (learnt || c.stepsRef) * (c.dRef / spec.particle_size_mm);
-  // Static increments, measured in WebAssembly under Node.js (web/test/run-node.mjs, process
-  // start included), against this page's own bond estimate (3 × the particles above): the C20
-  // beam 0.9 s at D = 10 mm (1 918 estimated bonds), 2.5 s at D = 5 mm (7 300; its damage zone
-  // keeps the cost nearly linear); the C60 lining test 1.0 s at D = 100 mm (1 860), 17.4 s at
-  // D = 50 mm (7 443: more increments and iterations as the ring gets finer); the uniaxial block
-  // (no zone) 6.7 s at D = 5 mm (2 973).
-  const [refBonds, refSecs, power] = c.staticRef || [1, 0, 1];
-  const seconds = chk.control === 'static' ? refSecs * (bonds / refBonds) ** power : (steps * bonds) / measuredRate;
-  return { seconds, particles, bonds };
+  const kind = spec.scenario.kind;
+  let steps = null;
+  if (chk.control !== 'static') {
+    // A finished run of this scenario in this browser corrects the count (its steps over the
+    // model's at its D: another grade or law takes another number of steps).
+    let learnt = 1;
+    try { learnt = Number(localStorage.getItem(`dlsm.stepsRatio.${kind}`)) || 1; } catch (_) { /* no storage */ }
+    steps = modelSteps(spec) * learnt;
+  }
+  const { cost, particles, bonds } = runCost(spec, chk.control, steps, chk);
+  return { seconds: PAGE_LATENCY_S + cost / measuredRate, particles, bonds, steps };
 }
 
 /** "0.4 s", "12 s", "3 min". */

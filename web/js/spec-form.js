@@ -5,15 +5,12 @@
 export const GRADES = ['C20', 'C40', 'C60', 'C80', 'C100'];
 
 /** Per scenario: particle-size range (mm), default size and rate, share of the bounding box that
- *  is specimen, and the steps a run takes at D = dRef (measured; steps grow as 1/D). The lining
- *  in rock's (the exterior boundary's disc, with its elastic start): 12 660 steps at D = 100 mm,
- *  λ = 1, adaptive, to the 60 MPa stop, and 24 350 at D = 50 mm (docs/model.md, "Lining in
- *  rock"). */
+ *  is specimen. What a run costs is in estimate.js (COST). */
 export const SCN = {
-  three_point_bending: { name: 'Three-point bending', d: [2.5, 20], dDefault: 10, grade: 'C20', rate: 1, fill: 0.99, dRef: 10, stepsRef: 220000, staticRef: [1918, 0.9, 0.76], plane: 'stress', thickness: 100 },
-  lining_test: { name: 'Lining load test', d: [10, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.149, dRef: 50, stepsRef: 400000, staticRef: [1860, 1.0, 2.04], plane: 'strain', thickness: 1000 },
-  lining_in_rock: { name: 'Lining in rock', d: [30, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.41, dRef: 100, stepsRef: 12700, plane: 'strain', thickness: 1000 },
-  uniaxial: { name: 'Uniaxial test', d: [2, 25], dDefault: 5, grade: 'C20', rate: 10, fill: 1, dRef: 5, stepsRef: 150000, staticRef: [2973, 6.7, 1.5], plane: 'stress', thickness: 100 },
+  three_point_bending: { name: 'Three-point bending', d: [2.5, 20], dDefault: 10, grade: 'C20', rate: 1, fill: 0.99, plane: 'stress', thickness: 100 },
+  lining_test: { name: 'Lining load test', d: [10, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.149, plane: 'strain', thickness: 1000 },
+  lining_in_rock: { name: 'Lining in rock', d: [30, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.41, plane: 'strain', thickness: 1000 },
+  uniaxial: { name: 'Uniaxial test', d: [2, 25], dDefault: 5, grade: 'C20', rate: 10, fill: 1, plane: 'stress', thickness: 100 },
 };
 
 /** The controls' state. */

@@ -1,7 +1,8 @@
 // The simulation in a module Web Worker: the page stays smooth while the core computes.
 //
 // Page → worker: {type: 'load', spec} | {type: 'play'} | {type: 'pause'} | {type: 'step', steps}
-// Worker → page: 'ready' | 'loaded' {lattice, columns, markers, materials, spec, bonds}
+//                | {type: 'calibrate'}
+// Worker → page: 'ready' | 'speed' {rate} | 'loaded' {lattice, columns, markers, materials, spec, bonds}
 //                | 'error' {message, fields}
 //                | 'tick' {frame, points, recorded[], steps, progress, running, rate, summary?}
 //                | 'done' {summary}
@@ -18,6 +19,43 @@ let runStart = 0;
 let computeMs = 0;             // time spent stepping (for the throughput figure)
 let stepsDone = 0;
 let loopScheduled = false;
+
+/** The calibration run: a small beam (1 667 bonds) stepped at a constant rate, five windows of
+ *  60 ms, the median window's speed of the explicit step in this browser as it is now
+ *  (bond-steps per second). The page asks for it after each lattice it draws (0.3 s), so that
+ *  the estimate beside D (estimate.js: this speed times the scenario's measured cost) follows
+ *  the machine's load. */
+const CALIBRATION_SPEC = {
+  scenario: { kind: 'three_point_bending' },
+  particle_size_mm: 10,
+  law: { kind: 'brittle' },
+  loading: { control: 'constant' },
+};
+
+function calibrate() {
+  let l;
+  try {
+    l = new Lab(JSON.stringify(CALIBRATION_SPEC));
+    l.step(0);
+    l.step(300); // compiled and warm
+    const rates = [];
+    for (let w = 0; w < 5 && l.running(); w++) {
+      let steps = 0, dt = 0;
+      const t0 = performance.now();
+      while (dt < 60 && l.running()) {
+        steps += l.step(300);
+        dt = performance.now() - t0;
+      }
+      rates.push((steps * l.bonds()) / (dt / 1000));
+    }
+    rates.sort((a, b) => a - b);
+    return rates.length ? rates[rates.length >> 1] : 0;
+  } catch (_) {
+    return 0; // no figure: the page keeps its last one
+  } finally {
+    if (l) l.free();
+  }
+}
 
 const ready = init().then(() => postMessage({ type: 'ready' }));
 
@@ -129,6 +167,11 @@ onmessage = async (e) => {
         tick(true);
         break;
       }
+      case 'calibrate':
+        // Asked for by the page once it has drawn a new lattice (the main thread idle), never
+        // during a run (it would hold the run up and share its time).
+        if (!playing) post({ type: 'speed', rate: calibrate() });
+        break;
       case 'play':
         if (!lab) return;
         if (!playing && stepsDone === 0) runStart = performance.now();

@@ -2,8 +2,10 @@
 // load the page, check it with axe-core, run a small beam in the browser to the end, check the
 // curve, the canvas and the HUD, move sliders, start and pause with Space, run a lining in rock
 // (its tints, crack labels and readouts), run a lesson (the grades of the paper, the validation's
-// specs) to its end, (with a job server) submit a lining job, watch frames arrive, open its watch
-// link in a second page and watch them arrive there, take screenshots.
+// specs) to its end, compare the estimate beside D with the run's time for every scenario at two
+// sizes, (with a job server) submit a lining job, watch frames arrive, open its short watch link
+// (`?watch=<id>`, the spec from the server) in a second page and watch them arrive there, take
+// screenshots.
 //
 //   node web/test/browser.test.mjs BASE_URL [--server]
 // Prints one line per check and "browser: N passed, M failed"; exits non-zero on any failure.
@@ -75,6 +77,8 @@ function figure(text, label) {
   const m = text.match(new RegExp(`${label} (-?[\\d.]+(?:e[+-]?\\d+)?)`));
   return m ? Number(m[1]) : NaN;
 }
+/** JSON with the objects' keys sorted (the server's JSON orders them its own way). */
+const canonical = (v) => JSON.stringify(v, (_, x) => (x && typeof x === 'object' && !Array.isArray(x) ? Object.fromEntries(Object.entries(x).sort(([a], [b]) => (a < b ? -1 : 1))) : x));
 const near = (a, b, rel = 5e-3) => Number.isFinite(a) && Number.isFinite(b) && Math.abs(a - b) <= rel * Math.abs(b);
 
 const userDir = mkdtempSync(path.join(os.tmpdir(), 'dlsm-chromium-'));
@@ -231,7 +235,8 @@ try {
   await p4.goto(base);
   await p4.waitForSelector('body[data-ready="1"]', { timeout: 30000 });
   await p4.click('button[data-kind="lining_test"]');
-  await p4.waitForFunction(() => { const r = window.dlsmLab.current; return r && r.kind === 'lining_test' && r.lattice; }, null, { timeout: 30000 });
+  // The estimate beside D is current once the page's calibration run for this lattice answered.
+  await p4.waitForFunction(() => { const r = window.dlsmLab.current; return r && r.kind === 'lining_test' && r.lattice && r.calibrated; }, null, { timeout: 30000 });
   const offer = await p4.evaluate(() => ({ grade: document.getElementById('grade-out').textContent, statics: document.getElementById('statics').checked,
     info: document.getElementById('dsize-info').textContent, control: window.dlsmLab.current.request.loading && window.dlsmLab.current.request.loading.control }));
   const t4 = Date.now();
@@ -394,6 +399,51 @@ try {
     law.map(([paper, lab]) => `${paper} | ${lab}`).join('; '));
   await p7.close();
 
+  // The estimate beside D against the run's time, every scenario at its default D and one other
+  // (between the sizes the cost model was measured at: estimate.js, COST): the figure the page
+  // shows once its calibration run for that lattice has answered, then Play to done.
+  const ESTIMATED = [
+    ['three_point_bending', null], ['three_point_bending', 6],
+    ['lining_test', null], ['lining_test', 80],
+    ['uniaxial', null], ['uniaxial', 8],
+    ['lining_in_rock', null], ['lining_in_rock', 95],
+  ];
+  const pe = await context.newPage();
+  pe.on('pageerror', (e) => errors.push(String(e)));
+  pe.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  await pe.goto(base);
+  await pe.waitForSelector('body[data-ready="1"]', { timeout: 30000 });
+  await pe.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.lattice, null, { timeout: 30000 });
+  for (const [kind, d] of ESTIMATED) {
+    // From another scenario first, so that the click rebuilds at the scenario's default D.
+    await pe.click(`button[data-kind="${kind === 'uniaxial' ? 'three_point_bending' : 'uniaxial'}"]`);
+    await pe.click(`button[data-kind="${kind}"]`);
+    if (d) {
+      const [a, b] = await pe.evaluate((k) => window.dlsmLab.scenarios[k].d, kind);
+      await pe.locator('#dsize').fill(String(Math.round(1000 * Math.log(d / a) / Math.log(b / a))));
+    }
+    const want = d || await pe.evaluate((k) => window.dlsmLab.scenarios[k].dDefault, kind);
+    await pe.waitForFunction(([k, D]) => {
+      const r = window.dlsmLab.current;
+      return r && r.kind === k && r.lattice && r.calibrated && r.spec && r.spec.particle_size_mm === D;
+    }, [kind, want], { timeout: 60000 });
+    const shown = await pe.evaluate(() => ({ info: document.getElementById('dsize-info').textContent, rate: window.dlsmLab.measuredRate,
+      bonds: window.dlsmLab.current.lattice.bonds, control: window.dlsmLab.current.spec.loading.control }));
+    const m = shown.info.match(/run ≈ ([\d.]+) (s|min)/);
+    const estimate = m ? Number(m[1]) * (m[2] === 'min' ? 60 : 1) : NaN;
+    const t = Date.now();
+    await pe.click('#play');
+    await pe.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
+    const measured = (Date.now() - t) / 1000;
+    const sm = await pe.evaluate(() => window.dlsmLab.current.summary);
+    const ratio = estimate / measured;
+    check(`the estimate beside D is within a factor of 2 of the run's time: ${kind} at D = ${want} mm`,
+      sm.status === 'done' && ratio >= 0.5 && ratio <= 2,
+      `estimate ${estimate} s, measured ${measured.toFixed(1)} s (estimate/measured ${ratio.toFixed(2)}); ${shown.control}, ${sm.steps} ${sm.static_solver ? 'increments' : 'steps'}, ` +
+      `${shown.bonds} bonds, calibration ${(shown.rate / 1e6).toFixed(1)} × 10⁶ bond-steps/s`);
+  }
+  await pe.close();
+
   // A watch link to a job that is not there: a polite line on the page, the lab as usual.
   const p8 = await context.newPage();
   const errors8 = [];
@@ -428,7 +478,7 @@ try {
     await page.screenshot({ path: path.join(outDir, 'lab-server.png') });
 
     // The watch link: shown beside the job; a second page opens it and watches the same job.
-    await page.waitForFunction((id) => document.getElementById('watch-link').value.includes(`?watch=${id}`), ws.job, { timeout: 10000 });
+    await page.waitForFunction((id) => document.getElementById('watch-link').value.endsWith(`?watch=${id}`), ws.job, { timeout: 10000 });
     const link = await page.inputValue('#watch-link');
     await page.click('#watch-copy');
     const copyNote = await page.textContent('#watch-note');
@@ -445,11 +495,17 @@ try {
       frames: window.dlsmLab.current.wsFrames, points: window.dlsmLab.current.data.stress_MPa.length, done: window.dlsmLab.current.done,
       kind: window.dlsmLab.ui.kind, active: document.querySelector('.scn.active') && document.querySelector('.scn.active').dataset.kind,
       d: document.getElementById('dsize-out').textContent, play: document.getElementById('play').textContent, source: window.dlsmLab.current.source,
+      inferred: !!window.dlsmLab.current.inferKind, request: window.dlsmLab.current.request, statics: document.getElementById('statics').checked,
     }));
-    check('the page shows the job\'s watch link with a copy button', link.startsWith(base) && link.includes(`?watch=${ws.job}`) && copyNote.length > 0, `${link.slice(0, 90)}…; copy: "${copyNote}"`);
+    const submitted = await page.evaluate(() => window.dlsmLab.current.request);
+    check('the page shows the job\'s short watch link with a copy button', link === `${base}?watch=${ws.job}` && !link.includes('#spec=') && copyNote.length > 0, `${link}; copy: "${copyNote}"`);
     check('a second page opened on the watch link watches the same job', wb.source === 'server' && (wb.frames > b1.frames || wb.points > b1.points || wb.done) && wb.frames >= 2 && wb.play.includes('Stop watching'),
       `frames ${b1.frames} → ${wb.frames}, points ${b1.points} → ${wb.points}${wb.done ? ' (the job ended: replayed)' : ''}; button "${wb.play}"`);
     check('the watching page\'s controls show the job\'s scenario and D', wb.kind === 'lining_test' && wb.active === 'lining_test' && wb.d === '50 mm', `${wb.kind}, active ${wb.active}, D ${wb.d}`);
+    // The link has no spec: the watching page has the job's spec from GET /api/jobs/{id}, its
+    // explicit control included (which neither the stream nor the lattice tells).
+    check('the watching page has the job\'s spec from the server', !wb.inferred && canonical(wb.request) === canonical(submitted) && !wb.statics,
+      `spec from the server: ${!wb.inferred}; ${canonical(wb.request)}${canonical(wb.request) === canonical(submitted) ? ' (as submitted)' : ` (submitted ${canonical(submitted)})`}`);
     await pb.screenshot({ path: path.join(outDir, 'lab-watch.png') });
     await pb.close();
 
