@@ -231,8 +231,8 @@ const onWorkerMessage = {
     if (!(m.rate > 0)) return;
     lab.speeds = [...lab.speeds.slice(-2), m.rate];
     lab.measuredRate = browserSpeed();
-    // Asked for after this run's lattice was drawn (the worker answers in order): its estimate is current.
-    if (lab.current && lab.current.source === 'browser' && lab.current.lattice) lab.current.calibrated = true;
+    // Asked for once this run's lattice was drawn: its estimate is current (a test waits for it).
+    if (lab.current && lab.current.source === 'browser' && lab.current.id === m.id) lab.current.calibrated = true;
     if (document.body.dataset.ready === '1') updateEstimate();
   },
   loaded(m) {
@@ -245,8 +245,8 @@ const onWorkerMessage = {
     showLattice(lab.current);
     $('busy').hidden = true;
     // This browser's speed now, for the estimate beside D: once the lattice is on screen.
-    lab.current.calibrated = false;
-    if (!lab.autoPlay) requestAnimationFrame(() => setTimeout(() => worker.postMessage({ type: 'calibrate' }), 0));
+    const id = lab.current.id;
+    if (!lab.autoPlay) requestAnimationFrame(() => setTimeout(() => worker.postMessage({ type: 'calibrate', id }), 0));
     setStatus(`ready: ${lab.current.lattice.particles.toLocaleString()} particles, ${lab.current.lattice.bonds.toLocaleString()} bonds — press Play`);
     if (lab.autoPlay) { lab.autoPlay = false; play(); }
   },

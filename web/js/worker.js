@@ -1,8 +1,8 @@
 // The simulation in a module Web Worker: the page stays smooth while the core computes.
 //
 // Page → worker: {type: 'load', spec} | {type: 'play'} | {type: 'pause'} | {type: 'step', steps}
-//                | {type: 'calibrate'}
-// Worker → page: 'ready' | 'speed' {rate} | 'loaded' {lattice, columns, markers, materials, spec, bonds}
+//                | {type: 'calibrate', id}
+// Worker → page: 'ready' | 'speed' {rate, id} | 'loaded' {lattice, columns, markers, materials, spec, bonds}
 //                | 'error' {message, fields}
 //                | 'tick' {frame, points, recorded[], steps, progress, running, rate, summary?}
 //                | 'done' {summary}
@@ -170,7 +170,7 @@ onmessage = async (e) => {
       case 'calibrate':
         // Asked for by the page once it has drawn a new lattice (the main thread idle), never
         // during a run (it would hold the run up and share its time).
-        if (!playing) post({ type: 'speed', rate: calibrate() });
+        if (!playing) post({ type: 'speed', rate: calibrate(), id: m.id });
         break;
       case 'play':
         if (!lab) return;
