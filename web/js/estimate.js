@@ -52,9 +52,10 @@ export const COST = {
     static: [[1860, 16.5], [3798, 78.2], [7443, 416]],
   },
   lining_in_rock: {
-    // The exterior boundary's disc, λ = 1, adaptive, to the 60 MPa stop (D = 50 mm:
-    // docs/model.md, "Lining in rock"; 80–100 mm counted on 2026-12-21).
-    steps: [[50, 24350], [80, 15790], [90, 13080], [100, 12660]],
+    // The exterior boundary's disc, λ = 1, the default adaptive control (kinetic energy under
+    // 1e-4 of the strain energy), stopped 10% past failure (`dlsm run`, the same counts as
+    // WebAssembly; counted on 2026-12-21 at cd58aec).
+    steps: [[50, 29260], [80, 12290], [90, 10480], [100, 8960]],
     // D = 100 mm (both passes), 90 and 80 mm (the first).
     perStep: [[9480, 32760], [11703, 35030], [14811, 41350]],
   },
