@@ -42,8 +42,11 @@ export const COST = {
   three_point_bending: {
     // 220 000 steps at D = 10 mm (constant-rate C20 beam to CMOD 0.3 mm; docs/performance.md).
     steps: [[10, 220000]],
-    // D = 10, 5 mm (both passes), 3.5 mm (the first).
-    static: [[1917, 14.2], [7290, 58.2], [14646, 108.5]],
+    // D = 5 mm (both passes), 3.5 mm (the first). D = 10 mm from the browser test's own runs
+    // of it (2026-12-21, fee72f0 and later: 1.4–1.5 s at ~2 × 10⁷ bond-steps/s, 2.1 s at
+    // 1.9 × 10⁷ on a busier machine, 23–34 × 10⁶ bond-steps): the two passes' 14.2 had put the
+    // estimate at 0.48–0.65 of the time there.
+    static: [[1917, 28.0], [7290, 58.2], [14646, 108.5]],
   },
   lining_test: {
     // 400 000 steps at D = 50 mm (adaptive, to half the peak load).
