@@ -133,13 +133,7 @@ impl Simulation {
         if let Some(share) = stop.past_failure_share {
             // Toward the ring's failure by its through-cracks (each a quarter of 0.9), then the
             // stress past it.
-            let hinges = self
-                .built
-                .probes
-                .ring
-                .as_ref()
-                .map_or(0, |r| r.hinges().min(4));
-            prog = prog.max(0.9 * hinges as f64 / 4.0);
+            prog = prog.max(0.9 * self.cracking.hinges.min(4) as f64 / 4.0);
             if let Some(f) = self.cracking.failure_stress {
                 let s = self.stress_mpa();
                 prog = prog.max(0.9 + 0.1 * ((s - f) / (share * f).max(1e-12)).clamp(0.0, 1.0));

@@ -55,6 +55,8 @@ pub struct Simulation {
 struct Cracking {
     broken: usize,
     cracks: Vec<CrackEvent>,
+    /// Linings: the ring's through-thickness cracks (`RingWatch::hinges`) after the last break.
+    hinges: usize,
     /// Lining in rock: σ_v (MPa) at which the ring had four through-cracks.
     failure_stress: Option<f64>,
 }
@@ -424,14 +426,15 @@ impl Simulation {
                 c.sigma_v_MPa = in_situ.map(|s| s.0);
                 c.sigma_h_MPa = in_situ.map(|s| s.1);
             }
+            // Through-cracks change only when a ring bond breaks: counted here, read every check.
+            if let Some(ring) = &self.built.probes.ring {
+                self.cracking.hinges = ring.hinges();
+            }
             if self.cracking.failure_stress.is_none()
                 && matches!(self.spec.scenario, ScenarioSpec::LiningInRock(_))
+                && self.cracking.hinges >= 4
             {
-                if let Some(ring) = &self.built.probes.ring {
-                    if ring.hinges() >= 4 {
-                        self.cracking.failure_stress = Some(stress);
-                    }
-                }
+                self.cracking.failure_stress = Some(stress);
             }
         }
     }

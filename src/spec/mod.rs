@@ -112,7 +112,7 @@ impl Spec {
     /// The lining in exterior rock's is 1e-4: cracking goes on through its ring while σ_v rises, and the
     /// crack growth lags a fast far field. Its failure stress at D = 50 mm (C60, λ = 1) came
     /// +4.7 % over the constant 5 mm/s run's at 5e-4, +2.4 % at 2e-4, +1.3 % at 1e-4
-    /// (docs/performance.md, "The lining in rock's control").
+    /// (docs/performance.md, "Linings").
     pub fn max_kinetic_share(&self) -> f64 {
         self.loading
             .max_kinetic_share
