@@ -259,11 +259,12 @@ fn run_plain(spec: serde_json::Value) -> dlsm::Summary {
 
 /// A spec that does not choose its loading gets the scenario's fastest control: static increments
 /// for the quasi-brittle beam and lining test, the adaptive explicit run where static is slower or
-/// answers otherwise (the brittle law, the uniaxial block, Weibull m below 6, the lining in rock).
+/// answers otherwise (the brittle law, Weibull m below 6, the lining in rock, the block in
+/// compression), the constant rate for the tension block (its rate is quasi-static already).
 /// The saved spec names the control the run took; a spec that chooses keeps its choice.
 #[test]
 fn a_spec_without_a_loading_control_gets_the_scenarios_fastest_one() {
-    use dlsm::spec::LoadingControl::{Adaptive, Static};
+    use dlsm::spec::LoadingControl::{Adaptive, Constant, Static};
     let control = |v: serde_json::Value| {
         let sim = dlsm::Simulation::new(&common::spec(v), &dlsm::Limits::default(), 1).unwrap();
         (sim.spec.loading.control, sim.spec.loading_control())
@@ -284,18 +285,15 @@ fn a_spec_without_a_loading_control_gets_the_scenarios_fastest_one() {
     stepped["solver"] = json!({"time_step_s": 1e-7});
     assert_eq!(control(stepped), (Some(Adaptive), Adaptive));
     let block = json!({"scenario": {"kind": "uniaxial"}, "particle_size_mm": 10});
-    assert_eq!(control(block), (Some(Adaptive), Adaptive));
+    assert_eq!(control(block), (Some(Constant), Constant));
+    let pushed =
+        json!({"scenario": {"kind": "uniaxial", "mode": "compression"}, "particle_size_mm": 10});
+    assert_eq!(control(pushed), (Some(Adaptive), Adaptive));
     let rock = json!({"scenario": {"kind": "lining_in_rock"}, "particle_size_mm": 100});
     assert_eq!(control(rock), (Some(Adaptive), Adaptive));
     let mut chosen = beam;
     chosen["loading"] = json!({"control": "constant"});
-    assert_eq!(
-        control(chosen),
-        (
-            Some(dlsm::spec::LoadingControl::Constant),
-            dlsm::spec::LoadingControl::Constant
-        )
-    );
+    assert_eq!(control(chosen), (Some(Constant), Constant));
     // And the default beam runs as increments: far fewer than the explicit run's steps.
     let s = run_plain(
         json!({"scenario": {"kind": "three_point_bending"}, "particle_size_mm": 10,

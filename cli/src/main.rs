@@ -167,7 +167,8 @@ fn check(path: &Path) -> Result<()> {
 fn example(s: ScenarioName) -> String {
     let text = match s {
         ScenarioName::Uniaxial => {
-            r#"{"scenario": {"kind": "uniaxial"}, "material": {"grade": "C20"}, "particle_size_mm": 5}"#
+            // Notched: an un-notched block cracks along a loaded face (docs/model.md, "The uniaxial test").
+            r#"{"scenario": {"kind": "uniaxial", "notch_depth_mm": 10}, "material": {"grade": "C20"}, "particle_size_mm": 5}"#
         }
         ScenarioName::ThreePointBending => {
             r#"{"scenario": {"kind": "three_point_bending", "length_mm": 500, "depth_mm": 100, "span_mm": 400, "notch_depth_mm": 40, "thickness_mm": 100, "load_velocity_mm_s": 1.0}, "material": {"grade": "C20"}, "particle_size_mm": 5.0, "law": {"kind": "quasi_brittle", "theta": 1.5, "xi": 0.5, "gamma": 0.8}, "heterogeneity": {"weibull_m": 6.0}, "plane": "stress", "seed": 1, "stop": {"cmod_mm": 0.3}}"#

@@ -23,31 +23,34 @@ pub(super) fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
         y1: h,
     };
     let d = spec.particle_size_mm * 1e-3;
-    let notches: Vec<Shape> = if u.notch_depth_mm > 0.0 {
-        // Between the two rows nearest to mid-height (the rows are centred in the box as
-        // `Lattice::build` places them), so that no particle sits on the cut.
+    // The notches' line: between the two rows nearest to mid-height (the rows are centred in the
+    // box as `Lattice::build` places them), so that no particle sits on the cut.
+    let notch_y = (u.notch_depth_mm > 0.0).then(|| {
         let hl = d * 3f64.sqrt() / 2.0;
         let nrows = ((h / hl).round() as usize).max(1);
         let first_y = (h - (nrows as f64 - 1.0) * hl) / 2.0;
         let j = ((h / 2.0 - first_y) / hl).floor();
-        let y = first_y + (j + 0.5) * hl;
-        let a = u.notch_depth_mm * 1e-3;
-        vec![
-            Shape::Rect {
-                x0: -d,
-                y0: y,
-                x1: a,
-                y1: y,
-            },
-            Shape::Rect {
-                x0: w - a,
-                y0: y,
-                x1: w + d,
-                y1: y,
-            },
-        ]
-    } else {
-        Vec::new()
+        first_y + (j + 0.5) * hl
+    });
+    let notches: Vec<Shape> = match notch_y {
+        Some(y) => {
+            let a = u.notch_depth_mm * 1e-3;
+            vec![
+                Shape::Rect {
+                    x0: -d,
+                    y0: y,
+                    x1: a,
+                    y1: y,
+                },
+                Shape::Rect {
+                    x0: w - a,
+                    y0: y,
+                    x1: w + d,
+                    y1: y,
+                },
+            ]
+        }
+        None => Vec::new(),
     };
     let (mats, aggs) = concrete_materials(spec, &block, bbox, w * h, &notches);
     let mut geom = Geometry {
@@ -98,14 +101,22 @@ pub(super) fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
         -1.0
     };
     // The lattice's own cross-section: its zig-zag faces make it about half a particle narrower than
-    // the nominal width. Each bond crossing a horizontal line carries the stress over D/2.
-    let jmid = nearest_in(&lat, [w / 2.0, h / 2.0], |_| true)
-        .map(|s| row_of(&lat, s))
-        .unwrap();
-    let crossing: u32 = (jmid * lat.nx..(jmid + 1) * lat.nx)
-        .map(|s| (lat.bond_present[s] >> 1 & 0b11).count_ones())
-        .sum();
-    let width_eff = crossing as f64 * lat.d / 2.0;
+    // the nominal width. Each bond crossing a horizontal line carries the stress over D/2. Counted
+    // above the row nearest to `y`; a notched block's stress is over its ligament, the bonds
+    // across the notches' line.
+    let section_at = |y: f64| -> f64 {
+        let j = nearest_in(&lat, [w / 2.0, y], |_| true)
+            .map(|s| row_of(&lat, s))
+            .unwrap();
+        let crossing: u32 = (j * lat.nx..(j + 1) * lat.nx)
+            .map(|s| (lat.bond_present[s] >> 1 & 0b11).count_ones())
+            .sum();
+        crossing as f64 * lat.d / 2.0 * spec.thickness_m()
+    };
+    let section_m2 = match notch_y {
+        Some(y) => section_at(y - lat.d * 3f64.sqrt() / 4.0),
+        None => section_at(h / 2.0),
+    };
     let top = slots_with_rule(&model, 2);
     let bottom = slots_where(&model, |_, r| r <= 1);
     // Gauges in the middle half, away from the loaded faces.
@@ -138,7 +149,7 @@ pub(super) fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
         },
         axial: Some(pair([w / 2.0, 0.25 * h], [w / 2.0, 0.75 * h], 1)),
         lateral: Some(pair([0.25 * w, h / 2.0], [0.75 * w, h / 2.0], 0)),
-        section_m2: width_eff * spec.thickness_m(),
+        section_m2,
         ..Default::default()
     };
     Ok(Built {

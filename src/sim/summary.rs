@@ -184,10 +184,22 @@ impl Simulation {
                     (e2 * (1.0 - nu * nu), nu)
                 }
             };
-            s.E_GPa = Some(e / 1e9);
-            s.nu = Some(nu);
-            // Only a block that cracked has shown its strength.
-            let strength = (self.cracking.broken > 0).then_some(peak);
+            // A notched block has no gauge the notches do not disturb: at 10 mm notches in the
+            // 100 × 200 mm block, gauges in its lower fifth gave E 1.5 % low and ν 5 % high, in
+            // its middle half 4 % and 14 % (elastic C20, D = 2.5 mm). Its E and ν are the
+            // un-notched block's, so it reports none.
+            if u.notch_depth_mm == 0.0 {
+                s.E_GPa = Some(e / 1e9);
+                s.nu = Some(nu);
+            }
+            // Only a block that cracked has shown its strength: a bond broke, or the load fell past
+            // its peak (a notched block's crack opens on softening bonds, none broken yet).
+            let load = self.record.curve.column(Column::Load).unwrap_or_default();
+            let peak_load = load.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            let fell = load
+                .last()
+                .is_some_and(|l| self.energy.damage > 0.0 && l.abs() < 0.8 * peak_load);
+            let strength = (self.cracking.broken > 0 || fell).then_some(peak);
             match &self.spec.scenario {
                 ScenarioSpec::Uniaxial(u) if u.mode == crate::spec::UniaxialMode::Compression => {
                     s.compressive_strength_MPa = strength
@@ -298,7 +310,7 @@ impl Simulation {
             if ax[i].abs() < 0.2 * ax_scale || sig[i].abs() > 0.5 * peak {
                 continue;
             }
-            let e = ax[i] * 1.0;
+            let e = ax[i];
             sxx += e * e;
             sxy += e * sig[i] * 1e6;
             sly += e * lat[i];

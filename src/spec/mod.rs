@@ -126,18 +126,24 @@ impl Spec {
     /// (docs/performance.md, "Which control a spec gets"): the equilibrium increments for the
     /// quasi-brittle beam and lining test (3.4 s instead of 142 s for the default beam, 12 s
     /// instead of ~19 min for the default lining test, the peaks within 0.5 %); the adaptive
-    /// explicit run where the static path is slower or answers differently: the uniaxial block
-    /// (no damage zone: 3.9 s static against 2.7 s adaptive at D = 5 mm), the lining in rock (its
+    /// explicit run where the static path is slower or answers differently: the block in
+    /// compression, the lining in rock (its
     /// whole block is iterated), the brittle law (an equilibrium path has no stress waves: the
     /// brittle beam peaks 9 % higher), Weibull m below 6 (scattered bonds that break one by one:
     /// the D = 5 mm beam's static peak is 3.3 % under the adaptive run's at m = 4, 0.3 % at m = 6;
     /// at m = 2.5 static takes 95 s against ~40 s explicit), aggregates (not measured) and the
-    /// paper's pair shear force (no energy to minimise), and a spec that sets `solver.time_step_s`.
+    /// paper's pair shear force (no energy to minimise), and a spec that sets `solver.time_step_s`;
+    /// the constant rate for the block in tension.
     pub fn default_control(&self) -> LoadingControl {
         let scenario_has_it = matches!(
             self.scenario,
             ScenarioSpec::ThreePointBending(_) | ScenarioSpec::LiningTest(_)
         );
+        // The tension block's 10 mm/s is quasi-static already: the adaptive control slows under it
+        // around the peak and took 3× the constant run's steps (notched C20 block, D = 5 mm).
+        if matches!(&self.scenario, ScenarioSpec::Uniaxial(u) if u.mode == UniaxialMode::Tension) {
+            return LoadingControl::Constant;
+        }
         if scenario_has_it
             && matches!(self.law, LawSpec::QuasiBrittle(_))
             && self.heterogeneity.weibull_m.is_none_or(|m| m >= 6.0)

@@ -9,7 +9,7 @@ import { hudLines, headline } from './readouts.js';
 import { estimateRun, formatSeconds, modelSteps } from './estimate.js';
 import { watchedJobId, linkSpec, fetchWatchedJob, showWatch, wireWatch } from './watch.js';
 import { Lessons } from './lessons.js';
-import { GRADES, SCN, ui, buildSpec as specOf, specToUi, round, staticAllowed, dToSlider, sliderToD } from './spec-form.js';
+import { GRADES, SCN, ui, buildSpec as specOf, specToUi, round, staticAllowed, dToSlider, sliderToD, scenarioBase } from './spec-form.js';
 
 const $ = (id) => document.getElementById(id);
 const esc = (t) => String(t).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`);
@@ -413,6 +413,17 @@ function liveUpdate(run) {
   showHud(run);
 }
 
+/** The grade's σt of a run (MPa), for the uniaxial test's note on its strength; null if unknown. */
+function gradeStrength(run) {
+  const g = run.request && run.request.material && run.request.material.grade;
+  if (run.kind !== 'uniaxial' || !g) return null;
+  try {
+    return JSON.parse(microParams(g, 10, 1.5, 0.5, 0.8, 'stress', 100)).tensile_strength_MPa;
+  } catch (e) {
+    return null;
+  }
+}
+
 function showHud(run) {
   const f = shownFrame(run);
   const counts = f ? damageCounts(f.damage) : { intact: 0, soft: 0, broken: 0 };
@@ -422,7 +433,7 @@ function showHud(run) {
   const at = f && f !== run.latest ? f.step : null;
   $('hud').innerHTML = `${run.scenarioName} · ${lab.view.renderer}<br>${inc ? 'increment' : 'step'} ${Math.round(f ? f.step : run.steps).toLocaleString()}` +
     ` · t ${f ? fmt(f.timeS) : 0} s<br>broken <b class="broken">${counts.broken}</b> · softening ${counts.soft}` +
-    hudLines(run, at).map((l) => `<br>${l}`).join('') +
+    hudLines(run, at, { gradeStrengthMPa: gradeStrength(run) }).map((l) => `<br>${l}`).join('') +
     // The notch can only be cut at the lattice's bond levels: say what ligament the particles carry.
     (s.lattice_ligament_mm != null ? `<br>ligament ${fmt(s.lattice_ligament_mm)} mm on the lattice` : '') +
     (run.rate && !inc ? `<br>${fmt(run.rate)} bond-steps/s` : '');
@@ -605,7 +616,7 @@ function wire() {
     b.onclick = () => {
       if (ui.kind === b.dataset.kind) return;
       ui.kind = b.dataset.kind;
-      lab.baseSpec = { scenario: { kind: ui.kind } };
+      lab.baseSpec = { scenario: scenarioBase(ui.kind) };
       const c = SCN[ui.kind];
       ui.d = c.dDefault;
       ui.rate = c.rate;
@@ -760,7 +771,7 @@ async function main() {
       run.scenarioName = SCN[run.kind].name;
       if (run !== lab.current) return;
       // ... and its scenario, from the stream's curve columns.
-      if (run.watchOnly) { ui.kind = run.kind; lab.baseSpec = { scenario: { kind: run.kind } }; syncControls(); }
+      if (run.watchOnly) { ui.kind = run.kind; lab.baseSpec = { scenario: scenarioBase(run.kind) }; syncControls(); }
       refreshCharts();
     },
   });
@@ -850,7 +861,8 @@ function renderJobs(jobs) {
     const vtk = j.status === 'done' ? ` <a class="small" href="/api/jobs/${j.id}/vtk.zip" download>VTK</a>` : '';
     li.innerHTML = `<span class="name" title="${j.id}">job ${String(j.id).slice(0, 8)} · ${when}</span>` +
       `<span class="meta">${j.status}${pct}</span>${vtk}<button class="small">${j.status === 'running' || j.status === 'queued' ? 'watch' : 'replay'}</button>`;
-    li.querySelector('button').onclick = () => watchJob(j.id, j.spec, false);
+    // The list carries no specs: the job's own answer has it (the scenario, grade and D to show).
+    li.querySelector('button').onclick = async () => watchJob(j.id, j.spec || await lab.server.jobSpec(j.id), false);
     ul.appendChild(li);
   }
 }

@@ -20,7 +20,9 @@ export const CHARTS = {
   ],
   uniaxial: [
     { title: 'Stress–strain', x: 'axial_strain', y: 'stress_MPa', xl: 'axial strain (µε)', yl: 'stress (MPa)', xs: 1e6 },
-    { title: 'Broken bonds–strain', x: 'axial_strain', y: 'broken_bonds', xl: 'axial strain (µε)', yl: 'broken bonds', xs: 1e6 },
+    // Against the top face's travel, which only grows: the gauge's strain falls back where the
+    // crack forms outside it, and a count sorted by it went 0 → 1 → 0.
+    { title: 'Damage–displacement', x: 'load_point_displacement_mm', y: 'damage_dissipation_J', xl: 'top face displacement (mm)', yl: 'energy dissipated in damage (J)' },
   ],
 };
 

@@ -65,16 +65,19 @@ export const COST = {
     perStep: [[9480, 32760], [11703, 35030], [14811, 41350]],
   },
   uniaxial: {
-    // The C20 block in tension, adaptive, to 0.3 of its peak (counted on 2026-12-21).
-    steps: [[3.5, 36940], [5, 25340], [10, 20320], [20, 5390]],
-    // D = 10, 5 mm (both passes), 3.5 mm (the first).
+    // The notched C20 prism in tension as the page offers it (10 mm notches), at its default
+    // constant 10 mm/s to the strain stop (`dlsm run`, the same counts as WebAssembly; counted
+    // on 2026-12-21).
+    steps: [[2, 19900], [2.5, 16410], [3.5, 11930], [5, 8620], [6.5, 6620], [8, 5660], [10, 5220]],
+    // Measured on the un-notched block at D = 10, 5 mm (both passes), 3.5 mm (the first): what a
+    // step costs depends on the bonds, not on the notches.
     perStep: [[795, 2577], [2973, 6274], [5943, 8896]],
-    // Static increments (the page's checkbox; not measured here): the figure this page used
-    // before, 6.7 s at D = 5 mm (2 973 estimated bonds) under Node.js, growing as bonds^1.5, at
-    // the calibration run's speed under Node.js (2.1–2.6 × 10⁷ bond-steps/s, 2026-12-21).
-    static: [[2973, 147]],
-    staticPower: 1.5,
+    // Static increments (the page's checkbox; not measured in the browser): the notched prism's
+    // native one-thread times at D = 10, 5, 2 mm (0.20, 0.23, 8.5 s for 63, 86, 457 increments)
+    // in the beam's units, scaled by the D = 5 mm beam's (0.80 s natively for its 58.2).
+    static: [[795, 14.5], [2973, 17], [17824, 615]],
   },
+
 };
 
 /** y at x on the log–log polyline through `points` ([x, y], any order), extended beyond its ends

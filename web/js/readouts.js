@@ -32,8 +32,9 @@ const sequence = (events) => events.map((e) => e.location).join(' → ');
  * The HUD's scenario lines (HTML) for `run` at `step` (the shown frame; null: the latest).
  * Values that follow the shown moment (the load or stresses now, the cracks so far) are read
  * off the curve and the crack sequence at that step; the peak and the failure are the run's.
+ * `ctx.gradeStrengthMPa`: the run's grade's σt, for the uniaxial test's note on its strength.
  */
-export function hudLines(run, step) {
+export function hudLines(run, step, ctx = {}) {
   const s = run.summary || {};
   switch (run.kind) {
     case 'three_point_bending':
@@ -58,14 +59,30 @@ export function hudLines(run, step) {
         `cracks ${cracks.length ? sequence(cracks) : 'none yet'}`,
       ];
     }
-    case 'uniaxial':
+    case 'uniaxial': {
+      const notched = run.request && run.request.scenario && run.request.scenario.notch_depth_mm > 0;
       return [
-        `stress ${num(valueAt(run, 'stress_MPa', step), 'MPa')} · peak load ${num(s.peak_load_kN, 'kN')}`,
-        ...(s.tensile_strength_MPa != null ? [`σt ${num(s.tensile_strength_MPa, 'MPa')} · E ${num(s.E_GPa, 'GPa')}`] : []),
+        `stress ${num(valueAt(run, 'stress_MPa', step), 'MPa')}${notched ? ' (over the ligament)' : ''} · peak load ${num(s.peak_load_kN, 'kN')}`,
+        ...(s.tensile_strength_MPa != null
+          ? [`σt ${num(s.tensile_strength_MPa, 'MPa')}${s.E_GPa != null ? ` · E ${num(s.E_GPa, 'GPa')}` : ''}`]
+          : []),
+        ...(s.compressive_strength_MPa != null ? [`fc ${num(s.compressive_strength_MPa, 'MPa')}`] : []),
+        ...strengthNote(run, ctx.gradeStrengthMPa),
       ];
+    }
     default:
       return [`peak load ${num(s.peak_load_kN, 'kN')}`];
   }
+}
+
+/** Why the uniaxial block's tensile strength is not the grade's σt: the quasi-brittle bond's
+ *  peak is at ϑ σt (the law's ϑ), and a crack across the ligament is as strong as its bonds. */
+function strengthNote(run, gradeMPa) {
+  const s = run.summary || {};
+  const law = (run.request && run.request.law) || {};
+  if (s.tensile_strength_MPa == null || gradeMPa == null || (law.kind && law.kind !== 'quasi_brittle')) return [];
+  const theta = law.theta ?? 1.5;
+  return [`the grade's σt is ${num(gradeMPa, 'MPa')}; the bonds peak at ϑσt = ${fmt(theta)} × ${fmt(gradeMPa)} = ${num(theta * gradeMPa, 'MPa')} (the law's ϑ), and the crack is as strong as its bonds`];
 }
 
 /** A short line for the run list and the status line: the run's result in its scenario's terms. */

@@ -85,6 +85,18 @@ export class ServerRuns {
     this.connect(run);
   }
 
+  /** A job's spec as submitted (`GET /api/jobs/{id}`), or null where the server does not give it. */
+  async jobSpec(id) {
+    try {
+      const r = await fetch(`/api/jobs/${encodeURIComponent(id)}`, { cache: 'no-store', headers: authHeaders() });
+      if (!r.ok) return null;
+      const job = await r.json();
+      return job && job.spec && job.spec.scenario ? job.spec : null;
+    } catch (_) {
+      return null;
+    }
+  }
+
   /** A run that watches an existing job (running or finished). */
   watch(id, spec) {
     let known = spec;

@@ -5,13 +5,22 @@
 export const GRADES = ['C20', 'C40', 'C60', 'C80', 'C100'];
 
 /** Per scenario: particle-size range (mm), default size and rate, share of the bounding box that
- *  is specimen. What a run costs is in estimate.js (COST). */
+ *  is specimen, and the scenario fields the page sets beyond the core's defaults (`scenario`).
+ *  What a run costs is in estimate.js (COST). */
 export const SCN = {
   three_point_bending: { name: 'Three-point bending', d: [2.5, 20], dDefault: 10, grade: 'C20', rate: 1, fill: 0.99, plane: 'stress', thickness: 100 },
   lining_test: { name: 'Lining load test', d: [10, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.149, plane: 'strain', thickness: 1000 },
   lining_in_rock: { name: 'Lining in rock', d: [30, 100], dDefault: 100, grade: 'C60', rate: 5, fill: 0.41, plane: 'strain', thickness: 1000 },
-  uniaxial: { name: 'Uniaxial test', d: [2, 25], dDefault: 5, grade: 'C20', rate: 10, fill: 1, plane: 'stress', thickness: 100 },
+  // A notched prism: an un-notched block cracks along a loaded face (the rows next to a face are
+  // the lattice's weakest), so its strength is not the material's. The 10 mm notches put the
+  // crack at mid-height at every D the page offers (at D = 25 mm they are too shallow to).
+  uniaxial: { name: 'Uniaxial test', d: [2, 10], dDefault: 5, grade: 'C20', rate: 10, fill: 1, plane: 'stress', thickness: 100, scenario: { notch_depth_mm: 10 } },
 };
+
+/** A scenario's base spec: its kind and the fields the page sets for it. */
+export function scenarioBase(kind) {
+  return { kind, ...((SCN[kind] && SCN[kind].scenario) || {}) };
+}
 
 /** The controls' state. */
 export const ui = {
@@ -37,7 +46,7 @@ export const ui = {
 export function buildSpec(base) {
   const s = JSON.parse(JSON.stringify(base));
   const c = SCN[ui.kind];
-  if (!s.scenario || s.scenario.kind !== ui.kind) s.scenario = { kind: ui.kind };
+  if (!s.scenario || s.scenario.kind !== ui.kind) s.scenario = scenarioBase(ui.kind);
   s.scenario.load_velocity_mm_s = round(ui.rate, 4);
   if (ui.kind === 'lining_in_rock') s.scenario.lambda = ui.lambda;
   else delete s.scenario.lambda;

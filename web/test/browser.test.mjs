@@ -436,6 +436,14 @@ try {
     await pe.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
     const measured = (Date.now() - t) / 1000;
     const sm = await pe.evaluate(() => window.dlsmLab.current.summary);
+    if (kind === 'uniaxial' && !d) {
+      // The page's tension test is a notched prism: its strength is the ligament's, and the HUD
+      // says why it is not the grade's σt.
+      const u = await pe.evaluate(() => ({ hud: document.getElementById('hud').textContent, notch: window.dlsmLab.current.request.scenario.notch_depth_mm }));
+      check('the uniaxial test is a notched prism whose HUD gives the ligament\'s strength and why it is not the grade\'s σt',
+        u.notch === 10 && sm.tensile_strength_MPa > 0 && /over the ligament/.test(u.hud) && /grade's σt is \S+ MPa; the bonds peak at ϑσt/.test(u.hud),
+        `notch ${u.notch} mm, strength ${sm.tensile_strength_MPa} MPa; HUD "${u.hud}"`);
+    }
     const ratio = estimate / measured;
     check(`the estimate beside D is within a factor of 2 of the run's time: ${kind} at D = ${want} mm`,
       sm.status === 'done' && ratio >= 0.5 && ratio <= 2,
@@ -541,9 +549,11 @@ try {
     await btn.click();
     await page.waitForSelector('body[data-run-state="done"]', { timeout: 60000 });
     const rep = await page.evaluate(() => ({ id: window.dlsmLab.current.jobId, kind: window.dlsmLab.current.kind, frames: window.dlsmLab.current.frames.length,
-      points: (window.dlsmLab.current.data.load_kN || []).length, peak: window.dlsmLab.current.summary && window.dlsmLab.current.summary.peak_load_kN }));
-    check('the jobs panel replays a finished job', rep.id === job.id && rep.kind === 'three_point_bending' && rep.frames >= 2 && rep.points > 5 && rep.peak > 0,
-      `${rep.frames} frames, ${rep.points} points, peak ${rep.peak && rep.peak.toFixed(3)} kN`);
+      points: (window.dlsmLab.current.data.load_kN || []).length, peak: window.dlsmLab.current.summary && window.dlsmLab.current.summary.peak_load_kN,
+      d: window.dlsmLab.current.request.particle_size_mm, law: window.dlsmLab.current.request.law && window.dlsmLab.current.request.law.kind }));
+    check('the jobs panel replays a finished job with its spec from the server', rep.id === job.id && rep.kind === 'three_point_bending' && rep.frames >= 2 && rep.points > 5 && rep.peak > 0 &&
+      rep.d === 20 && rep.law === 'brittle',
+      `${rep.frames} frames, ${rep.points} points, peak ${rep.peak && rep.peak.toFixed(3)} kN; spec D ${rep.d} mm, law ${rep.law}`);
   }
 
   await page.screenshot({ path: path.join(outDir, 'lab-final.png') });
