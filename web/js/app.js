@@ -172,9 +172,11 @@ const runs = [];           // finished runs kept for the overlay, newest first
 
 function newRun(spec, source) {
   const c = SCN[spec.scenario.kind];
-  const lawName = spec.law.kind === 'brittle' ? 'brittle' : 'quasi-brittle';
-  const label = `${spec.material.grade} · ${lawName} · D ${spec.particle_size_mm}` +
-    (spec.scenario.kind === 'lining_in_rock' ? ` · λ ${spec.scenario.lambda}` : '') +
+  // A spec as submitted to the server may leave any of these out: the core's defaults then.
+  const lawName = spec.law && spec.law.kind === 'brittle' ? 'brittle' : 'quasi-brittle';
+  const grade = (spec.material && spec.material.grade) || 'C20';
+  const label = `${grade} · ${lawName} · D ${spec.particle_size_mm ?? '?'}` +
+    (spec.scenario.kind === 'lining_in_rock' ? ` · λ ${spec.scenario.lambda ?? 1}` : '') +
     (spec.heterogeneity && spec.heterogeneity.weibull_m ? ` · m ${spec.heterogeneity.weibull_m}` : '') +
     (spec.loading && spec.loading.control === 'static' ? ' · static' : '');
   return {

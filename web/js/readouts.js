@@ -76,13 +76,14 @@ export function hudLines(run, step, ctx = {}) {
 }
 
 /** Why the uniaxial block's tensile strength is not the grade's σt: the quasi-brittle bond's
- *  peak is at ϑ σt (the law's ϑ), and a crack across the ligament is as strong as its bonds. */
+ *  peak is at ϑ σt (the law's ϑ), and the notched prism's strength follows it (C20, D = 5 mm:
+ *  1.02 / 1.00 / 0.95 × ϑσt at ϑ = 1 / 1.5 / 2; docs/model.md). */
 function strengthNote(run, gradeMPa) {
   const s = run.summary || {};
   const law = (run.request && run.request.law) || {};
   if (s.tensile_strength_MPa == null || gradeMPa == null || (law.kind && law.kind !== 'quasi_brittle')) return [];
   const theta = law.theta ?? 1.5;
-  return [`the grade's σt is ${num(gradeMPa, 'MPa')}; the bonds peak at ϑσt = ${fmt(theta)} × ${fmt(gradeMPa)} = ${num(theta * gradeMPa, 'MPa')} (the law's ϑ), and the crack is as strong as its bonds`];
+  return [`the grade's σt is ${num(gradeMPa, 'MPa')}; the bonds peak at ϑσt = ${fmt(theta)} × ${fmt(gradeMPa)} = ${num(theta * gradeMPa, 'MPa')} (the law's ϑ), and the lattice's strength follows ϑσt`];
 }
 
 /** A short line for the run list and the status line: the run's result in its scenario's terms. */
