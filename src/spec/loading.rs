@@ -84,7 +84,7 @@ pub struct LoadingSpec {
 
 /// Where the elastic start begins, as a share of the first bond's elastic limit (and at most
 /// half the stop stress).
-pub const ELASTIC_START_SHARE: f64 = 0.8;
+pub const ELASTIC_START_SHARE: f64 = 0.9;
 
 impl Default for LoadingSpec {
     fn default() -> Self {

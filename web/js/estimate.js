@@ -56,11 +56,11 @@ export const COST = {
   },
   lining_in_rock: {
     // The exterior boundary's disc, λ = 1, the default adaptive control (kinetic energy under
-    // 1e-4 of the strain energy), stopped 10% past failure (`dlsm run`, the same counts as
-    // WebAssembly; counted on 2026-12-21 at cd58aec). The counts are not smooth in D: the
+    // 1e-4 of the strain energy), from the elastic start at 0.9 of the first bond's limit, stopped
+    // 10% past failure (`dlsm run`, the same counts as WebAssembly; counted on 2026-12-21). The counts are not smooth in D: the
     // fourth through-crack that ends the run forms at stresses that jump with the lattice (at
     // 95 mm 1.5× the count between 90 and 100 mm), so they are kept every 5–10 mm.
-    steps: [[50, 29260], [60, 23420], [70, 16910], [80, 12290], [85, 16130], [90, 10480], [95, 13560], [100, 8960]],
+    steps: [[50, 25680], [60, 20240], [70, 15370], [80, 10560], [85, 13760], [90, 8530], [95, 12020], [100, 7710]],
     // D = 100 mm (both passes), 90 and 80 mm (the first).
     perStep: [[9480, 32760], [11703, 35030], [14811, 41350]],
   },
