@@ -158,17 +158,29 @@ impl RingWatch {
     /// Number of through-thickness cracks: runs of neighbouring angular bins that together have a
     /// broken bond in every radial layer. A ring with four of them is a mechanism.
     pub fn hinges(&self) -> usize {
+        self.cracks_through(self.layers)
+    }
+
+    /// Number of cracks through at least `share` of the thickness: runs of neighbouring angular
+    /// bins that together have broken bonds in at least ⌈share × layers⌉ radial layers (any of
+    /// them: a crack may start from either face).
+    pub fn cracks_deeper_than(&self, share: f64) -> usize {
+        let need = ((share * self.layers as f64 - 1e-9).ceil() as usize).clamp(1, self.layers);
+        self.cracks_through(need)
+    }
+
+    fn cracks_through(&self, need: usize) -> usize {
         let full = if self.layers >= 64 {
             u64::MAX
         } else {
             (1u64 << self.layers) - 1
         };
         let n = self.bins;
-        // A hinge may zig-zag: take each bin together with its two neighbours.
+        // A crack may zig-zag: take each bin together with its two neighbours.
         let through: Vec<bool> = (0..n)
             .map(|i| {
-                (self.hit[(i + n - 1) % n] | self.hit[i] | self.hit[(i + 1) % n]) & full == full
-                    && self.hit[i] != 0
+                let w = (self.hit[(i + n - 1) % n] | self.hit[i] | self.hit[(i + 1) % n]) & full;
+                w.count_ones() as usize >= need && self.hit[i] != 0
             })
             .collect();
         if through.iter().all(|&t| t) {
@@ -181,5 +193,41 @@ impl RingWatch {
             }
         }
         runs
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A ring of 6 layers and 40 bins with `cracks` given as (bin, layers hit from the inner face).
+    fn ring_with(cracks: &[(usize, usize)]) -> RingWatch {
+        let mut r = RingWatch::new([0.0, 0.0], 2.7, 3.0, 0, 0.05);
+        assert_eq!(r.layers, 6);
+        r.bins = 40;
+        r.hit = vec![0; 40];
+        for &(bin, depth) in cracks {
+            r.hit[bin] = (1u64 << depth) - 1;
+        }
+        r
+    }
+
+    #[test]
+    fn a_crack_counts_as_a_hinge_at_half_depth_and_through_only_when_it_crosses_every_layer() {
+        let r = ring_with(&[(0, 6), (10, 3), (20, 2), (30, 5)]);
+        assert_eq!(r.hinges(), 1);
+        assert_eq!(r.cracks_deeper_than(0.5), 3);
+        assert_eq!(r.cracks_deeper_than(1.0), 1);
+        assert_eq!(r.cracks_deeper_than(0.3), 4);
+    }
+
+    #[test]
+    fn a_crack_zig_zagging_over_neighbouring_bins_counts_once() {
+        // Layers 0–2 in bin 5, 3–5 in bin 6: together through, one crack.
+        let mut r = ring_with(&[]);
+        r.hit[5] = 0b000111;
+        r.hit[6] = 0b111000;
+        assert_eq!(r.hinges(), 1);
+        assert_eq!(r.cracks_deeper_than(0.5), 1);
     }
 }

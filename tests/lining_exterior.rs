@@ -184,6 +184,15 @@ fn the_lining_in_rock_stops_a_tenth_past_its_failure_with_progress_that_only_ris
         "stopped at {end} MPa, failure {failure} MPa"
     );
     assert!(end < 60.0);
+    // The ring's four half-depth cracks (its hinges) come between its first crack and failure.
+    let (first, hinge) = (
+        s.first_crack_stress_MPa.expect("a first crack"),
+        s.hinge_stress_MPa.expect("four hinges"),
+    );
+    assert!(
+        first <= hinge && hinge <= failure,
+        "first crack {first:.2}, hinges {hinge:.2}, failure {failure:.2} MPa"
+    );
     assert!(seen.windows(2).all(|w| w[1] >= w[0]), "{seen:?}");
     let mid = seen[seen.len() / 2];
     assert!(mid > 0.1 && mid < 0.99, "progress halfway {mid}");

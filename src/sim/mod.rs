@@ -59,7 +59,16 @@ struct Cracking {
     hinges: usize,
     /// Lining in rock: σ_v (MPa) at which the ring had four through-cracks.
     failure_stress: Option<f64>,
+    /// Lining in rock: σ_v (MPa) at which the ring had four cracks through half its thickness
+    /// (`HINGE_DEPTH_SHARE`).
+    hinge_stress: Option<f64>,
 }
+
+/// The share of the lining's thickness a crack must cross to count as one of the ring's four
+/// hinges in `summary.hinge_stress_MPa`. Four half-depth cracks form at 17.3–18.8 MPa σ_v from
+/// D = 50 to 100 mm where the four through-cracks of the failure stress scatter over 18.2–25.8 MPa
+/// (C60, λ = 1); neither is converged at D = 25 mm (docs/model.md, "Lining in rock").
+pub const HINGE_DEPTH_SHARE: f64 = 0.5;
 
 /// Largest stiffness profile the static solver factors (8 bytes an entry: 1.6 GB).
 const MAX_PROFILE_ENTRIES: usize = 200_000_000;
@@ -430,11 +439,20 @@ impl Simulation {
             if let Some(ring) = &self.built.probes.ring {
                 self.cracking.hinges = ring.hinges();
             }
-            if self.cracking.failure_stress.is_none()
-                && matches!(self.spec.scenario, ScenarioSpec::LiningInRock(_))
-                && self.cracking.hinges >= 4
-            {
-                self.cracking.failure_stress = Some(stress);
+            if matches!(self.spec.scenario, ScenarioSpec::LiningInRock(_)) {
+                if self.cracking.failure_stress.is_none() && self.cracking.hinges >= 4 {
+                    self.cracking.failure_stress = Some(stress);
+                }
+                if self.cracking.hinge_stress.is_none()
+                    && self
+                        .built
+                        .probes
+                        .ring
+                        .as_ref()
+                        .is_some_and(|r| r.cracks_deeper_than(HINGE_DEPTH_SHARE) >= 4)
+                {
+                    self.cracking.hinge_stress = Some(stress);
+                }
             }
         }
     }

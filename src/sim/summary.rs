@@ -92,6 +92,11 @@ pub struct Summary {
     pub first_crack_stress_MPa: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub failure_stress_MPa: Option<f64>,
+    /// Lining in rock: σ_v (MPa) at which four cracks had crossed half the lining's thickness,
+    /// the ring's hinges. It moves less with the particle size than the failure stress (four
+    /// cracks through all of it), though it is not converged either (docs/model.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hinge_stress_MPa: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub crack_sequence: Option<Vec<CrackEvent>>,
     /// Linings: what `stress_MPa`, the first-crack and the failure stresses are.
@@ -149,6 +154,7 @@ impl Simulation {
             compressive_strength_MPa: None,
             first_crack_stress_MPa: None,
             failure_stress_MPa: None,
+            hinge_stress_MPa: None,
             crack_sequence: None,
             stress_measure: match &self.spec.scenario {
                 ScenarioSpec::LiningTest(_) => Some(
@@ -217,6 +223,7 @@ impl Simulation {
                     .map(|v| v.into_iter().fold(0.0, f64::max)),
                 _ => self.cracking.failure_stress,
             };
+            s.hinge_stress_MPa = self.cracking.hinge_stress;
             s.crack_sequence = Some(self.cracking.cracks.clone());
         }
         s

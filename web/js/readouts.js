@@ -55,6 +55,8 @@ export function hudLines(run, step, ctx = {}) {
       return [
         `σ_v ${num(valueAt(run, 'sigma_v_MPa', step), 'MPa')} · σ_h ${num(valueAt(run, 'sigma_h_MPa', step), 'MPa')}`,
         `first crack at σ_v ${num(s.first_crack_stress_MPa, 'MPa')}`,
+        // Four cracks through half the thickness: what moves least with D (docs/model.md).
+        `four hinges (half-depth cracks) at σ_v ${num(s.hinge_stress_MPa, 'MPa')}`,
         `failure at σ_v ${num(s.failure_stress_MPa, 'MPa')}`,
         `cracks ${cracks.length ? sequence(cracks) : 'none yet'}`,
       ];

@@ -17,6 +17,7 @@ use utoipa::ToSchema;
 const TABLE_FIELDS: &[&str] = &[
     "peak_load_kN",
     "failure_stress_MPa",
+    "hinge_stress_MPa",
     "first_crack_stress_MPa",
     "tensile_strength_MPa",
     "compressive_strength_MPa",
