@@ -145,6 +145,9 @@ def studies(quick):
         for turn in [15.0, 30.0]:
             for lam in [0.5, 1.0, 2.0]:
                 cases[f"rock_C60_lambda{lam:.1f}_turn{turn:.0f}"] = rock(100, "C60", lam, turn)
+        # Convergence in the particle size (3 / 6 / 12 particles through the lining).
+        for dd in [50, 25]:
+            cases[f"rock_C60_lambda1.0_D{dd}"] = rock(dd, "C60", 1.0)
     s["9-linings"] = cases
     return s
 

@@ -222,6 +222,9 @@ pub(super) fn linings(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
     if let Some(t) = orientation_table(&rocks) {
         so.text.push(t);
     }
+    if let Some(t) = particle_size_table(&rocks) {
+        so.text.push(t);
+    }
     // Final damage pictures.
     for r in runs.values() {
         if let Some(d) = &r.damage {
@@ -338,6 +341,47 @@ fn orientation_table(rocks: &[&RunResult]) -> Option<String> {
          the spread along a row of the first table is the regular lattice's anisotropy in where \
          and when its ring cracks through (a lattice direction radial at the crown or not): \
          the irregular lattice is the remedy.\n",
+    );
+    Some(t)
+}
+
+/// The C60 lining in rock at λ = 1 (the lattice unturned) by particle size: first crack, the
+/// ring's four half-depth cracks (hinges) and its four through-cracks (failure).
+fn particle_size_table(rocks: &[&RunResult]) -> Option<String> {
+    let mut by_d: Vec<(f64, &RunResult)> = rocks
+        .iter()
+        .filter(|r| r.spec.material.grade.is_some_and(|g| g.name() == "C60"))
+        .filter(|r| r.spec.lattice.orientation_deg == 0.0)
+        .filter(|r| matches!(&r.spec.scenario, ScenarioSpec::LiningInRock(l) if l.lambda == 1.0))
+        .map(|r| (r.spec.particle_size_mm, *r))
+        .collect();
+    if by_d.len() < 2 {
+        return None;
+    }
+    by_d.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.2}"));
+    let mut t = String::from(
+        "C60 lining in granite, λ = 1, by particle size (σ_v, MPa): the first crack, four cracks \
+         through half the lining (`hinge_stress_MPa`) and four through it (failure):\n\n\
+         | D (mm) | particles through the lining | first crack | four hinges | failure | steps |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    for (d, r) in &by_d {
+        let s = &r.summary;
+        t.push_str(&format!(
+            "| {d} | {:.0} | {} | {} | {} | {} |\n",
+            300.0 / d,
+            f(s.first_crack_stress_MPa),
+            f(s.hinge_stress_MPa),
+            f(s.failure_stress_MPa),
+            s.steps
+        ));
+    }
+    t.push_str(
+        "\nNone of the three is converged in D: the lattice's inner face is a staircase of rows \
+         whose corners carry more than the face's smoothed strain, and finer particles make \
+         smaller corners (docs/model.md, \"Lining in rock\"). The through-crack is the least \
+         stable: the last layers of the thickness are what the lattice decides.\n",
     );
     Some(t)
 }
