@@ -14,6 +14,8 @@
 //!   (equilibrium) solver;
 //! - [`closed_form`], [`heterogeneity`], [`scenario`], [`probe`]: elastic solutions of the
 //!   linings, Weibull bonds and aggregates, the four tests, probes;
+//! - [`irregular`]: the irregular lattice's nodes, Delaunay bonds and Voronoi facets (not yet used
+//!   by any run);
 //! - [`spec`], [`sim`], [`frame`], [`export`]: the JSON spec, a run, frames, CSV/VTK output;
 //! - [`calibrate`], [`bench`]: fitting ϑ and ξ to a target beam, the step's benchmark case.
 
@@ -27,6 +29,7 @@ pub mod exterior;
 pub mod frame;
 pub mod geometry;
 pub mod heterogeneity;
+pub mod irregular;
 pub mod kernel;
 pub mod lattice;
 pub mod law;
