@@ -155,8 +155,8 @@ pub fn place_nodes(
 /// lattice would fill), at the regular lattice's density for particle size `d_m`, no two closer
 /// than `min_distance_ratio` × D.
 ///
-/// Faces first: every cut-out's outline, then every solid's (the later, overriding ones first),
-/// then the box's own edges, sampled at a spacing as near D as divides the edge (a circle's nodes
+/// Faces first: the corners of every rectangle and polygon, then every cut-out's outline, every
+/// solid's (the later, overriding ones first) and the box's own edges, sampled at a spacing as near D as divides the edge (a circle's nodes
 /// exactly on it, a rectangle's at its corners). A face node is kept where it lies on the solid's
 /// closure, inside the box and in no cut-out's interior, and at least the minimum distance from
 /// the nodes kept before it. A cut-out thinner than the minimum distance (a line notch) cannot
@@ -231,13 +231,6 @@ pub fn place_nodes_limited(
     let mut material = Vec::with_capacity(target_count + 16);
 
     // Face nodes, in the order of precedence.
-    let mut faces: Vec<[f64; 2]> = Vec::new();
-    for r in geom.regions.iter().filter(|r| r.cut) {
-        outline(&r.shape, true, bbox, d_m, r_min, &mut faces);
-    }
-    for r in geom.regions.iter().rev().filter(|r| !r.cut) {
-        outline(&r.shape, false, bbox, d_m, r_min, &mut faces);
-    }
     let [bx0, by0, bx1, by1] = bbox;
     let box_shape = Shape::Rect {
         x0: bx0,
@@ -245,7 +238,24 @@ pub fn place_nodes_limited(
         x1: bx1,
         y1: by1,
     };
-    outline(&box_shape, false, bbox, d_m, r_min, &mut faces);
+    let cuts = geom
+        .regions
+        .iter()
+        .filter(|r| r.cut)
+        .map(|r| (&r.shape, true));
+    let solids = geom.regions.iter().rev().filter(|r| !r.cut);
+    let order: Vec<(&Shape, bool)> = cuts
+        .chain(solids.map(|r| (&r.shape, false)))
+        .chain(std::iter::once((&box_shape, false)))
+        .collect();
+    // Corners before edges: a specimen's corner is kept even where another outline passes near.
+    let mut faces: Vec<[f64; 2]> = Vec::new();
+    for &(shape, cut) in &order {
+        corners(shape, cut, r_min, &mut faces);
+    }
+    for &(shape, cut) in &order {
+        outline(shape, cut, bbox, d_m, r_min, &mut faces);
+    }
     for [px, py] in faces {
         let Some(m) = face_material(geom, bbox, tol, px, py) else {
             continue;
@@ -343,8 +353,8 @@ pub struct Bonds {
     pub node_area_m2: Vec<f64>,
     /// Kept triangles, three node indices each, counter-clockwise.
     pub triangles: Vec<u32>,
-    /// Facets whose signed length came out negative (an obtuse angle opposite a face edge, or a
-    /// pair of triangles that is not locally Delaunay after rounding); stored as their absolute.
+    /// Facets whose signed length came out negative (a pair of triangles that is not locally
+    /// Delaunay after rounding); stored as their absolute.
     pub negative_facets: usize,
 }
 
@@ -371,8 +381,12 @@ impl Bonds {
 /// The facet of an edge with two kept triangles is the distance between their circumcentres
 /// along the edge's normal, of one with a single kept triangle (on a face) the distance from the
 /// circumcentre to the edge's midpoint along the normal: signed, it is ≥ 0 for a Delaunay pair, so
-/// that Σ ½ l f over the edges is the kept triangles' area exactly; an obtuse angle opposite a face
-/// edge makes it negative (counted in `negative_facets`), and the absolute value is stored.
+/// that Σ ½ l f over the edges is the kept triangles' area exactly. A triangle whose circumcentre
+/// lies outside the solid (an obtuse angle opposite a face) takes the point of the triangle
+/// nearest to it instead, for a face triangle its face edge's midpoint: the Voronoi diagram
+/// clipped at the face, the sum still exact. A facet that still comes out negative (rounding on
+/// co-circular nodes, a pair not locally Delaunay) is counted in `negative_facets` and stored as
+/// its absolute value.
 pub fn triangulate(nodes: &Nodes, geom: &Geometry) -> Result<Bonds, IrregularError> {
     let n = nodes.len();
     if nodes.y.len() != n || nodes.on_face.len() != n || nodes.material.len() != n {
@@ -439,6 +453,33 @@ pub fn triangulate(nodes: &Nodes, geom: &Geometry) -> Result<Bonds, IrregularErr
         return Err(IrregularError::Triangulation {
             cause: "no triangle of the nodes lies in the solid".into(),
         });
+    }
+    // The Voronoi diagram clipped at the faces: a triangle whose circumcentre lies outside the
+    // solid (an obtuse angle opposite a face, or a neighbour of such a triangle) takes the point of
+    // the triangle nearest to it instead, for a face triangle the face edge's midpoint. The face
+    // edge's facet is then zero, as the clipped diagram has it (the opposite node's cell reaches
+    // the face between the edge's two nodes), the other facets end at the face instead of running
+    // to a circumcentre that may lie many D outside, and Σ ½ l f stays the triangles' area.
+    let hull = node_box(nodes);
+    for t in (0..nt).filter(|&t| kept[t]) {
+        let c = centre[t];
+        let inside_hull = c[0] >= hull[0] && c[0] <= hull[2] && c[1] >= hull[1] && c[1] <= hull[3];
+        if inside_hull && geom.material_at(c[0], c[1]).is_some() {
+            continue;
+        }
+        let v = [0, 1, 2].map(|k| {
+            let i = tri.triangles[3 * t + k];
+            [xs[i], ys[i]]
+        });
+        let mut best = (f64::INFINITY, c);
+        for k in 0..3 {
+            let p = closest_on_segment(c, v[k], v[(k + 1) % 3]);
+            let dist = (p[0] - c[0]).hypot(p[1] - c[1]);
+            if dist < best.0 {
+                best = (dist, p);
+            }
+        }
+        centre[t] = best.1;
     }
     let cuts = face_cuts(geom, d_m, tol);
     let mut a = Vec::new();
@@ -705,6 +746,18 @@ fn outline(
     }
 }
 
+/// A rectangle's corners and a polygon's vertices (not those of a notch thinner than the minimum
+/// distance, whose nodes stand beside it).
+fn corners(shape: &Shape, cut: bool, r_min: f64, out: &mut Vec<[f64; 2]>) {
+    match shape {
+        &Shape::Rect { x0, y0, x1, y1 } if !(cut && (x1 - x0).min(y1 - y0) < r_min) => {
+            out.extend([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]);
+        }
+        Shape::Polygon { points } => out.extend(points.iter().copied()),
+        _ => {}
+    }
+}
+
 /// A notch thinner than the minimum distance: nodes on both flanks, half the minimum distance from
 /// its centre line, and one beyond each end (see `place_nodes_limited`). The small factor keeps the
 /// designed distances of exactly the minimum from being refused by rounding.
@@ -772,6 +825,11 @@ fn signed_distance(shape: &Shape, x: f64, y: f64) -> f64 {
 }
 
 fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let c = closest_on_segment(p, a, b);
+    (p[0] - c[0]).hypot(p[1] - c[1])
+}
+
+fn closest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let len2 = dx * dx + dy * dy;
     let t = if len2 > 0.0 {
@@ -779,7 +837,7 @@ fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     } else {
         0.0
     };
-    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+    [a[0] + t * dx, a[1] + t * dy]
 }
 
 fn is_segment(shape: &Shape) -> bool {
@@ -1193,10 +1251,15 @@ mod tests {
             "block: Σ ½ l f = {closure:.6} × area ({} negative facets)",
             bonds.negative_facets
         );
-        // Without a negative facet the sum is the kept triangles' area, the block's exactly.
-        if bonds.negative_facets == 0 {
-            assert!((closure - 1.0).abs() < 1e-9, "block: {closure}");
-        }
+        // The sum is the kept triangles' area, the block's exactly.
+        assert!((closure - 1.0).abs() < 1e-9, "block: {closure}");
+        // At 0.6 obtuse angles opposite the faces are common: clipped at the faces, the sum
+        // stays the block's area.
+        let nodes = place_nodes(&geom, bbox, d, 0.6, 2).expect("nodes");
+        let bonds = triangulate(&nodes, &geom).expect("bonds");
+        let closure = facet_area(&bonds) / area;
+        assert_eq!(bonds.negative_facets, 0);
+        assert!((closure - 1.0).abs() < 1e-9, "block at 0.6: {closure}");
         let (r_in, r_out) = (0.1, 0.15);
         let (geom, bbox) = ring(r_in, r_out);
         let (_, bonds) = lattice(&geom, bbox, d, 2);
@@ -1299,6 +1362,86 @@ mod tests {
             "Σ l² / A = {}",
             coef.global
         );
+    }
+
+    #[test]
+    fn scenario_geometries_give_every_node_bonds_and_close_the_area() {
+        let d = 5.0 * MM;
+        // The beam as `scenario::beam` builds it: bearing plates (solid circles) centred on the
+        // bottom face, a few aggregates, the line notch cut last.
+        let (mut beam, beam_box, notch) = notched_beam(d);
+        beam.regions.pop();
+        for x in [0.01, 0.19] {
+            beam.regions.push(Region::solid(
+                Shape::Circle {
+                    cx: x,
+                    cy: 0.0,
+                    r: 1.5 * d,
+                },
+                2,
+            ));
+        }
+        for (cx, cy) in [(0.05, 0.05), (0.15, 0.07), (0.11, 0.045)] {
+            beam.regions
+                .push(Region::solid(Shape::Circle { cx, cy, r: 1.6 * d }, 1));
+        }
+        beam.regions.push(Region::cut(notch));
+        // The lining in rock: a rock block, the lining's annulus, the opening.
+        let (cx, cy) = (0.3, 0.3);
+        let rock = Geometry {
+            regions: vec![
+                Region::solid(rect(0.0, 0.0, 0.6, 0.6), 1),
+                Region::solid(
+                    Shape::Annulus {
+                        cx,
+                        cy,
+                        r_in: 0.1,
+                        r_out: 0.13,
+                    },
+                    0,
+                ),
+                Region::cut(Shape::Circle { cx, cy, r: 0.1 }),
+            ],
+        };
+        let rock_box = [0.0, 0.0, 0.6, 0.6];
+        let rock_area = 0.36 - PI * 0.01;
+        for (name, geom, bbox, area) in [
+            ("beam", &beam, beam_box, 0.02),
+            ("lining in rock", &rock, rock_box, rock_area),
+        ] {
+            let (nodes, bonds) = lattice(geom, bbox, d, 9);
+            let mut degree = vec![0usize; nodes.len()];
+            for k in 0..bonds.len() {
+                degree[bonds.a[k] as usize] += 1;
+                degree[bonds.b[k] as usize] += 1;
+            }
+            let lonely = (0..nodes.len()).filter(|&i| degree[i] < 2).count();
+            assert_eq!(
+                lonely, 0,
+                "{name}: {lonely} nodes with fewer than two bonds"
+            );
+            // No facet runs off to a far circumcentre (a node near a face made one 131 D long
+            // before the diagram was clipped at the faces).
+            let longest = bonds.facet_m.iter().fold(0.0f64, |m, &f| m.max(f));
+            assert!(
+                longest < 3.0 * d,
+                "{name}: a facet {:.2} D long",
+                longest / d
+            );
+            let cells: f64 = bonds.node_area_m2.iter().sum();
+            assert!(
+                (cells / area - 1.0).abs() < 0.02,
+                "{name}: cells {:.5} × area",
+                cells / area
+            );
+            // Materials follow the regions: the lining's and the aggregates' nodes are there.
+            for m in [0u8, 1] {
+                assert!(
+                    nodes.material.contains(&m),
+                    "{name}: no node of material {m}"
+                );
+            }
+        }
     }
 
     #[test]
