@@ -382,7 +382,7 @@ fn particle_size_table(rocks: &[&RunResult]) -> Option<String> {
          4% at every D); what rises is the load to grow it into cracks: a finer ring has more \
          bonds to break per crack, and the default unregularised law's dissipation per crack \
          area moves with D (with `energy_regularised` the hinges move by 10% over D = 100–25 mm \
-         instead of 27%; docs/model.md, \"Lining in rock\"). The through-crack is the least \
+         instead of 32%; docs/model.md, \"Lining in rock\"). The through-crack is the least \
          stable: the last layers of the thickness are what the lattice decides.\n",
     );
     Some(t)
