@@ -436,20 +436,16 @@ impl Simulation {
                 c.sigma_h_MPa = in_situ.map(|s| s.1);
             }
             // Through-cracks change only when a ring bond breaks: counted here, read every check.
-            if let Some(ring) = &self.built.probes.ring {
-                self.cracking.hinges = ring.hinges();
-            }
+            let Some(ring) = &self.built.probes.ring else {
+                return;
+            };
+            self.cracking.hinges = ring.hinges();
             if matches!(self.spec.scenario, ScenarioSpec::LiningInRock(_)) {
                 if self.cracking.failure_stress.is_none() && self.cracking.hinges >= 4 {
                     self.cracking.failure_stress = Some(stress);
                 }
                 if self.cracking.hinge_stress.is_none()
-                    && self
-                        .built
-                        .probes
-                        .ring
-                        .as_ref()
-                        .is_some_and(|r| r.cracks_deeper_than(HINGE_DEPTH_SHARE) >= 4)
+                    && ring.cracks_deeper_than(HINGE_DEPTH_SHARE) >= 4
                 {
                     self.cracking.hinge_stress = Some(stress);
                 }

@@ -415,15 +415,21 @@ function liveUpdate(run) {
   showHud(run);
 }
 
-/** The grade's σt of a run (MPa), for the uniaxial test's note on its strength; null if unknown. */
+/** The grade's σt of a run (MPa), for the uniaxial test's note on its strength; null if unknown.
+ *  Asked of the core once per run: the HUD is redrawn on every tick. */
 function gradeStrength(run) {
+  if (run.gradeStrengthMPa !== undefined) return run.gradeStrengthMPa;
   const g = run.request && run.request.material && run.request.material.grade;
-  if (run.kind !== 'uniaxial' || !g) return null;
-  try {
-    return JSON.parse(microParams(g, 10, 1.5, 0.5, 0.8, 'stress', 100)).tensile_strength_MPa;
-  } catch (e) {
-    return null;
+  let v = null;
+  if (run.kind === 'uniaxial' && g) {
+    try {
+      v = JSON.parse(microParams(g, 10, 1.5, 0.5, 0.8, 'stress', 100)).tensile_strength_MPa;
+    } catch (e) {
+      v = null;
+    }
   }
+  run.gradeStrengthMPa = v;
+  return v;
 }
 
 function showHud(run) {
