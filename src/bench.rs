@@ -104,3 +104,95 @@ impl BenchCase {
         self.built.model.lattice.count_bonds()
     }
 }
+
+/// The irregular lattice's benchmark case: a square quasi-brittle C40 block (D = 1 mm, minimum
+/// distance 0.8 D, seed 1) of about `bonds` bonds in the same strained, moving state as
+/// [`BenchCase`]'s, stepped by the bond-list kernel (src/irregular/step.rs).
+pub struct IrregularBenchCase {
+    pub stepper: crate::irregular::step::IrregularStepper,
+    pub state: crate::irregular::step::IrregularState,
+    steps: u64,
+}
+
+impl IrregularBenchCase {
+    pub fn new(bonds: usize, threads: usize) -> Result<IrregularBenchCase, String> {
+        use crate::irregular::mechanics::{
+            IrregularModel, MechanicsOptions, NodeMaterial, StiffnessRule,
+        };
+        use crate::irregular::step::{IrregularState, IrregularStepper};
+        let d = 1e-3;
+        // 2.86 bonds per node (5.72 bond ends) at the regular lattice's density.
+        let nodes_wanted = bonds as f64 / 2.86;
+        let side = (nodes_wanted / crate::irregular::regular_density(d))
+            .sqrt()
+            .max(10.0 * d);
+        let geom = crate::geometry::Geometry {
+            regions: vec![crate::geometry::Region::solid(
+                crate::geometry::Shape::Rect {
+                    x0: 0.0,
+                    y0: 0.0,
+                    x1: side,
+                    y1: side,
+                },
+                0,
+            )],
+        };
+        let nodes = crate::irregular::place_nodes(&geom, [0.0, 0.0, side, side], d, 0.8, 1)
+            .map_err(|e| e.to_string())?;
+        let tri = crate::irregular::triangulate(&nodes, &geom).map_err(|e| e.to_string())?;
+        let mat = crate::material::Grade::C40.properties();
+        let q = crate::params::QuasiBrittleFactors::default();
+        let s = q.theta * mat.tensile_strength_pa;
+        let g_f = mat.fracture_energy_n_m;
+        let law = [
+            q.gamma * s / mat.youngs_modulus_pa,
+            (8.0 - 2.4 / q.xi) * g_f / s,
+            0.6 * g_f / (q.xi * s),
+        ];
+        let model = IrregularModel::new(
+            &nodes,
+            &tri,
+            &[NodeMaterial {
+                macro_: mat,
+                law: Some(law),
+            }],
+            MechanicsOptions {
+                plane: crate::material::Plane::Stress,
+                thickness_m: 0.1,
+                rule: StiffnessRule::Facet,
+                second_order: true,
+                fade: crate::cluster::Fade::new(0.5, 0.3),
+                closure: true,
+                friction: 0.6,
+                calibrated: true,
+            },
+        )?;
+        let mut state = IrregularState::new(&model);
+        for p in 0..model.nodes() {
+            let (x, y) = (model.x[p], model.y[p]);
+            state.ux[p] = -0.2e-4 * x + 1e-9 * libm::sin(y * 300.0);
+            state.uy[p] = 1e-4 * y;
+            state.vx[p] = 1e-4 * libm::cos(y * 100.0);
+            state.vy[p] = 1e-4 * libm::sin(x * 100.0);
+        }
+        let stepper = IrregularStepper::new(model, threads, 0.5);
+        Ok(IrregularBenchCase {
+            stepper,
+            state,
+            steps: 0,
+        })
+    }
+
+    pub fn run(&mut self, steps: u64) {
+        for _ in 0..steps {
+            self.steps += 1;
+            let energies =
+                crate::sim::sums_state_energies(self.steps, crate::sim::DEFAULT_CURVE_EVERY);
+            self.stepper.step(&mut self.state, 1.0, energies);
+        }
+    }
+
+    pub fn bonds(&self) -> usize {
+        self.stepper.model.bonds()
+    }
+}

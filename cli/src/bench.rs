@@ -56,6 +56,10 @@ pub struct BenchArgs {
     /// Beam mode: particle size (mm).
     #[arg(long, default_value_t = 2.0)]
     particle_size_mm: f64,
+    /// Lattice of the block: regular (the row kernel) or irregular (random nodes, Delaunay
+    /// bonds, the bond-list kernel of src/irregular/step.rs).
+    #[arg(long, default_value = "regular", value_parser = ["regular", "irregular"], conflicts_with_all = ["spec", "beam"])]
+    lattice: String,
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
@@ -64,6 +68,9 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     }
     if let Some(path) = &a.spec {
         return spec_run(&a, path);
+    }
+    if a.lattice == "irregular" {
+        return irregular(&a);
     }
     let shear_force = match a.shear_force.as_str() {
         "published" => dlsm::spec::ShearForce::Published,
@@ -144,6 +151,57 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             );
         }
         println!("fading_sites       {}", st.custom.len());
+    }
+    Ok(())
+}
+
+fn irregular(a: &BenchArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let mut case =
+        dlsm::bench::IrregularBenchCase::new(a.bonds, a.threads).map_err(|e| anyhow::anyhow!(e))?;
+    let build_secs = t0.elapsed().as_secs_f64();
+    case.run((a.steps / 4).max(1));
+    let bonds = case.bonds();
+    let mut round_secs = Vec::with_capacity(a.rounds as usize);
+    for _ in 0..a.rounds {
+        let t0 = Instant::now();
+        case.run(a.steps);
+        round_secs.push(t0.elapsed().as_secs_f64());
+    }
+    let rates: Vec<f64> = round_secs
+        .iter()
+        .map(|&s| bonds as f64 * a.steps as f64 / s)
+        .collect();
+    let mut sorted = round_secs.clone();
+    sorted.sort_by(f64::total_cmp);
+    let secs = sorted[(sorted.len() - 1) / 2];
+    let rate = bonds as f64 * a.steps as f64 / secs;
+    let m = &case.stepper.model;
+    let out = serde_json::json!({
+        "lattice": "irregular", "bond_steps_per_s": rate, "bonds": bonds, "nodes": m.nodes(),
+        "threads": case.stepper.threads(), "steps": a.steps, "seconds": secs,
+        "rounds": a.rounds, "round_bond_steps_per_s": rates,
+        "bytes_per_bond": m.bytes_per_bond(), "build_seconds": build_secs,
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!("lattice            irregular (bond list)");
+        println!("bond_steps_per_s   {rate:.3e}");
+        println!("bonds              {bonds}");
+        println!("nodes              {}", m.nodes());
+        println!("threads            {}", case.stepper.threads());
+        println!("bytes_per_bond     {:.1}", m.bytes_per_bond());
+        println!("seconds            {secs:.3} for {} steps", a.steps);
+        println!("build_seconds      {build_secs:.2} (nodes, triangulation, springs, clusters)");
+        if a.rounds > 1 {
+            let each: Vec<String> = rates.iter().map(|r| format!("{r:.3e}")).collect();
+            println!(
+                "rounds             {} (median above): {}",
+                a.rounds,
+                each.join(" ")
+            );
+        }
     }
     Ok(())
 }

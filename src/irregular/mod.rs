@@ -1,7 +1,8 @@
 //! The irregular lattice's geometry (issue #25): nodes placed at random with a minimum distance,
 //! boundary nodes on the specimen's faces, and bonds from a Delaunay triangulation restricted to
-//! the solid, each with its Voronoi facet. Nothing uses it yet: the bond-list kernel, the
-//! micro–macro relations and the spec's `lattice` section come later.
+//! the solid, each with its Voronoi facet (`nodes`, `triangulate`, `shapes`); its springs, masses
+//! and strain clusters (`mechanics`); the bond-list step (`step`); and its elastic equilibrium
+//! (`elastic`). The spec's `lattice` section and the scenarios do not use it yet.
 //!
 //! Everything here is deterministic: the same geometry, D, ratio and seed give the same nodes and
 //! bonds bit for bit, natively and on WASM (ChaCha8 numbers, libm's trigonometry, no hash maps, no
@@ -137,8 +138,12 @@ pub fn regular_density(d_m: f64) -> f64 {
     2.0 / (3f64.sqrt() * d_m * d_m)
 }
 
+pub mod calibration;
+pub mod elastic;
+pub mod mechanics;
 mod nodes;
 mod shapes;
+pub mod step;
 mod triangulate;
 
 pub use nodes::{place_nodes, place_nodes_limited};
