@@ -164,6 +164,7 @@ impl IrregularBenchCase {
                 fade: crate::cluster::Fade::new(0.5, 0.3),
                 closure: true,
                 friction: 0.6,
+                energy_regularised: false,
                 calibrated: true,
             },
         )?;

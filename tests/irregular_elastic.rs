@@ -76,6 +76,7 @@ fn square(
             fade: Fade::new(0.5, 0.3),
             closure: true,
             friction: 0.6,
+            energy_regularised: false,
             calibrated,
         },
     )
@@ -157,4 +158,52 @@ fn the_table_is_what_fresh_blocks_measure() {
     let (e, nu) = measure_point(0.8, 0.15, &[7, 8]).expect("blocks");
     assert_within("E / E_in", e, TABLE[r][k].0, 0.01);
     assert_within("ν", nu, TABLE[r][k].1, 0.03);
+}
+
+/// How far single bonds' stretches stray from the affine n·ε·n under a uniform pull, the cause
+/// of the diffuse damage of docs/model.md: `cargo test --release --test irregular_elastic
+/// bond_strain_scatter -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn bond_strain_scatter() {
+    use dlsm::irregular::elastic::equilibrium;
+    use dlsm::irregular::step::IrregularState;
+    let c20 = Grade::C20.properties();
+    let m = square(200.0, 5.0, 0.8, 1, c20, Plane::Stress, true);
+    let mut s = IrregularStepper::new(m, 1, 0.5);
+    let nn = s.model.nodes();
+    let mut fixed = vec![None; 2 * nn];
+    let strain = 1e-4;
+    for p in 0..nn {
+        // Every face node moved affinely as the uniaxial continuum (ε_yy, −ν ε_yy).
+        if s.model.on_face[p] {
+            fixed[2 * p] = Some(-c20.poisson_ratio * strain * s.model.x[p]);
+            fixed[2 * p + 1] = Some(strain * s.model.y[p]);
+        }
+    }
+    let mut st = IrregularState::new(&s.model);
+    equilibrium(&mut s, &mut st, &fixed).expect("equilibrium");
+    let m = &s.model;
+    let mut ratios = Vec::new();
+    for k in 0..m.bonds() {
+        let (i, j) = (m.a[k] as usize, m.b[k] as usize);
+        if m.on_face[i] || m.on_face[j] || m.n[k][1].abs() < 0.9 {
+            continue;
+        }
+        let n = m.n[k];
+        let affine = strain * (n[1] * n[1] - c20.poisson_ratio * n[0] * n[0]);
+        let un = (st.ux[j] - st.ux[i]) * n[0] + (st.uy[j] - st.uy[i]) * n[1];
+        ratios.push(un / m.len[k] / affine);
+    }
+    ratios.sort_by(f64::total_cmp);
+    let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+    let sd = (ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / ratios.len() as f64).sqrt();
+    let pct = |q: f64| ratios[((ratios.len() - 1) as f64 * q) as usize];
+    eprintln!(
+        "{} bonds within 26° of the pull: stretch over affine mean {mean:.3}, sd {sd:.3}, 5% {:.3}, 95% {:.3}, max {:.3}",
+        ratios.len(),
+        pct(0.05),
+        pct(0.95),
+        ratios[ratios.len() - 1]
+    );
 }

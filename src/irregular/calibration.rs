@@ -72,6 +72,7 @@ pub fn block(
             fade: Fade::new(0.5, 0.3),
             closure: true,
             friction: 0.6,
+            energy_regularised: false,
             calibrated: false,
         },
     )

@@ -105,6 +105,10 @@ pub struct MechanicsOptions {
     pub fade: Fade,
     pub closure: bool,
     pub friction: f64,
+    /// Each bond's softening stretched about its peak so that breaking it dissipates
+    /// G_F × facet × Δ × `FACET_ENERGY_SHARE` (docs/model.md, "The irregular lattice's
+    /// fracture energy").
+    pub energy_regularised: bool,
     /// Springs from the calibrated input constants (`calibration::input_constants`), so that the
     /// relaxed lattice has the materials' E and ν; off only for the calibration's own blocks.
     pub calibrated: bool,
@@ -183,7 +187,19 @@ impl IrregularModel {
             rot.push(if opt.second_order { 0.5 / l } else { 0.0 });
             // A bond between two materials takes the weaker one's envelope (the smaller peak).
             let (ei, ej) = (mi.envelope(l), mj.envelope(l));
-            let e = if ej.u_peak() < ei.u_peak() { ej } else { ei };
+            let (mut e, weaker) = if ej.u_peak() < ei.u_peak() {
+                (ej, mj)
+            } else {
+                (ei, mi)
+            };
+            if opt.energy_regularised && !e.is_elastic() {
+                let target = FACET_ENERGY_SHARE
+                    * weaker.macro_.fracture_energy_n_m
+                    * bonds.facet_m[k]
+                    * opt.thickness_m
+                    / kn[k];
+                e = stretched_to(e, target);
+            }
             envelope.push([e.u_ultimate_m, e.delta1, e.delta2]);
         }
         let mass = (0..nn)
@@ -350,6 +366,26 @@ impl IrregularModel {
         (self.bonds() * (per_bond + scratch) + self.nodes() * per_node) as f64
             / self.bonds().max(1) as f64
     }
+}
+
+/// The share of G_F × facet × Δ a regularised bond dissipates as it breaks: the crack runs along
+/// the Voronoi facets, a zig-zag longer than the straight crack (measured: docs/model.md).
+pub const FACET_ENERGY_SHARE: f64 = 1.0;
+
+/// `env` with its post-peak deformations stretched (or shrunk) about the peak so that the area
+/// under it per unit stiffness is `target` (m²): the regular lattice's regularisation
+/// (`scenario::regularise`) with the bond's own target.
+fn stretched_to(env: Envelope, target: f64) -> Envelope {
+    let beta = crate::params::BETA;
+    let u1 = env.delta1 * env.u_ultimate_m;
+    let u2 = env.delta2 * env.u_ultimate_m;
+    let uu = env.u_ultimate_m;
+    let elastic = 0.5 * u1 * u1;
+    let soft = 0.5 * (1.0 + beta) * u1 * (u2 - u1) + 0.5 * beta * u1 * (uu - u2);
+    let c = ((target - elastic) / soft).max(1e-3);
+    let u2n = u1 + c * (u2 - u1);
+    let uun = u1 + c * (uu - u1);
+    Envelope::quasi_brittle(uun, u1 / uun, u2n / uun)
 }
 
 /// Each node's bonds in bond order, as `bond << 1 | (node is b)`.

@@ -241,13 +241,21 @@ impl IrregularStepper {
         self.parts(nb, |lo, hi| {
             pair_force_pass(m, ux, uy, t, damage, f_out, lo, hi)
         });
+        // Dissipation is booked every step (it is no state to read later); the rest on request.
         let mut total = StepEnergies::default();
-        if energies {
-            for b in &self.scratch.bond_blocks {
+        for b in &self.scratch.bond_blocks {
+            if energies {
                 total.add(b);
+            } else {
+                total.dissipated += b.dissipated;
             }
         }
         total
+    }
+
+    /// Node p's internal force (N) from the last step's (or `forces`') bond forces.
+    pub fn node_force(&self, p: usize) -> [f64; 2] {
+        gather(&self.model, &self.scratch.f, p)
     }
 
     /// The internal force on every node (N) at `state` without moving or damaging anything;
@@ -434,8 +442,7 @@ fn law_pass(
                 }
             }
             let c = m.class(k);
-            let r =
-                bond_shear_response(&c, m.zeta[k], d_old, m.n[k], du, es, m.len[k], shear_damage);
+            let r = bond_shear_response(&c, m.zeta[k], d_old, n, du, es, m.len[k], shear_damage);
             unsafe {
                 out.s.write(k, r.s);
                 if grow && r.damage > d_old {

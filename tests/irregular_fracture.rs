@@ -1,0 +1,261 @@
+//! The irregular lattice's fracture energy: a notched block pulled apart dissipates G_F per unit
+//! of ligament area with `energy_regularised`, whichever way the crack runs (docs/model.md, "The
+//! irregular lattice's fracture energy").
+
+use dlsm::cluster::Fade;
+use dlsm::geometry::{Geometry, Region, Shape};
+use dlsm::irregular::mechanics::{IrregularModel, MechanicsOptions, NodeMaterial, StiffnessRule};
+use dlsm::irregular::step::{IrregularState, IrregularStepper};
+use dlsm::irregular::{place_nodes, triangulate};
+use dlsm::material::{Grade, Plane};
+use dlsm::model::{BcRule, Dof};
+
+const SIDE_M: f64 = 0.1;
+const NOTCH_M: f64 = 0.015;
+const THICKNESS_M: f64 = 0.1;
+
+/// What a pulled notched block gave.
+#[derive(Debug)]
+struct Fracture {
+    peak_n: f64,
+    dissipated_j: f64,
+    ligament_m: f64,
+    steps: usize,
+    /// Bonds broken within 2 D of the notches' line, and elsewhere; and those past half damage.
+    broken_near: usize,
+    broken_far: usize,
+    opened_near: usize,
+    opened_far: usize,
+    /// The last load over the peak.
+    last_share: f64,
+}
+
+/// A C20 square with two line notches at mid-length across `axis`, pulled along `axis` at
+/// `v_m_s` until the load falls below `stop_share` of its peak (or the pulled face has travelled
+/// 0.4 mm).
+fn pull(d_m: f64, seed: u64, axis: usize, v_m_s: f64, stop_share: f64) -> Fracture {
+    let mid = 0.5 * SIDE_M;
+    let notch = |from_low: bool| {
+        // Zero-width cuts across the pulled axis, from a face inward.
+        let (a0, a1) = if from_low {
+            (-d_m, NOTCH_M)
+        } else {
+            (SIDE_M - NOTCH_M, SIDE_M + d_m)
+        };
+        if axis == 1 {
+            Shape::Rect {
+                x0: a0,
+                y0: mid,
+                x1: a1,
+                y1: mid,
+            }
+        } else {
+            Shape::Rect {
+                x0: mid,
+                y0: a0,
+                x1: mid,
+                y1: a1,
+            }
+        }
+    };
+    let geom = Geometry {
+        regions: vec![
+            Region::solid(
+                Shape::Rect {
+                    x0: 0.0,
+                    y0: 0.0,
+                    x1: SIDE_M,
+                    y1: SIDE_M,
+                },
+                0,
+            ),
+            Region::cut(notch(true)),
+            Region::cut(notch(false)),
+        ],
+    };
+    let nodes = place_nodes(&geom, [0.0, 0.0, SIDE_M, SIDE_M], d_m, 0.8, seed).expect("nodes");
+    let bonds = triangulate(&nodes, &geom).expect("bonds");
+    let c20 = Grade::C20.properties();
+    let (gamma, theta, xi) = (0.8, 1.5, 0.5);
+    let s = theta * c20.tensile_strength_pa;
+    let g_f = c20.fracture_energy_n_m;
+    let law = [
+        gamma * s / c20.youngs_modulus_pa,
+        (8.0 - 2.4 / xi) * g_f / s,
+        0.6 * g_f / (xi * s),
+    ];
+    let model = IrregularModel::new(
+        &nodes,
+        &bonds,
+        &[NodeMaterial {
+            macro_: c20,
+            law: Some(law),
+        }],
+        MechanicsOptions {
+            plane: Plane::Stress,
+            thickness_m: THICKNESS_M,
+            rule: StiffnessRule::Facet,
+            second_order: true,
+            fade: Fade::new(0.5, 0.3),
+            closure: true,
+            friction: 0.6,
+            energy_regularised: true,
+            calibrated: true,
+        },
+    )
+    .expect("model");
+    let (xs, ys) = (model.x.clone(), model.y.clone());
+    let coord = |p: usize| if axis == 0 { xs[p] } else { ys[p] };
+    let across = |p: usize| if axis == 0 { ys[p] } else { xs[p] };
+    let eps = 1e-9;
+    let dof = |along: Dof, other: Dof| {
+        if axis == 0 {
+            BcRule { x: along, y: other }
+        } else {
+            BcRule { x: other, y: along }
+        }
+    };
+    let mut stepper = IrregularStepper::new(model, 1, 0.5);
+    stepper.rules = vec![
+        dof(Dof::Fixed, Dof::Free),
+        dof(Dof::Fixed, Dof::Fixed),
+        dof(Dof::Velocity(v_m_s), Dof::Free),
+    ];
+    let nn = stepper.model.nodes();
+    let mut held = Vec::new();
+    let mut pulled = Vec::new();
+    for p in 0..nn {
+        if coord(p) <= eps {
+            held.push(p);
+            stepper.bc[p] = 0;
+        } else if coord(p) >= SIDE_M - eps {
+            pulled.push(p);
+            stepper.bc[p] = 2;
+        }
+    }
+    let anchor = *held
+        .iter()
+        .min_by(|&&a, &&b| across(a).total_cmp(&across(b)))
+        .expect("held face");
+    stepper.bc[anchor] = 1;
+    let mut state = IrregularState::new(&stepper.model);
+    let ramp = 2000.0;
+    let (mut peak, mut dissipated) = (0.0f64, 0.0);
+    let mut steps = 0;
+    loop {
+        steps += 1;
+        let rate = (steps as f64 / ramp).min(1.0);
+        dissipated += stepper.step(&mut state, rate, false).dissipated;
+        let load: f64 = -pulled
+            .iter()
+            .map(|&p| stepper.node_force(p)[axis])
+            .sum::<f64>();
+        peak = peak.max(load);
+        let travel = v_m_s * state.time_s;
+        if (peak > 0.0 && load < stop_share * peak && travel > 2e-5) || travel > 4e-4 {
+            break;
+        }
+    }
+    let line = |k: usize| {
+        let m = &stepper.model;
+        let (i, j) = (m.a[k] as usize, m.b[k] as usize);
+        let c = if axis == 0 {
+            0.5 * (m.x[i] + m.x[j])
+        } else {
+            0.5 * (m.y[i] + m.y[j])
+        };
+        (c - mid).abs() < 2.0 * d_m
+    };
+    let nb = stepper.model.bonds();
+    let broken_near = (0..nb)
+        .filter(|&k| line(k) && state.damage[k] >= 0.999)
+        .count();
+    let broken_far = (0..nb)
+        .filter(|&k| !line(k) && state.damage[k] >= 0.999)
+        .count();
+    let opened_near = (0..nb)
+        .filter(|&k| line(k) && state.damage[k] > 0.5)
+        .count();
+    let opened_far = (0..nb)
+        .filter(|&k| !line(k) && state.damage[k] > 0.5)
+        .count();
+    let last: f64 = -pulled
+        .iter()
+        .map(|&p| stepper.node_force(p)[axis])
+        .sum::<f64>();
+    Fracture {
+        broken_near,
+        broken_far,
+        opened_near,
+        opened_far,
+        last_share: last / peak,
+        peak_n: peak,
+        dissipated_j: dissipated,
+        ligament_m: SIDE_M - 2.0 * NOTCH_M,
+        steps,
+    }
+}
+
+/// ϑ σ_t of the C20 law above.
+fn micro_strength_pa() -> f64 {
+    1.5 * Grade::C20.properties().tensile_strength_pa
+}
+
+#[test]
+fn a_notched_irregular_block_breaks_across_its_ligament_at_the_same_strength_either_way() {
+    let mut strength = [0.0; 2];
+    for (axis, s) in strength.iter_mut().enumerate() {
+        let f = pull(5e-3, 1, axis, 0.01, 0.5);
+        *s = f.peak_n / (f.ligament_m * THICKNESS_M);
+        assert!(
+            f.last_share < 0.5,
+            "axis {axis}: stopped at {:.2} of the peak",
+            f.last_share
+        );
+        // Past the peak the crack opens on softening bonds between the notches. (Bonds away
+        // from them soften too: docs/model.md, "The irregular lattice's fracture energy".)
+        assert!(
+            f.opened_near > 5,
+            "axis {axis}: {} bonds past D = 0.5 between the notches",
+            f.opened_near
+        );
+        // The net section peaks near the bond law's ϑ σ_t, as the regular lattice's (4.55 MPa).
+        let share = *s / micro_strength_pa();
+        assert!(
+            (0.95..1.12).contains(&share),
+            "axis {axis}: ligament strength {share:.3} ϑσt"
+        );
+    }
+    let ratio = strength[0] / strength[1];
+    assert!((ratio - 1.0).abs() < 0.03, "x over y: {ratio:.4}");
+}
+
+/// The fracture energy per ligament area: not yet G_F (docs/model.md, "The irregular lattice's
+/// fracture energy"): `cargo test --release --test irregular_fracture -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn fracture_energy_per_ligament_area() {
+    let g_f = Grade::C20.properties().fracture_energy_n_m;
+    let sizes: Vec<f64> = std::env::var("DLSM_D_MM")
+        .ok()
+        .map(|v| v.split(',').filter_map(|x| x.parse().ok()).collect())
+        .unwrap_or_else(|| vec![5.0, 2.5]);
+    for d_mm in sizes {
+        for (axis, seed) in [(1, 1), (0, 1), (1, 2), (0, 2)] {
+            let f = pull(d_mm * 1e-3, seed, axis, 0.01, 0.01);
+            let per_area = f.dissipated_j / (f.ligament_m * THICKNESS_M);
+            eprintln!(
+                "D {d_mm} mm, axis {axis}, seed {seed}: ligament strength {:.3} ϑσt, G {:.1} N/m = {:.3} G_F, last load {:.3} of the peak, broken {} / {}, past D = 0.5 {} / {} (near the notches' line / away), {} steps",
+                f.peak_n / (f.ligament_m * THICKNESS_M) / micro_strength_pa(),
+                per_area,
+                per_area / g_f,
+                f.last_share,
+                f.broken_near,
+                f.broken_far,
+                f.opened_near,
+                f.opened_far,
+                f.steps,
+            );
+        }
+    }
+}
