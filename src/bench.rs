@@ -196,4 +196,76 @@ impl IrregularBenchCase {
     pub fn bonds(&self) -> usize {
         self.stepper.model.bonds()
     }
+
+    /// The case stretched past its bonds' peak (4e-4 along y with a ripple), so that damage grows
+    /// and clusters refit as it steps: what the determinism checks compare.
+    pub fn cracking(bonds: usize, threads: usize) -> Result<IrregularBenchCase, String> {
+        let mut case = IrregularBenchCase::new(bonds, threads)?;
+        let m = &case.stepper.model;
+        for p in 0..m.nodes() {
+            case.state.uy[p] = 4e-4 * m.y[p] + 2e-6 * libm::sin(m.x[p] * 400.0);
+        }
+        Ok(case)
+    }
+
+    /// Every displacement's, velocity's and damage's bits folded into one number (FNV-1a over
+    /// them in order), with the count of damaged bonds: two builds that print the same stepped
+    /// the same.
+    pub fn fingerprint(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bits: u64| {
+            h ^= bits;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        };
+        let st = &self.state;
+        for v in [&st.ux, &st.uy, &st.vx, &st.vy] {
+            for x in v.iter() {
+                eat(x.to_bits());
+            }
+        }
+        for d in &st.damage {
+            eat(d.to_bits() as u64);
+        }
+        let damaged = st.damage.iter().filter(|&&d| d > 0.0).count();
+        format!("{h:016x} {damaged}")
+    }
+
+    /// The model's arrays folded the same way, one hash per array (positions, masses, stiffness,
+    /// envelopes, cluster weights, Δt): where two builds' steps part, which input differs.
+    pub fn model_fingerprint(&self) -> String {
+        let m = &self.stepper.model;
+        let hash = |bits: &mut dyn Iterator<Item = u64>| {
+            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+            for b in bits {
+                h ^= b;
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+            format!("{:04x}", h >> 48)
+        };
+        let f = |v: &[f64]| hash(&mut v.iter().map(|x| x.to_bits()));
+        let f2 =
+            |v: &[[f64; 2]]| hash(&mut v.iter().flat_map(|x| [x[0].to_bits(), x[1].to_bits()]));
+        let f3 = |v: &[[f64; 3]]| {
+            hash(
+                &mut v
+                    .iter()
+                    .flat_map(|x| [x[0].to_bits(), x[1].to_bits(), x[2].to_bits()]),
+            )
+        };
+        format!(
+            "x {} y {} mass {} n {} len {} kn {} ks {} envelope {} w_ab {} w_ba {} adj_w {} dt {:016x}",
+            f(&m.x),
+            f(&m.y),
+            f(&m.mass),
+            f2(&m.n),
+            f(&m.len),
+            f(&m.kn),
+            f(&m.ks),
+            f3(&m.envelope),
+            f2(&m.w_ab),
+            f2(&m.w_ba),
+            f2(&m.adj_w),
+            self.stepper.dt.to_bits()
+        )
+    }
 }

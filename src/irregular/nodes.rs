@@ -284,7 +284,7 @@ impl Grid {
 
 /// Points from p to q (p included, q not) at the spacing nearest D that divides the segment.
 pub(super) fn push_edge(p: [f64; 2], q: [f64; 2], d_m: f64, out: &mut Vec<[f64; 2]>) {
-    let len = (q[0] - p[0]).hypot(q[1] - p[1]);
+    let len = libm::hypot(q[0] - p[0], q[1] - p[1]);
     let n = ((len / d_m).round() as usize).max(1);
     for k in 0..n {
         let t = k as f64 / n as f64;

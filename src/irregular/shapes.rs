@@ -14,17 +14,17 @@ pub(super) fn signed_distance(shape: &Shape, x: f64, y: f64) -> f64 {
             if dx <= 0.0 && dy <= 0.0 {
                 dx.max(dy)
             } else {
-                dx.max(0.0).hypot(dy.max(0.0))
+                libm::hypot(dx.max(0.0), dy.max(0.0))
             }
         }
-        &Shape::Circle { cx, cy, r } => (x - cx).hypot(y - cy) - r,
+        &Shape::Circle { cx, cy, r } => libm::hypot(x - cx, y - cy) - r,
         &Shape::Annulus {
             cx,
             cy,
             r_in,
             r_out,
         } => {
-            let d = (x - cx).hypot(y - cy);
+            let d = libm::hypot(x - cx, y - cy);
             (r_in - d).max(d - r_out)
         }
         Shape::Polygon { points } => {
@@ -43,7 +43,7 @@ pub(super) fn signed_distance(shape: &Shape, x: f64, y: f64) -> f64 {
 
 pub(super) fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let c = closest_on_segment(p, a, b);
-    (p[0] - c[0]).hypot(p[1] - c[1])
+    libm::hypot(p[0] - c[0], p[1] - c[1])
 }
 
 pub(super) fn closest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {

@@ -140,7 +140,7 @@ pub fn triangulate(nodes: &Nodes, geom: &Geometry) -> Result<Bonds, IrregularErr
         let mut best = (f64::INFINITY, c);
         for k in 0..3 {
             let p = closest_on_segment(c, v[k], v[(k + 1) % 3]);
-            let dist = (p[0] - c[0]).hypot(p[1] - c[1]);
+            let dist = libm::hypot(p[0] - c[0], p[1] - c[1]);
             if dist < best.0 {
                 best = (dist, p);
             }
@@ -169,7 +169,7 @@ pub fn triangulate(nodes: &Nodes, geom: &Geometry) -> Result<Bonds, IrregularErr
         let j = tri.triangles[delaunator::next_halfedge(e)];
         let p = [xs[i], ys[i]];
         let q = [xs[j], ys[j]];
-        let l = (q[0] - p[0]).hypot(q[1] - p[1]);
+        let l = libm::hypot(q[0] - p[0], q[1] - p[1]);
         // The left normal of i → j points into a counter-clockwise t.
         let normal = [-turn[t] * (q[1] - p[1]) / l, turn[t] * (q[0] - p[0]) / l];
         let other = if twin_kept {

@@ -370,6 +370,35 @@ impl Bench {
     }
 }
 
+/// The irregular lattice's bench block stretched past its peak (`IrregularBenchCase::cracking`):
+/// `fingerprint` after the same steps must read as natively (wasm/tests/wasm_matches_native.rs).
+#[wasm_bindgen]
+pub struct IrregularBench {
+    case: dlsm::bench::IrregularBenchCase,
+}
+
+#[wasm_bindgen]
+impl IrregularBench {
+    #[wasm_bindgen(constructor)]
+    pub fn new(bonds: u32) -> Result<IrregularBench, JsValue> {
+        let case = dlsm::bench::IrregularBenchCase::cracking(bonds as usize, 1)
+            .map_err(|e| JsValue::from(e.as_str()))?;
+        Ok(IrregularBench { case })
+    }
+
+    pub fn run(&mut self, steps: u32) {
+        self.case.run(steps as u64);
+    }
+
+    pub fn fingerprint(&self) -> String {
+        self.case.fingerprint()
+    }
+
+    pub fn model_fingerprint(&self) -> String {
+        self.case.model_fingerprint()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

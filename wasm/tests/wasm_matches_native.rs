@@ -65,12 +65,41 @@ fn a_cracking_lining_in_exterior_rock_agrees() {
     compare(SPEC_EXTERIOR);
 }
 
-fn compare(spec: &str) {
+/// The irregular lattice's bond-list step: nodes, triangulation, calibrated springs and a cracking
+/// block stepped 200 times, every bit of the state compared through its fingerprint.
+#[test]
+fn a_cracking_irregular_block_agrees() {
+    let Some(pkg) = wasm_pkg() else { return };
+    let (bonds, steps) = (20_000, 200);
+    let mut case = dlsm::bench::IrregularBenchCase::cracking(bonds, 1).expect("block");
+    case.run(steps);
+    let native = case.fingerprint();
+    let out = Command::new("node")
+        .arg(web_dir().join("test/irregular-node.mjs"))
+        .arg(bonds.to_string())
+        .arg(steps.to_string())
+        .env("DLSM_WASM_NODE_PKG", &pkg)
+        .output()
+        .expect("node runs");
+    assert!(
+        out.status.success(),
+        "node failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let wasm = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    eprintln!("native {native}, wasm {wasm}");
+    let damaged: usize = native.split(' ').nth(1).unwrap().parse().unwrap();
+    assert!(damaged > 100, "the block should crack: {native}");
+    assert_eq!(wasm, native);
+}
+
+/// The node package to compare with, or None (skipped) where this run has none to trust.
+fn wasm_pkg() -> Option<PathBuf> {
     let explicit = std::env::var("DLSM_WASM_NODE_PKG").ok().map(PathBuf::from);
     let required = std::env::var("DLSM_REQUIRE_WASM").is_ok_and(|v| v == "1");
     if explicit.is_none() && !required {
         eprintln!("skipped: scripts/test-web.sh builds the wasm and runs this comparison");
-        return;
+        return None;
     }
     let pkg = explicit.unwrap_or_else(|| web_dir().join("pkg-node/dlsm_wasm.js"));
     if !pkg.exists() {
@@ -83,8 +112,13 @@ fn compare(spec: &str) {
             "skipped: no wasm build at {} (scripts/build-web.sh makes it)",
             pkg.display()
         );
-        return;
+        return None;
     }
+    Some(pkg)
+}
+
+fn compare(spec: &str) {
+    let Some(pkg) = wasm_pkg() else { return };
 
     let mut sim = dlsm_wasm::build_simulation(spec).expect("spec is valid");
     sim.run();
