@@ -74,17 +74,17 @@ pub struct IrregularModel {
     pub ks: Vec<f64>,
     /// The normal envelope (u′, δ1, δ2); u′ = ∞ for a bond that never fails.
     pub envelope: Vec<[f64; 3]>,
-    /// Weibull factor ζ of u′ (1 when homogeneous).
+    /// Weibull factor ζ of u′ (1 when homogeneous); set through `set_zeta`.
     pub zeta: Vec<f64>,
+    /// δ1 ζ u′: the stretch at which the bond's damage starts (∞ for one that never fails).
+    pub peak: Vec<f64>,
     /// Node p's bonds are the entries `adj_start[p]..adj_start[p + 1]` of the adjacency, in bond
-    /// order: each `bond << 1 | (p is b)` (`adj`), its bond and other node, the sign of the bond's
-    /// pair force on p (+1 at a, −1 at b) and the other node's weight in p's cluster, so that the
-    /// step's gathers run without a branch.
+    /// order: each `bond << 1 | (p is b)` (`adj`, whose bit gives the sign of the bond's pair
+    /// force on p), the other node and its weight in p's cluster, so that the step's gathers run
+    /// without a branch.
     pub adj_start: Vec<u32>,
     pub adj: Vec<u32>,
-    pub adj_bond: Vec<u32>,
     pub adj_other: Vec<u32>,
-    pub adj_sign: Vec<f64>,
     pub adj_w: Vec<[f64; 2]>,
     /// Weight of b in a's strain cluster, and of a in b's (1/m).
     pub w_ab: Vec<[f64; 2]>,
@@ -209,7 +209,6 @@ impl IrregularModel {
             })
             .collect();
         let (adj_start, adj) = adjacency(nn, &bonds.a, &bonds.b);
-        let adj_bond: Vec<u32> = adj.iter().map(|&e| e >> 1).collect();
         let adj_other = adj
             .iter()
             .map(|&e| {
@@ -220,10 +219,6 @@ impl IrregularModel {
                     bonds.a[k]
                 }
             })
-            .collect();
-        let adj_sign = adj
-            .iter()
-            .map(|&e| if e & 1 == 0 { 1.0 } else { -1.0 })
             .collect();
         let adj_w = vec![[0.0; 2]; adj.len()];
         let mut model = IrregularModel {
@@ -240,11 +235,10 @@ impl IrregularModel {
             ks,
             envelope,
             zeta: vec![1.0; nb],
+            peak: Vec::new(),
             adj_start,
             adj,
-            adj_bond,
             adj_other,
-            adj_sign,
             adj_w,
             w_ab: vec![[0.0; 2]; nb],
             w_ba: vec![[0.0; 2]; nb],
@@ -253,11 +247,24 @@ impl IrregularModel {
             closure: opt.closure,
             friction: opt.friction,
         };
+        model.set_zeta(vec![1.0; nb]);
         let intact = vec![0.0f32; nb];
         for p in 0..nn {
             model.refit(p, &intact);
         }
         Ok(model)
+    }
+
+    /// Sets each bond's Weibull factor ζ (its u′ is ζ u′) and the peaks that follow.
+    pub fn set_zeta(&mut self, zeta: Vec<f64>) {
+        assert_eq!(zeta.len(), self.bonds(), "one ζ per bond");
+        self.peak = self
+            .envelope
+            .iter()
+            .zip(&zeta)
+            .map(|(&[uu, d1, _], &z)| d1 * (z * uu))
+            .collect();
+        self.zeta = zeta;
     }
 
     pub fn nodes(&self) -> usize {
@@ -357,9 +364,9 @@ impl IrregularModel {
 
     /// Bytes the step keeps per bond (model and state arrays over the bond count).
     pub fn bytes_per_bond(&self) -> f64 {
-        // Ends, n, l, rot, k_n, k_s, envelope, ζ, the adjacency (two entries of 4 + 4 + 4 + 8 +
-        // 16 bytes), the cluster weights in bond order.
-        let per_bond = 4 + 4 + 16 + 8 + 8 + 8 + 8 + 24 + 8 + 2 * 36 + 16 + 16;
+        // Ends, n, l, rot, k_n, k_s, envelope, ζ, peak, the adjacency (two entries of 4 + 4 + 16
+        // bytes), the cluster weights in bond order.
+        let per_bond = 4 + 4 + 16 + 8 + 8 + 8 + 8 + 24 + 8 + 8 + 2 * 24 + 16 + 16;
         // State and scratch per bond: damage (4), the shear tensor S (24), the pair force (16).
         let scratch = 4 + 24 + 16;
         let per_node = 8 * 7 + 1 + 4 + 24 + 24;

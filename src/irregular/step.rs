@@ -292,6 +292,22 @@ impl IrregularStepper {
                     let f = gather(&this.model, &this.scratch.f, p);
                     let mass = this.model.mass[p];
                     let rule = this.bc[p];
+                    if rule == FREE {
+                        let dt_m = dt / mass;
+                        for d in 0..2 {
+                            // SAFETY: p in this part's range.
+                            let v_old = unsafe { out[2 + d].read(p) };
+                            let damp = alpha * f[d].abs() * sgn(v_old);
+                            let v = v_old + (f[d] - damp) * dt_m;
+                            e.damping += damp * (0.5 * (v_old + v)) * dt;
+                            unsafe {
+                                out[2 + d].write(p, v);
+                                out[d].write(p, out[d].read(p) + v * dt);
+                            }
+                            e.kinetic += 0.5 * mass * v * v;
+                        }
+                        continue;
+                    }
                     for d in 0..2 {
                         let dof = if rule == FREE {
                             Dof::Free
@@ -424,9 +440,8 @@ fn law_pass(
             // as `bond_shear_response`'s, where keep is 1 and nothing is closed).
             if d_old == 0.0 && !shear_damage {
                 let (un, _) = normal_part(n, du, m.rot[k]);
-                let [uu, d1, _] = m.envelope[k];
                 #[allow(clippy::neg_cmp_op_on_partial_ord)]
-                if !(un >= d1 * (m.zeta[k] * uu)) {
+                if !(un >= m.peak[k]) {
                     let (us, us2) = shear_part(n, es, m.len[k]);
                     let a = 1.0 * (m.ks[k] * m.len[k]);
                     let sk = [
@@ -467,8 +482,8 @@ fn tensor_pass(m: &IrregularModel, s: &[[f64; 3]], t: Out<[f64; 3]>, lo: usize, 
     for p in lo..hi {
         let (e0, e1) = (m.adj_start[p] as usize, m.adj_start[p + 1] as usize);
         let mut sum = [0.0; 3];
-        for &k in &m.adj_bond[e0..e1] {
-            let sk = s[k as usize];
+        for &entry in &m.adj[e0..e1] {
+            let sk = s[(entry >> 1) as usize];
             sum[0] += sk[0];
             sum[1] += sk[1];
             sum[2] += sk[2];
@@ -480,7 +495,7 @@ fn tensor_pass(m: &IrregularModel, s: &[[f64; 3]], t: Out<[f64; 3]>, lo: usize, 
 
 /// Pass 4: the pair force on each bond's a (its b takes the opposite).
 #[inline(never)]
-#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+#[allow(clippy::too_many_arguments)]
 fn pair_force_pass(
     m: &IrregularModel,
     ux: &[f64],
@@ -491,13 +506,22 @@ fn pair_force_pass(
     lo: usize,
     hi: usize,
 ) {
-    for k in lo..hi {
-        let (i, j) = (m.a[k] as usize, m.b[k] as usize);
+    // Every array cut to the part's range up front, so that the loop indexes nothing twice.
+    let r = lo..hi;
+    let bonds = m.a[r.clone()]
+        .iter()
+        .zip(&m.b[r.clone()])
+        .zip(&m.kn[r.clone()])
+        .zip(&m.rot[r.clone()])
+        .zip(&m.n[r.clone()])
+        .zip(&m.w_ab[r.clone()])
+        .zip(&m.w_ba[r.clone()])
+        .zip(&damage[r]);
+    for (k, (((((((&i, &j), &kn), &rot), &n), &wa), &wb), &d)) in (lo..).zip(bonds) {
+        let (i, j) = (i as usize, j as usize);
         let du = [ux[j] - ux[i], uy[j] - uy[i]];
-        let keep = 1.0 - damage[k] as f64;
-        let force = variational_force(
-            m.kn[k], m.rot[k], m.closure, keep, m.n[k], du, t[i], m.w_ab[k], t[j], m.w_ba[k],
-        );
+        let keep = 1.0 - d as f64;
+        let force = variational_force(kn, rot, m.closure, keep, n, du, t[i], wa, t[j], wb);
         // SAFETY: k in this part's range.
         unsafe { f.write(k, force) };
     }
@@ -508,8 +532,10 @@ fn pair_force_pass(
 fn gather(m: &IrregularModel, f: &[[f64; 2]], p: usize) -> [f64; 2] {
     let (e0, e1) = (m.adj_start[p] as usize, m.adj_start[p + 1] as usize);
     let (mut fx, mut fy) = (0.0, 0.0);
-    for (&k, &sign) in m.adj_bond[e0..e1].iter().zip(&m.adj_sign[e0..e1]) {
-        let fk = f[k as usize];
+    for &entry in &m.adj[e0..e1] {
+        // +1 at the bond's a, −1 at its b: exact, so the same sum as adding or subtracting.
+        let sign = 1.0 - 2.0 * ((entry & 1) as f64);
+        let fk = f[(entry >> 1) as usize];
         fx += sign * fk[0];
         fy += sign * fk[1];
     }
