@@ -52,7 +52,7 @@ pub use bond::{
     bond_energy, bond_response, bond_shear_response, closed_keeps, f32_up, kernel_classes,
     shear_map, shear_part, variational_force, KClass, Response, ShearResponse,
 };
-pub(crate) use bond::{grown_damage, normal_part};
+pub(crate) use bond::{grown_damage, normal_part, sgn};
 use chunks::{chunk_work, run_chunks, Parts};
 pub use integrate::integrate_dof;
 pub use refit::update_clusters;

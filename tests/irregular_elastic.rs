@@ -30,12 +30,10 @@ fn a_poisson_ratio_out_of_the_tables_reach_is_refused_with_the_range() {
     assert!(e.contains("reaches an in-plane ν of"), "{e}");
 }
 
-use dlsm::cluster::Fade;
-use dlsm::geometry::{Geometry, Region, Shape};
+use dlsm::irregular::calibration::elastic_square;
 use dlsm::irregular::elastic::uniaxial_reading;
-use dlsm::irregular::mechanics::{IrregularModel, MechanicsOptions, NodeMaterial, StiffnessRule};
+use dlsm::irregular::mechanics::IrregularModel;
 use dlsm::irregular::step::IrregularStepper;
-use dlsm::irregular::{place_nodes, triangulate};
 use dlsm::material::{Grade, MacroMaterial, Plane};
 
 fn square(
@@ -47,38 +45,15 @@ fn square(
     plane: Plane,
     calibrated: bool,
 ) -> IrregularModel {
-    let (w, d) = (side_mm * 1e-3, d_mm * 1e-3);
-    let geom = Geometry {
-        regions: vec![Region::solid(
-            Shape::Rect {
-                x0: 0.0,
-                y0: 0.0,
-                x1: w,
-                y1: w,
-            },
-            0,
-        )],
-    };
-    let nodes = place_nodes(&geom, [0.0, 0.0, w, w], d, ratio, seed).expect("nodes");
-    let bonds = triangulate(&nodes, &geom).expect("bonds");
-    IrregularModel::new(
-        &nodes,
-        &bonds,
-        &[NodeMaterial {
-            macro_: material,
-            law: None,
-        }],
-        MechanicsOptions {
-            plane,
-            thickness_m: 0.1,
-            rule: StiffnessRule::Facet,
-            second_order: false,
-            fade: Fade::new(0.5, 0.3),
-            closure: true,
-            friction: 0.6,
-            energy_regularised: false,
-            calibrated,
-        },
+    elastic_square(
+        side_mm * 1e-3,
+        d_mm * 1e-3,
+        ratio,
+        seed,
+        material,
+        plane,
+        0.1,
+        calibrated,
     )
     .expect("model")
 }

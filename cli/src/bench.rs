@@ -93,20 +93,9 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         Some("avx2") => Simd::Avx2,
         _ => Simd::Avx512,
     });
-    case.run((a.steps / 4).max(1));
     let bonds = case.bonds();
-    let mut round_secs = Vec::with_capacity(a.rounds as usize);
-    for _ in 0..a.rounds {
-        let t0 = Instant::now();
-        case.run(a.steps);
-        round_secs.push(t0.elapsed().as_secs_f64());
-    }
+    let (secs, rates) = timed_rounds(&a, bonds, |steps| case.run(steps));
     let rate_of = |secs: f64| bonds as f64 * a.steps as f64 / secs;
-    let rates: Vec<f64> = round_secs.iter().map(|&s| rate_of(s)).collect();
-    let mut sorted = round_secs.clone();
-    sorted.sort_by(f64::total_cmp);
-    // The median round's time (the lower middle one of an even count: the faster).
-    let secs = sorted[(sorted.len() - 1) / 2];
     let (model, st, stepper, rep) = (&case.built.model, &case.state, &case.stepper, &case.report);
     let lat = &model.lattice;
     let particles = lat.count_particles();
@@ -155,26 +144,33 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// A warm-up of a quarter of `--steps`, then `--rounds` timed rounds of `--steps`: the median
+/// round's seconds (the lower middle one of an even count: the faster) and each round's
+/// bond-steps per second.
+fn timed_rounds(a: &BenchArgs, bonds: usize, mut run: impl FnMut(u64)) -> (f64, Vec<f64>) {
+    run((a.steps / 4).max(1));
+    let mut round_secs = Vec::with_capacity(a.rounds as usize);
+    for _ in 0..a.rounds {
+        let t0 = Instant::now();
+        run(a.steps);
+        round_secs.push(t0.elapsed().as_secs_f64());
+    }
+    let rates = round_secs
+        .iter()
+        .map(|&s| bonds as f64 * a.steps as f64 / s)
+        .collect();
+    let mut sorted = round_secs;
+    sorted.sort_by(f64::total_cmp);
+    (sorted[(sorted.len() - 1) / 2], rates)
+}
+
 fn irregular(a: &BenchArgs) -> Result<()> {
     let t0 = Instant::now();
     let mut case =
         dlsm::bench::IrregularBenchCase::new(a.bonds, a.threads).map_err(|e| anyhow::anyhow!(e))?;
     let build_secs = t0.elapsed().as_secs_f64();
-    case.run((a.steps / 4).max(1));
     let bonds = case.bonds();
-    let mut round_secs = Vec::with_capacity(a.rounds as usize);
-    for _ in 0..a.rounds {
-        let t0 = Instant::now();
-        case.run(a.steps);
-        round_secs.push(t0.elapsed().as_secs_f64());
-    }
-    let rates: Vec<f64> = round_secs
-        .iter()
-        .map(|&s| bonds as f64 * a.steps as f64 / s)
-        .collect();
-    let mut sorted = round_secs.clone();
-    sorted.sort_by(f64::total_cmp);
-    let secs = sorted[(sorted.len() - 1) / 2];
+    let (secs, rates) = timed_rounds(a, bonds, |steps| case.run(steps));
     let rate = bonds as f64 * a.steps as f64 / secs;
     let m = &case.stepper.model;
     let out = serde_json::json!({

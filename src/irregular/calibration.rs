@@ -34,7 +34,8 @@ pub const NU_IN: [f64; 12] = [
     -0.2, -0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.325,
 ];
 
-/// An irregular square block of `BLOCK_D` particle sizes with one elastic material.
+/// An irregular square block of `BLOCK_D` particle sizes with one elastic material, its springs
+/// uncalibrated (what the table measures).
 pub fn block(
     d_m: f64,
     ratio: f64,
@@ -42,7 +43,23 @@ pub fn block(
     material: MacroMaterial,
     plane: Plane,
 ) -> Result<IrregularModel, String> {
-    let w = BLOCK_D * d_m;
+    elastic_square(BLOCK_D * d_m, d_m, ratio, seed, material, plane, 1.0, false)
+}
+
+/// An irregular elastic square of side `side_m` at particle size `d_m` and thickness
+/// `thickness_m`, its springs `calibrated` or not (linear kinematics: for elastic solutions).
+#[allow(clippy::too_many_arguments)]
+pub fn elastic_square(
+    side_m: f64,
+    d_m: f64,
+    ratio: f64,
+    seed: u64,
+    material: MacroMaterial,
+    plane: Plane,
+    thickness_m: f64,
+    calibrated: bool,
+) -> Result<IrregularModel, String> {
+    let w = side_m;
     let geom = Geometry {
         regions: vec![Region::solid(
             Shape::Rect {
@@ -66,14 +83,14 @@ pub fn block(
         }],
         MechanicsOptions {
             plane,
-            thickness_m: 1.0,
+            thickness_m,
             rule: StiffnessRule::Facet,
             second_order: false,
             fade: Fade::new(0.5, 0.3),
             closure: true,
             friction: 0.6,
             energy_regularised: false,
-            calibrated: false,
+            calibrated,
         },
     )
 }

@@ -16,7 +16,7 @@
 //! the step for both ends of every bond whose fade weight moved.
 
 use super::mechanics::IrregularModel;
-use crate::kernel::{bond_shear_response, normal_part, shear_part, variational_force};
+use crate::kernel::{bond_shear_response, normal_part, sgn, shear_part, variational_force};
 use crate::model::{BcRule, Dof};
 #[cfg(feature = "parallel")]
 use crate::workers::Workers;
@@ -122,17 +122,6 @@ impl<T> Out<T> {
         T: Copy,
     {
         unsafe { *self.0.add(i) }
-    }
-}
-
-#[inline(always)]
-fn sgn(v: f64) -> f64 {
-    if v > 0.0 {
-        1.0
-    } else if v < 0.0 {
-        -1.0
-    } else {
-        0.0
     }
 }
 

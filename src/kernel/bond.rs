@@ -377,8 +377,9 @@ pub(super) fn response_of(
     }
 }
 
+/// sign(v) with sgn(0) = 0 (Eq. 26's local damping).
 #[inline(always)]
-pub(super) fn sgn(v: f64) -> f64 {
+pub(crate) fn sgn(v: f64) -> f64 {
     if v > 0.0 {
         1.0
     } else if v < 0.0 {

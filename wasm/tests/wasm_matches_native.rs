@@ -74,11 +74,24 @@ fn a_cracking_irregular_block_agrees() {
     let mut case = dlsm::bench::IrregularBenchCase::cracking(bonds, 1).expect("block");
     case.run(steps);
     let native = case.fingerprint();
+    let out = node(
+        &pkg,
+        "test/irregular-node.mjs",
+        &[&bonds.to_string(), &steps.to_string()],
+    );
+    let wasm = String::from_utf8_lossy(&out).trim().to_string();
+    eprintln!("native {native}, wasm {wasm}");
+    let damaged: usize = native.split(' ').nth(1).unwrap().parse().unwrap();
+    assert!(damaged > 100, "the block should crack: {native}");
+    assert_eq!(wasm, native);
+}
+
+/// Runs `script` (under web/) with the wasm package `pkg` under Node.js; its stdout.
+fn node(pkg: &std::path::Path, script: &str, args: &[&str]) -> Vec<u8> {
     let out = Command::new("node")
-        .arg(web_dir().join("test/irregular-node.mjs"))
-        .arg(bonds.to_string())
-        .arg(steps.to_string())
-        .env("DLSM_WASM_NODE_PKG", &pkg)
+        .arg(web_dir().join(script))
+        .args(args)
+        .env("DLSM_WASM_NODE_PKG", pkg)
         .output()
         .expect("node runs");
     assert!(
@@ -86,11 +99,7 @@ fn a_cracking_irregular_block_agrees() {
         "node failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let wasm = String::from_utf8_lossy(&out.stdout).trim().to_string();
-    eprintln!("native {native}, wasm {wasm}");
-    let damaged: usize = native.split(' ').nth(1).unwrap().parse().unwrap();
-    assert!(damaged > 100, "the block should crack: {native}");
-    assert_eq!(wasm, native);
+    out.stdout
 }
 
 /// The node package to compare with, or None (skipped) where this run has none to trust.
@@ -124,18 +133,8 @@ fn compare(spec: &str) {
     sim.run();
     let native = sim.summary();
 
-    let out = Command::new("node")
-        .arg(web_dir().join("test/run-node.mjs"))
-        .arg(spec)
-        .env("DLSM_WASM_NODE_PKG", &pkg)
-        .output()
-        .expect("node runs");
-    assert!(
-        out.status.success(),
-        "node failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let wasm: serde_json::Value = serde_json::from_slice(&out.stdout).expect("summary JSON");
+    let out = node(&pkg, "test/run-node.mjs", &[spec]);
+    let wasm: serde_json::Value = serde_json::from_slice(&out).expect("summary JSON");
 
     eprintln!(
         "native: peak {} kN, {} broken bonds, {} steps; wasm: peak {} kN, {} broken bonds, {} steps",
