@@ -34,6 +34,44 @@
 use crate::closed_form::{Airy, PlaneElastic};
 use crate::model::{BcRule, Dof};
 
+/// The modes' quadratures over the ring's particles in order (`[wr, wt]`: the weighted
+/// perturbation; `[cos, sin]` particle-major, `cos_in`): per mode n, Σ_i wr_i cos nθ_i,
+/// Σ wt_i sin nθ_i, Σ wr_i sin nθ_i and −Σ wt_i cos nθ_i into `out`, each a chain of adds in the
+/// particles' order, the modes side by side in the vector lanes (the same bits in every build).
+#[inline(always)]
+pub(crate) fn mode_sums(w: [&[f64]; 2], t: [&[f64]; 2], out: [&mut [f64]; 4]) {
+    let [uc, vc, us, vs] = out;
+    let modes = uc.len();
+    let (vc, us, vs) = (&mut vc[..modes], &mut us[..modes], &mut vs[..modes]);
+    let n = w[0].len();
+    let (wr, wt) = (&w[0][..n], &w[1][..n]);
+    for i in 0..n {
+        let (a, b) = (wr[i], wt[i]);
+        let cs = &t[0][i * modes..(i + 1) * modes];
+        let sn = &t[1][i * modes..(i + 1) * modes];
+        for m in 0..modes {
+            uc[m] += a * cs[m];
+            vc[m] += b * sn[m];
+            us[m] += a * sn[m];
+            vs[m] -= b * cs[m];
+        }
+    }
+}
+
+/// One mode's tractions added to the particles' (`tr`, `tt`), from its coefficients
+/// `[rc, rs, qc, qs]` and its `[cos nθ_i, sin nθ_i]`.
+#[inline(always)]
+pub(crate) fn mode_tractions(k: [f64; 4], t: [&[f64]; 2], out: [&mut [f64]; 2]) {
+    let [tr, tt] = out;
+    let n = tr.len();
+    let (tt, cs, sn) = (&mut tt[..n], &t[0][..n], &t[1][..n]);
+    let [rc, rs, qc, qs] = k;
+    for i in 0..n {
+        tr[i] -= rc * cs[i] + rs * sn[i];
+        tt[i] -= qc * sn[i] - qs * cs[i];
+    }
+}
+
 /// The exterior rock as the run applies it between steps.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExteriorRock {
@@ -47,6 +85,13 @@ pub struct ExteriorRock {
     /// cos nθ_i and sin nθ_i, mode-major: `[n * len + i]`, n = 0..=modes.
     cos_nt: Vec<f64>,
     sin_nt: Vec<f64>,
+    /// The same, particle-major: `[i * (modes + 1) + n]`. The modes' quadratures take the
+    /// particles in order, every mode at once: each sum is the same chain of adds as one mode's
+    /// loop over the particles, and the modes fill the vector lanes.
+    cos_in: Vec<f64>,
+    sin_in: Vec<f64>,
+    /// Σ area_m2 / (2π R), the specimen's thickness as the weights carry it.
+    thickness_m: f64,
     /// Per mode (K11, K12, K22) in Pa/m; mode 0 holds the radial and torsional stiffness.
     k_n: Vec<[f64; 3]>,
     /// Mean radius of the ring of particles (m).
@@ -102,6 +147,14 @@ impl ExteriorRock {
                 sin_nt[m * n + i] = libm::sin(a);
             }
         }
+        let per_particle = |t: &[f64]| -> Vec<f64> {
+            (0..n)
+                .flat_map(|i| (0..=modes).map(move |m| (i, m)))
+                .map(|(i, m)| t[m * n + i])
+                .collect()
+        };
+        let (cos_in, sin_in) = (per_particle(&cos_nt), per_particle(&sin_nt));
+        let thickness_m = area_m2.iter().sum::<f64>() / (std::f64::consts::TAU * radius_m);
         let (mu, kappa) = (rock.mu, rock.kappa);
         let r = radius_m;
         let k_n = (0..=modes)
@@ -150,6 +203,9 @@ impl ExteriorRock {
             area_m2,
             cos_nt,
             sin_nt,
+            cos_in,
+            sin_in,
+            thickness_m,
             k_n,
             radius_m,
             sigma_unit,
@@ -200,8 +256,19 @@ impl ExteriorRock {
             wt[i] = self.area_m2[i] * (-sn * dx + c * dy);
         }
         // Thickness cancels: the weights carry it, the quadrature's normaliser divides it out.
-        let thickness = self.area_m2.iter().sum::<f64>() / (std::f64::consts::TAU * self.radius_m);
-        let norm = 1.0 / (std::f64::consts::PI * self.radius_m * thickness);
+        let norm = 1.0 / (std::f64::consts::PI * self.radius_m * self.thickness_m);
+        // Per mode, the cosine family (u_r cos, u_θ sin) and the sine family (u_r sin, u_θ −cos):
+        // each a sum over the particles in their order.
+        let modes = self.k_n.len();
+        let (mut uc, mut vc) = (vec![0.0; modes], vec![0.0; modes]);
+        let (mut us, mut vs) = (vec![0.0; modes], vec![0.0; modes]);
+        let simd = crate::simd::Simd::best();
+        crate::kernel::exterior_mode_sums(
+            simd,
+            [&wr, &wt],
+            [&self.cos_in, &self.sin_in],
+            [&mut uc, &mut vc, &mut us, &mut vs],
+        );
         let mut tr = vec![0.0; n];
         let mut tt = vec![0.0; n];
         for (m, k) in self.k_n.iter().enumerate() {
@@ -209,22 +276,16 @@ impl ExteriorRock {
                 &self.cos_nt[m * n..(m + 1) * n],
                 &self.sin_nt[m * n..(m + 1) * n],
             );
-            // Cosine family (u_r cos, u_θ sin) and sine family (u_r sin, u_θ −cos).
-            let (mut uc, mut vc, mut us, mut vs) = (0.0, 0.0, 0.0, 0.0);
-            for i in 0..n {
-                uc += wr[i] * cs[i];
-                vc += wt[i] * sn[i];
-                us += wr[i] * sn[i];
-                vs -= wt[i] * cs[i];
-            }
             let scale = if m == 0 { 0.5 * norm } else { norm };
-            let (uc, vc, us, vs) = (uc * scale, vc * scale, us * scale, vs * scale);
+            let (uc, vc, us, vs) = (uc[m] * scale, vc[m] * scale, us[m] * scale, vs[m] * scale);
             let (rc, qc) = (k[0] * uc + k[1] * vc, k[1] * uc + k[2] * vc);
             let (rs, qs) = (k[0] * us + k[1] * vs, k[1] * us + k[2] * vs);
-            for i in 0..n {
-                tr[i] -= rc * cs[i] + rs * sn[i];
-                tt[i] -= qc * sn[i] - qs * cs[i];
-            }
+            crate::kernel::exterior_mode_tractions(
+                simd,
+                [rc, rs, qc, qs],
+                [cs, sn],
+                [&mut tr, &mut tt],
+            );
         }
         let [sxx, syy, sxy] = self.sigma_unit.map(|v| v * p_v_pa);
         for i in 0..n {
@@ -320,6 +381,70 @@ mod tests {
             .map(|(_, v)| v[1])
             .sum();
         assert!((top / (-p * 6.0) - 1.0).abs() < 1e-3, "{top}");
+    }
+
+    /// The forces mode by mode, each quadrature a loop over the particles: the modes side by side
+    /// in the vector lanes (`mode_sums`) and the widest build give the same bits.
+    #[test]
+    fn exterior_forces_match_the_mode_by_mode_sums_bit_for_bit() {
+        let rock = PlaneElastic::new(80e9, 0.2, Plane::Strain);
+        let ring: Vec<(u32, f64, f64)> = (0..137)
+            .map(|i| {
+                let t = std::f64::consts::TAU * (i as f64 + 0.3 * libm::sin(i as f64)) / 137.0;
+                let r = 3.0 + 0.02 * libm::cos(7.0 * i as f64);
+                (i as u32, r * libm::cos(t), r * libm::sin(t))
+            })
+            .collect();
+        let ext = ExteriorRock::new(&ring, rock, 0.7, 0.3, 1.0, 0.0);
+        let n = ring.len();
+        let ux: Vec<f64> = (0..n).map(|i| 1e-4 * libm::sin(0.37 * i as f64)).collect();
+        let uy: Vec<f64> = (0..n).map(|i| 1e-4 * libm::cos(0.11 * i as f64)).collect();
+        let p = 3e6;
+        let mut f = vec![[0.0; 2]; n];
+        ext.forces(p, &ux, &uy, &mut f);
+        // The quadratures one mode at a time, as a plain loop over the particles.
+        let (mut wr, mut wt) = (vec![0.0; n], vec![0.0; n]);
+        for i in 0..n {
+            let [hx, hy] = ext.u_unit[i];
+            let (dx, dy) = (ux[i] - p * hx, uy[i] - p * hy);
+            let (c, sn) = (ext.cos_t[i], ext.sin_t[i]);
+            wr[i] = ext.area_m2[i] * (c * dx + sn * dy);
+            wt[i] = ext.area_m2[i] * (-sn * dx + c * dy);
+        }
+        let thickness = ext.area_m2.iter().sum::<f64>() / (std::f64::consts::TAU * ext.radius_m);
+        let norm = 1.0 / (std::f64::consts::PI * ext.radius_m * thickness);
+        let (mut tr, mut tt) = (vec![0.0; n], vec![0.0; n]);
+        for (m, k) in ext.k_n.iter().enumerate() {
+            let cs = &ext.cos_nt[m * n..(m + 1) * n];
+            let sn = &ext.sin_nt[m * n..(m + 1) * n];
+            let (mut uc, mut vc, mut us, mut vs) = (0.0, 0.0, 0.0, 0.0);
+            for i in 0..n {
+                uc += wr[i] * cs[i];
+                vc += wt[i] * sn[i];
+                us += wr[i] * sn[i];
+                vs -= wt[i] * cs[i];
+            }
+            let scale = if m == 0 { 0.5 * norm } else { norm };
+            let (uc, vc, us, vs) = (uc * scale, vc * scale, us * scale, vs * scale);
+            let (rc, qc) = (k[0] * uc + k[1] * vc, k[1] * uc + k[2] * vc);
+            let (rs, qs) = (k[0] * us + k[1] * vs, k[1] * us + k[2] * vs);
+            for i in 0..n {
+                tr[i] -= rc * cs[i] + rs * sn[i];
+                tt[i] -= qc * sn[i] - qs * cs[i];
+            }
+        }
+        let [sxx, syy, sxy] = ext.sigma_unit.map(|v| v * p);
+        for i in 0..n {
+            let (c, sn) = (ext.cos_t[i], ext.sin_t[i]);
+            let a = ext.area_m2[i];
+            let far = [sxx * c + sxy * sn, sxy * c + syy * sn];
+            let want = [
+                a * (far[0] + tr[i] * c - tt[i] * sn),
+                a * (far[1] + tr[i] * sn + tt[i] * c),
+            ];
+            assert_eq!(f[i][0].to_bits(), want[0].to_bits(), "fx of particle {i}");
+            assert_eq!(f[i][1].to_bits(), want[1].to_bits(), "fy of particle {i}");
+        }
     }
 
     #[test]

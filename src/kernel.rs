@@ -63,6 +63,24 @@ use variational::run_chunk_variational;
 pub use views::lane_sum;
 use views::{Scratch, Shared, HALO_ROWS};
 
+/// `exterior::mode_sums` in the build `simd` (the exterior rock's forces run between steps, in
+/// the widest build the CPU has: the same bits in every build).
+pub(crate) fn exterior_mode_sums(simd: Simd, w: [&[f64]; 2], t: [&[f64]; 2], out: [&mut [f64]; 4]) {
+    let [uc, vc, us, vs] = out;
+    wide!(simd, exterior_mode_sums_wide(w, t, uc, vc, us, vs))
+}
+
+/// `exterior::mode_tractions` in the build `simd`.
+pub(crate) fn exterior_mode_tractions(
+    simd: Simd,
+    k: [f64; 4],
+    t: [&[f64]; 2],
+    out: [&mut [f64]; 2],
+) {
+    let [tr, tt] = out;
+    wide!(simd, exterior_mode_tractions_wide(k, t, tr, tt))
+}
+
 /// The cluster mask of a particle with all six neighbours.
 const FULL_CLUSTER: u8 = 63;
 
@@ -206,15 +224,16 @@ impl Stepper {
         #[cfg(not(feature = "parallel"))]
         let _ = threads;
         let variational = model.shear_force == ShearForce::Variational;
+        let classes = kernel_classes(model);
         Stepper {
-            classes: kernel_classes(model),
+            runs: KeyRuns::new(model, &classes, &spans),
+            classes,
             shear_damage: model.classes.iter().any(|c| !c.shear.is_elastic()),
             scratch: bounds
                 .iter()
                 .map(|_| Scratch::new(lat.nx, variational))
                 .collect(),
             variational,
-            runs: KeyRuns::new(model, &spans),
             spans,
             u_halo: vec![vec![0.0; 2 * 2 * HALO_ROWS * lat.nx]; bounds.len()],
             chunks: bounds,

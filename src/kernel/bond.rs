@@ -299,13 +299,76 @@ pub(super) fn may_grow<const SHEAR: bool>(
     un: f64,
     us2: f64,
 ) -> bool {
-    let mut grows = un >= c.d1 * (zeta * c.uu);
+    may_grow_at::<SHEAR, _>(&c, 0, zeta, keep, un, us2)
+}
+
+/// `may_grow` with the constants of bond `i` of a pass (`ClassAt`).
+#[inline(always)]
+pub(super) fn may_grow_at<const SHEAR: bool, C: ClassAt>(
+    c: &C,
+    i: usize,
+    zeta: f64,
+    keep: f64,
+    un: f64,
+    us2: f64,
+) -> bool {
+    let mut grows = un >= c.d1(i) * (zeta * c.uu(i));
     if SHEAR {
-        grows |= us2.sqrt() >= c.sd1 * (zeta * c.suu);
+        grows |= us2.sqrt() >= c.sd1(i) * (zeta * c.suu(i));
     }
     // Not yet broken: 1 − D > 0 is D < 1 (both exact for a stored damage in [0, 1]), tested on
     // the f64 lanes the other comparisons use, so the mask needs no repacking from f32 lanes.
-    (grows & (keep > 0.0)) | (c.closure & (un < 0.0) & (keep < 1.0))
+    (grows & (keep > 0.0)) | (c.closure(i) & (un < 0.0) & (keep < 1.0))
+}
+
+/// The class constants a bond pass reads for its bond `i`: one class's for a run of it
+/// (`&KClass`), or each bond's own where a window holds several classes in short runs
+/// (`runs::ClassLanes`). The same values either way, so the same bits.
+pub(crate) trait ClassAt: Copy {
+    /// The first `m` bonds.
+    fn cut(self, m: usize) -> Self;
+    fn kn(&self, i: usize) -> f64;
+    fn ks(&self, i: usize) -> f64;
+    fn d1(&self, i: usize) -> f64;
+    fn uu(&self, i: usize) -> f64;
+    fn sd1(&self, i: usize) -> f64;
+    fn suu(&self, i: usize) -> f64;
+    fn closure(&self, i: usize) -> bool;
+}
+
+impl ClassAt for &KClass {
+    #[inline(always)]
+    fn cut(self, _: usize) -> Self {
+        self
+    }
+    #[inline(always)]
+    fn kn(&self, _: usize) -> f64 {
+        self.kn
+    }
+    #[inline(always)]
+    fn ks(&self, _: usize) -> f64 {
+        self.ks
+    }
+    #[inline(always)]
+    fn d1(&self, _: usize) -> f64 {
+        self.d1
+    }
+    #[inline(always)]
+    fn uu(&self, _: usize) -> f64 {
+        self.uu
+    }
+    #[inline(always)]
+    fn sd1(&self, _: usize) -> f64 {
+        self.sd1
+    }
+    #[inline(always)]
+    fn suu(&self, _: usize) -> f64 {
+        self.suu
+    }
+    #[inline(always)]
+    fn closure(&self, _: usize) -> bool {
+        self.closure
+    }
 }
 
 /// What the bond law gives a bond in one step with the published shear force.

@@ -3,7 +3,7 @@
 
 use super::bond::sgn;
 use super::runs::{Keys, Run};
-use super::views::{window, ChunkMut, Gather, Shared};
+use super::views::{cut, window, ChunkMut, Gather, Shared};
 use super::{RowSums, StepParams};
 use crate::lattice::ABSENT;
 use crate::model::Dof;
@@ -70,9 +70,7 @@ pub(super) fn integrate_free<const KIN: bool>(
         &mut damp[..n],
     );
     // Cut to one length here, so that the loop runs without bounds checks.
-    let g = Gather {
-        f: std::array::from_fn(|k| &g.f[k][..n]),
-    };
+    let g = Gather { f: cut(g.f, 0, n) };
     let (dt, alpha) = (p.dt, p.alpha);
     let dt_m = dt / mass;
     for i in 0..n {
@@ -156,14 +154,12 @@ pub(super) fn integrate_row(
             }
             let g = row.slice(a, b);
             let mass = m.mass[mt as usize];
-            let (v, u) = (
-                [&mut vxs[a..b], &mut vys[a..b]],
-                [&mut ux[a..b], &mut uy[a..b]],
-            );
+            let (vx, vy) = (&mut vxs[a..b], &mut vys[a..b]);
+            let (x, y) = (&mut ux[a..b], &mut uy[a..b]);
             let (k, d) = (&mut kin[a..b], &mut damp[a..b]);
             wide!(
                 sh.simd,
-                integrate_free_wide(p.state_energies, mass, &p, &g, v, u, k, d)
+                integrate_free_wide(p.state_energies, mass, &p, &g, vx, vy, x, y, k, d)
             );
         }
     }

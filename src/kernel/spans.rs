@@ -93,6 +93,17 @@ impl RowSpans {
             .map(|&(a, b)| (a as usize, b as usize))
     }
 
+    /// How many windows the rows have in all.
+    pub fn windows(&self) -> usize {
+        self.spans.len()
+    }
+
+    /// The index of row j's first window among all rows' (its windows follow it).
+    #[inline(always)]
+    pub fn first(&self, j: usize) -> usize {
+        self.start[j] as usize
+    }
+
     /// How many sites the sweep visits (for the benchmark and the tests).
     pub fn swept_sites(&self) -> usize {
         self.spans.iter().map(|&(a, b)| (b - a) as usize).sum()

@@ -1,7 +1,7 @@
 //! The cluster strain: the least-squares strain of each particle's cluster, full clusters by
 //! their constant weights (as bit masks over a row window), partial ones by their own.
 
-use super::views::{Disp, Shared};
+use super::views::{cut, Disp, Shared};
 use super::FULL_CLUSTER;
 use crate::lattice::{Lattice, ABSENT};
 
@@ -140,8 +140,8 @@ pub(super) fn strain_row(sh: &Shared, u: &Disp, j: usize, out: &mut [f64]) {
     let full = &w[FULL_CLUSTER as usize];
     let mut custom = sh.custom.cursor(r0);
     for (a, b) in sh.spans.of(j) {
-        let nbx_ab: [&[f64]; 6] = std::array::from_fn(|k| &nbx[k][a..b]);
-        let nby_ab: [&[f64]; 6] = std::array::from_fn(|k| &nby[k][a..b]);
+        let nbx_ab: [&[f64]; 6] = cut(nbx, a, b);
+        let nby_ab: [&[f64]; 6] = cut(nby, a, b);
         wide!(
             sh.simd,
             strain_full(

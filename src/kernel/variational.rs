@@ -11,14 +11,14 @@
 //! taken before the step (their owners update the originals meanwhile).
 
 use super::bond::{
-    bond_shear_response, deformation, may_grow, shear_tensor, variational_force, KClass,
+    bond_shear_response, deformation, may_grow_at, shear_tensor, variational_force, ClassAt,
 };
 use super::flagged::{damage_grew, flagged_indices_best};
 use super::integrate::integrate_row;
 use super::rows::{bond_run, clear_row_out};
 use super::runs::{Keys, Run};
 use super::strain::{for_bits, partial_clusters, strain_row};
-use super::views::{window, BondRun, ChunkMut, Disp, RowTmp, Shared};
+use super::views::{cut, window, BondRun, ChunkMut, Disp, RowTmp, Shared};
 use super::{BondEvent, RowSums, FULL_CLUSTER};
 use crate::lattice::{Lattice, DIRS};
 
@@ -227,12 +227,15 @@ pub(super) fn run_chunk_variational(sh: &Shared, c: &mut ChunkMut) {
     c.scratch.var = sc;
 }
 
-/// The bonds of one class over a row window, branch-free, as if no damage grew: shear tensor S
-/// with the stored damage and half the elastic energy; flags the bonds that may grow. Term for
-/// term `bond_shear_response`'s arithmetic.
+/// The bonds of one class over a row window (or of several, each with its own constants:
+/// `ClassAt`), branch-free, as if no damage grew: shear tensor S with the stored damage and half
+/// the elastic energy; flags the bonds that may grow. Term for term `bond_shear_response`'s
+/// arithmetic.
 #[inline(always)]
-pub(crate) fn shear_pass<const SHEAR: bool, const ENERGY: bool>(
-    c: &KClass,
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn shear_pass<const SHEAR: bool, const ENERGY: bool, C: ClassAt>(
+    c: C,
+    rot: f64,
     r: &BondRun,
     dk: &[f32],
     s: [&mut [f64]; 3],
@@ -244,16 +247,16 @@ pub(crate) fn shear_pass<const SHEAR: bool, const ENERGY: bool>(
     let (dk, flag) = (&dk[..m], &mut flag[..m]);
     let (sxx, syy, sxy) = (&mut sxx[..m], &mut syy[..m], &mut sxy[..m]);
     let r = r.slice(0, m);
-    let (kn, ks, rot) = (c.kn, c.ks, c.rot);
-    let ks_len = ks * r.len;
+    let c = c.cut(m);
     let mut growing = 0u64;
     for i in 0..m {
         let (un, us, us2, _) = deformation(r.n, r.du(i), r.strain_sum(i), r.len, rot);
         let keep = 1.0 - dk[i] as f64;
-        let g = may_grow::<SHEAR>(c, r.zeta[i] as f64, keep, un, us2) as u64;
+        let g = may_grow_at::<SHEAR, C>(&c, i, r.zeta[i] as f64, keep, un, us2) as u64;
         flag[i] = g;
         growing += g;
-        let t = shear_tensor(keep, ks_len, us, r.n);
+        let (kn, ks) = (c.kn(i), c.ks(i));
+        let t = shear_tensor(keep, ks * r.len, us, r.n);
         sxx[i] = t[0];
         syy[i] = t[1];
         sxy[i] = t[2];
@@ -292,6 +295,9 @@ fn shear_row(
     let [d0, d1, d2] = dmg;
     let mut dmg_dirs = [d0, d1, d2];
     let n_real = nx - 2;
+    let w0 = sh.spans.first(j);
+    // Every class has the model's bond kinematics.
+    let rot = sh.classes.first().map_or(0.0, |c| c.rot);
     for (k, dk) in dmg_dirs.iter_mut().enumerate().skip(k0) {
         let (sxx, rest) = out[3 * k * nx..3 * (k + 1) * nx].split_at_mut(nx);
         let (syy, sxy) = rest.split_at_mut(nx);
@@ -304,18 +310,32 @@ fn shear_row(
         let cls = &m.bond_class[b0..b0 + n_real];
         let dk = &mut dk[1..1 + n_real];
         let (energy, flag) = (&mut tmp.a[..n_real], &mut tmp.flag[..n_real]);
-        for (s0, s1) in sh.spans.of(j) {
+        for (w, (s0, s1)) in sh.spans.of(j).enumerate() {
             let mut growing = 0;
-            for &Run { a, b, key } in sh.runs.within(j, Keys::Bonds(k), s0, s1) {
-                let (a, b) = (a as usize, b as usize);
-                let c = &sh.classes[key as usize];
-                let r = run.slice(a, b);
-                let s = [&mut sxx[a..b], &mut syy[a..b], &mut sxy[a..b]];
-                let (e, fl) = (&mut energy[a..b], &mut flag[a..b]);
-                growing += wide!(
-                    sh.simd,
-                    shear_pass_wide(sh.shear_damage, energies, c, &r, &dk[a..b], s, e, fl)
-                );
+            // The bonds [a, b) of the window with the constants `c`.
+            macro_rules! pass {
+                ($c:expr, $a:expr, $b:expr) => {{
+                    let (a, b) = ($a, $b);
+                    let (x, y, xy) = (&mut sxx[a..b], &mut syy[a..b], &mut sxy[a..b]);
+                    let (r, d, e, fl) = (
+                        run.slice(a, b),
+                        &dk[a..b],
+                        &mut energy[a..b],
+                        &mut flag[a..b],
+                    );
+                    wide!(
+                        sh.simd,
+                        shear_pass_wide(sh.shear_damage, energies, $c, rot, &r, d, x, y, xy, e, fl)
+                    )
+                }};
+            }
+            if let Some((e, c)) = sh.runs.mixed(w0 + w, k, s0, s1) {
+                // The padding's flags are not the window's (`runs::PAD`).
+                growing += pass!(c, s0, e) - flag[s1..e].iter().sum::<u64>();
+            } else {
+                for &Run { a, b, key } in sh.runs.within(j, Keys::Bonds(k), s0, s1) {
+                    growing += pass!(&sh.classes[key as usize], a as usize, b as usize);
+                }
             }
             let n = flagged_indices_best(sh.simd, &flag[s0..s1], growing, &mut tmp.idx);
             for &i in &tmp.idx[..n] {
@@ -380,7 +400,7 @@ fn tensor_row(sh: &Shared, j: usize, s_cur: &[f64], s_prev: &[f64], t: &mut [f64
         let pnw = window(s_prev, (6 + c) * nx + se, n);
         let tc = &mut tc[1..1 + n];
         for (a, b) in sh.spans.of(j) {
-            let s = [e, w, ne, nw, pne, pnw].map(|v| &v[a..b]);
+            let s = cut([e, w, ne, nw, pne, pnw], a, b);
             wide!(sh.simd, tensor_sum_wide(s, &mut tc[a..b]));
         }
     }
@@ -390,7 +410,7 @@ fn tensor_row(sh: &Shared, j: usize, s_cur: &[f64], s_prev: &[f64], t: &mut [f64
 #[inline(always)]
 pub(crate) fn tensor_sum(s: [&[f64]; 6], t: &mut [f64]) {
     let n = t.len();
-    let [e, w, ne, nw, pne, pnw] = s.map(|v| &v[..n]);
+    let [e, w, ne, nw, pne, pnw] = cut(s, 0, n);
     for i in 0..n {
         t[i] = 0.5 * (((((e[i] + w[i]) + ne[i]) + nw[i]) + pne[i]) + pnw[i]);
     }
@@ -429,8 +449,9 @@ impl BondWeights for [&[f64]; 2] {
 /// full clusters' constants, or the window's per bond).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn force_pass<W: BondWeights>(
-    c: &KClass,
+pub(crate) fn force_pass<W: BondWeights, C: ClassAt>(
+    c: C,
+    rot: f64,
     n: [f64; 2],
     wi: W,
     wj: W,
@@ -444,16 +465,16 @@ pub(crate) fn force_pass<W: BondWeights>(
 ) {
     let m = fx.len();
     let (fy, dk) = (&mut fy[..m], &dk[..m]);
-    let (us, ut) = (us.map(|s| &s[..m]), ut.map(|s| &s[..m]));
-    let (ti, tj) = (ti.map(|s| &s[..m]), tj.map(|s| &s[..m]));
+    let (us, ut) = (cut(us, 0, m), cut(ut, 0, m));
+    let (ti, tj) = (cut(ti, 0, m), cut(tj, 0, m));
     let (wi, wj) = (wi.cut(m), wj.cut(m));
-    let (kn, rot, closure) = (c.kn, c.rot, c.closure);
+    let c = c.cut(m);
     for i in 0..m {
         let du = [ut[0][i] - us[0][i], ut[1][i] - us[1][i]];
         let f = variational_force(
-            kn,
+            c.kn(i),
             rot,
-            closure,
+            c.closure(i),
             1.0 - dk[i] as f64,
             n,
             du,
@@ -497,6 +518,8 @@ fn force_row(
     let full = &w[FULL_CLUSTER as usize];
     let n_real = nx - 2;
     let r0 = j * nx + 1;
+    let w0 = sh.spans.first(j);
+    let rot = sh.classes.first().map_or(0.0, |c| c.rot);
     for k in k0..3 {
         let (fx_out, fy_out) = out[2 * k * nx..2 * (k + 1) * nx].split_at_mut(nx);
         let (fx_out, fy_out) = (&mut fx_out[1..1 + n_real], &mut fy_out[1..1 + n_real]);
@@ -521,7 +544,7 @@ fn force_row(
         let mi = &sh.mask[r0..r0 + n_real];
         let mj = &sh.mask[t0..t0 + n_real];
         let (mut ci, mut cj) = (sh.custom.cursor(r0), sh.custom.cursor(t0));
-        for (s0, s1) in sh.spans.of(j) {
+        for (w, (s0, s1)) in sh.spans.of(j).enumerate() {
             // The bonds with another cluster at either end: faces, notch, cracks, missing bonds.
             partial.clear();
             let mut i = s0;
@@ -551,36 +574,35 @@ fn force_row(
                     }
                 }
             }
-            for &Run { a, b, key } in sh.runs.within(j, Keys::Bonds(k), s0, s1) {
-                let (a, b) = (a as usize, b as usize);
-                let c = &sh.classes[key as usize];
-                let (fx, fy) = (&mut fx_out[a..b], &mut fy_out[a..b]);
-                let (us, ut) = (us.map(|s| &s[a..b]), ut.map(|s| &s[a..b]));
-                let (ti, tj) = (ti.map(|s| &s[a..b]), tj.map(|s| &s[a..b]));
-                if by_bond {
-                    let wi = [&wi_row[0][a..b], &wi_row[1][a..b]];
-                    let wj = [&wj_row[0][a..b], &wj_row[1][a..b]];
-                    wide!(
-                        sh.simd,
-                        force_pass_wide(c, n, wi, wj, us, ut, &dk[a..b], ti, tj, fx, fy)
-                    );
-                } else {
-                    wide!(
-                        sh.simd,
-                        force_pass_wide(
-                            c,
-                            n,
-                            full[k],
-                            full[k + 3],
-                            us,
-                            ut,
-                            &dk[a..b],
-                            ti,
-                            tj,
-                            fx,
-                            fy
-                        )
-                    );
+            // The bonds [a, b) of the window with the constants `c`.
+            macro_rules! pass {
+                ($c:expr, $a:expr, $b:expr) => {{
+                    let (c, a, b) = ($c, $a, $b);
+                    let (fx, fy) = (&mut fx_out[a..b], &mut fy_out[a..b]);
+                    let (us, ut) = (cut(us, a, b), cut(ut, a, b));
+                    let (ti, tj) = (cut(ti, a, b), cut(tj, a, b));
+                    let d = &dk[a..b];
+                    if by_bond {
+                        let wi = [&wi_row[0][a..b], &wi_row[1][a..b]];
+                        let wj = [&wj_row[0][a..b], &wj_row[1][a..b]];
+                        wide!(
+                            sh.simd,
+                            force_pass_wide(c, rot, n, wi, wj, us, ut, d, ti, tj, fx, fy)
+                        );
+                    } else {
+                        let (wi, wj) = (full[k], full[k + 3]);
+                        wide!(
+                            sh.simd,
+                            force_pass_wide(c, rot, n, wi, wj, us, ut, d, ti, tj, fx, fy)
+                        );
+                    }
+                }};
+            }
+            if let Some((e, c)) = sh.runs.mixed(w0 + w, k, s0, s1) {
+                pass!(c, s0, e);
+            } else {
+                for &Run { a, b, key } in sh.runs.within(j, Keys::Bonds(k), s0, s1) {
+                    pass!(&sh.classes[key as usize], a as usize, b as usize);
                 }
             }
             if by_bond {

@@ -148,6 +148,17 @@ pub fn lane_sum(v: &[f64]) -> f64 {
     s
 }
 
+/// Each of `v` cut to `[a, b)`. A loop the compiler always inlines: `map` and `from_fn` over
+/// arrays of slices were left as calls (`try_map`, `from_fn`: ~5% of the lining in rock's step).
+#[inline(always)]
+pub(crate) fn cut<T, const N: usize>(v: [&[T]; N], a: usize, b: usize) -> [&[T]; N] {
+    let mut out = v;
+    for k in 0..N {
+        out[k] = &v[k][a..b];
+    }
+    out
+}
+
 /// `n` values of `v` from `start`: the loops below index only such windows, so the bounds are
 /// checked once per row instead of once per access.
 #[inline(always)]
@@ -280,7 +291,7 @@ impl Gather<'_> {
     #[inline(always)]
     pub(super) fn slice(&self, a: usize, b: usize) -> Gather<'_> {
         Gather {
-            f: self.f.map(|f| &f[a..b]),
+            f: cut(self.f, a, b),
         }
     }
 }
@@ -317,10 +328,10 @@ impl BondRun<'_> {
         BondRun {
             n: self.n,
             len: self.len,
-            cs: self.cs.map(|s| &s[a..b]),
-            ns: self.ns.map(|s| &s[a..b]),
-            us: self.us.map(|s| &s[a..b]),
-            ut: self.ut.map(|s| &s[a..b]),
+            cs: cut(self.cs, a, b),
+            ns: cut(self.ns, a, b),
+            us: cut(self.us, a, b),
+            ut: cut(self.ut, a, b),
             zeta: &self.zeta[a..b],
         }
     }

@@ -39,30 +39,38 @@ macro_rules! passes {
 
         $(#[$attr])*
         #[allow(clippy::too_many_arguments)]
-        pub fn shear_pass_wide(
+        pub fn shear_pass_wide<C: crate::kernel::bond::ClassAt>(
             shear: bool,
             energies: bool,
-            c: &KClass,
+            c: C,
+            rot: f64,
             r: &BondRun,
             dk: &[f32],
-            s: [&mut [f64]; 3],
+            sxx: &mut [f64],
+            syy: &mut [f64],
+            sxy: &mut [f64],
             energy: &mut [f64],
             flag: &mut [u64],
         ) -> u64 {
             use super::super::variational::shear_pass;
+            // The outputs as arguments of their own, each `&mut` (so `noalias`): inside an array
+            // they alias as far as the compiler knows, and the vector loop checked every output
+            // against every input at run time on each call.
+            let s = [sxx, syy, sxy];
             match (shear, energies) {
-                (true, true) => shear_pass::<true, true>(c, r, dk, s, energy, flag),
-                (true, false) => shear_pass::<true, false>(c, r, dk, s, energy, flag),
-                (false, true) => shear_pass::<false, true>(c, r, dk, s, energy, flag),
-                (false, false) => shear_pass::<false, false>(c, r, dk, s, energy, flag),
+                (true, true) => shear_pass::<true, true, C>(c, rot, r, dk, s, energy, flag),
+                (true, false) => shear_pass::<true, false, C>(c, rot, r, dk, s, energy, flag),
+                (false, true) => shear_pass::<false, true, C>(c, rot, r, dk, s, energy, flag),
+                (false, false) => shear_pass::<false, false, C>(c, rot, r, dk, s, energy, flag),
             }
         }
 
         /// With the full clusters' constant weights or each bond's own (`BondWeights`).
         $(#[$attr])*
         #[allow(clippy::too_many_arguments)]
-        pub fn force_pass_wide<W: super::super::variational::BondWeights>(
-            c: &KClass,
+        pub fn force_pass_wide<W: super::super::variational::BondWeights, C: crate::kernel::bond::ClassAt>(
+            c: C,
+            rot: f64,
             n: [f64; 2],
             wi: W,
             wj: W,
@@ -74,7 +82,19 @@ macro_rules! passes {
             fx: &mut [f64],
             fy: &mut [f64],
         ) {
-            super::super::variational::force_pass(c, n, wi, wj, us, ut, dk, ti, tj, fx, fy)
+            super::super::variational::force_pass(c, rot, n, wi, wj, us, ut, dk, ti, tj, fx, fy)
+        }
+
+        /// `exterior::mode_sums` in this build's lanes.
+        $(#[$attr])*
+        pub fn exterior_mode_sums_wide(w: [&[f64]; 2], t: [&[f64]; 2], uc: &mut [f64], vc: &mut [f64], us: &mut [f64], vs: &mut [f64]) {
+            crate::exterior::mode_sums(w, t, [uc, vc, us, vs])
+        }
+
+        /// `exterior::mode_tractions` in this build's lanes.
+        $(#[$attr])*
+        pub fn exterior_mode_tractions_wide(k: [f64; 4], t: [&[f64]; 2], tr: &mut [f64], tt: &mut [f64]) {
+            crate::exterior::mode_tractions(k, t, [tr, tt])
         }
 
         /// `lane_sum` in this build's lanes (the same bits in every build).
@@ -101,8 +121,8 @@ macro_rules! passes {
         ) {
             let n = exx.len();
             let (eyy, exy) = (&mut eyy[..n], &mut exy[..n]);
-            let nbx: [&[f64]; 6] = std::array::from_fn(|k| &nbx[k][..n]);
-            let nby: [&[f64]; 6] = std::array::from_fn(|k| &nby[k][..n]);
+            let nbx: [&[f64]; 6] = crate::kernel::views::cut(*nbx, 0, n);
+            let nby: [&[f64]; 6] = crate::kernel::views::cut(*nby, 0, n);
             for i in 0..n {
                 let e = full_cluster_strain(w, &nbx, &nby, i);
                 exx[i] = e[0];
@@ -120,11 +140,14 @@ macro_rules! passes {
             mass: f64,
             p: &StepParams,
             g: &Gather,
-            v: [&mut [f64]; 2],
-            u: [&mut [f64]; 2],
+            vx: &mut [f64],
+            vy: &mut [f64],
+            ux: &mut [f64],
+            uy: &mut [f64],
             kin: &mut [f64],
             damp: &mut [f64],
         ) {
+            let (v, u) = ([vx, vy], [ux, uy]);
             if energies {
                 integrate_free::<true>(mass, p, g, v, u, kin, damp)
             } else {
