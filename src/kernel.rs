@@ -40,6 +40,7 @@ mod bond;
 mod chunks;
 mod flagged;
 mod integrate;
+mod modes;
 mod refit;
 mod rows;
 mod runs;
@@ -63,14 +64,14 @@ use variational::run_chunk_variational;
 pub use views::lane_sum;
 use views::{Scratch, Shared, HALO_ROWS};
 
-/// `exterior::mode_sums` in the build `simd` (the exterior rock's forces run between steps, in
+/// `modes::mode_sums` in the build `simd` (the exterior rock's forces run between steps, in
 /// the widest build the CPU has: the same bits in every build).
 pub(crate) fn exterior_mode_sums(simd: Simd, w: [&[f64]; 2], t: [&[f64]; 2], out: [&mut [f64]; 4]) {
     let [uc, vc, us, vs] = out;
     wide!(simd, exterior_mode_sums_wide(w, t, uc, vc, us, vs))
 }
 
-/// `exterior::mode_tractions` in the build `simd`.
+/// `modes::mode_tractions` in the build `simd`.
 pub(crate) fn exterior_mode_tractions(
     simd: Simd,
     k: [f64; 4],

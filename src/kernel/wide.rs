@@ -85,16 +85,16 @@ macro_rules! passes {
             super::super::variational::force_pass(c, rot, n, wi, wj, us, ut, dk, ti, tj, fx, fy)
         }
 
-        /// `exterior::mode_sums` in this build's lanes.
+        /// `modes::mode_sums` in this build's lanes.
         $(#[$attr])*
         pub fn exterior_mode_sums_wide(w: [&[f64]; 2], t: [&[f64]; 2], uc: &mut [f64], vc: &mut [f64], us: &mut [f64], vs: &mut [f64]) {
-            crate::exterior::mode_sums(w, t, [uc, vc, us, vs])
+            super::super::modes::mode_sums(w, t, [uc, vc, us, vs])
         }
 
-        /// `exterior::mode_tractions` in this build's lanes.
+        /// `modes::mode_tractions` in this build's lanes.
         $(#[$attr])*
         pub fn exterior_mode_tractions_wide(k: [f64; 4], t: [&[f64]; 2], tr: &mut [f64], tt: &mut [f64]) {
-            crate::exterior::mode_tractions(k, t, [tr, tt])
+            super::super::modes::mode_tractions(k, t, [tr, tt])
         }
 
         /// `lane_sum` in this build's lanes (the same bits in every build).
