@@ -345,18 +345,24 @@ mod tests {
         assert!((top / (-p * 6.0) - 1.0).abs() < 1e-3, "{top}");
     }
 
+    /// `n` particles around a 3 m circle, unevenly spaced and off the radius by up to 2 cm, as a
+    /// staircase ring has them.
+    fn uneven_ring(n: usize) -> Vec<(u32, f64, f64)> {
+        (0..n)
+            .map(|i| {
+                let t = std::f64::consts::TAU * (i as f64 + 0.3 * libm::sin(i as f64)) / n as f64;
+                let r = 3.0 + 0.02 * libm::cos(7.0 * i as f64);
+                (i as u32, r * libm::cos(t), r * libm::sin(t))
+            })
+            .collect()
+    }
+
     /// The forces mode by mode, each quadrature a loop over the particles: the modes side by side
     /// in the vector lanes (`kernel::modes::mode_sums`) and the widest build give the same bits.
     #[test]
     fn exterior_forces_match_the_mode_by_mode_sums_bit_for_bit() {
         let rock = PlaneElastic::new(80e9, 0.2, Plane::Strain);
-        let ring: Vec<(u32, f64, f64)> = (0..137)
-            .map(|i| {
-                let t = std::f64::consts::TAU * (i as f64 + 0.3 * libm::sin(i as f64)) / 137.0;
-                let r = 3.0 + 0.02 * libm::cos(7.0 * i as f64);
-                (i as u32, r * libm::cos(t), r * libm::sin(t))
-            })
-            .collect();
+        let ring = uneven_ring(137);
         let ext = ExteriorRock::new(&ring, rock, 0.7, 0.3, 1.0, 0.0);
         let n = ring.len();
         let ux: Vec<f64> = (0..n).map(|i| 1e-4 * libm::sin(0.37 * i as f64)).collect();
@@ -412,14 +418,7 @@ mod tests {
     #[test]
     fn exterior_operator_is_symmetric() {
         let rock = PlaneElastic::new(80e9, 0.2, Plane::Strain);
-        // Uneven spacing, as a staircase ring has it.
-        let ring: Vec<(u32, f64, f64)> = (0..120)
-            .map(|i| {
-                let t = std::f64::consts::TAU * (i as f64 + 0.3 * libm::sin(i as f64)) / 120.0;
-                let r = 3.0 + 0.02 * libm::cos(7.0 * i as f64);
-                (i as u32, r * libm::cos(t), r * libm::sin(t))
-            })
-            .collect();
+        let ring = uneven_ring(120);
         let ext = ExteriorRock::new(&ring, rock, 1.0, 0.0, 1.0, 0.0);
         let n = ring.len();
         let column = |j: usize, axis: usize| {

@@ -87,8 +87,8 @@ fn an_undamped_elastic_irregular_block_keeps_its_energy() {
     // The energy at step n: strain at u_n, kinetic at v_n = (v_n−½ + v_n+½) / 2.
     let mut energies = Vec::new();
     for _ in 0..1500 {
-        let st = case.state.clone();
-        let strain = case.stepper.strain_energy(&st);
+        let mut st = case.state.clone();
+        let strain = case.stepper.strain_energy(&mut st);
         case.stepper.step(&mut case.state, 1.0, false);
         let mass = &case.stepper.model.mass;
         let kinetic: f64 = (0..mass.len())

@@ -67,10 +67,10 @@ pub fn equilibrium(
         }
     }
     let mut x = vec![0.0; 2 * nn];
-    let apply =
+    let mut g = vec![[0.0; 2]; nn];
+    let mut apply =
         |stepper: &mut IrregularStepper, st: &mut IrregularState, v: &[f64], y: &mut [f64]| {
             set(st, v, false);
-            let mut g = vec![[0.0; 2]; nn];
             stepper.forces(st, &mut g);
             for i in 0..2 * nn {
                 y[i] = if fixed[i].is_none() {
@@ -178,7 +178,7 @@ pub fn uniaxial_reading(
     let mut state = IrregularState::new(&stepper.model);
     let iterations = equilibrium(stepper, &mut state, &fixed)?;
     let mut f = vec![[0.0; 2]; nn];
-    stepper.forces(&state, &mut f);
+    stepper.forces(&mut state, &mut f);
     let reaction: f64 = -moved.iter().map(|&p| f[p][axis]).sum::<f64>();
     let stress = reaction / (width * stepper.model.thickness_m);
     // Least-squares u = c0 + c1 x + c2 y over the middle half, per component.

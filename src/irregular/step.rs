@@ -249,9 +249,9 @@ impl IrregularStepper {
 
     /// The internal force on every node (N) at `state` without moving or damaging anything;
     /// returns the bonds' stored energy.
-    pub fn forces(&mut self, state: &IrregularState, out: &mut [[f64; 2]]) -> f64 {
-        let mut st = state.clone();
-        let e = self.bond_passes(&mut st, false, true);
+    /// (`state` is taken mutably for the passes' sake; nothing in it changes.)
+    pub fn forces(&mut self, state: &mut IrregularState, out: &mut [[f64; 2]]) -> f64 {
+        let e = self.bond_passes(state, false, true);
         for (p, o) in out.iter_mut().enumerate() {
             *o = gather(&self.model, &self.scratch.f, p);
         }
@@ -359,9 +359,9 @@ impl IrregularStepper {
     }
 
     /// Stored energy of every bond at `state` (J), summed in block order.
-    pub fn strain_energy(&mut self, state: &IrregularState) -> f64 {
-        let mut st = state.clone();
-        self.bond_passes(&mut st, false, true).strain
+    /// (`state` unchanged, as in `forces`.)
+    pub fn strain_energy(&mut self, state: &mut IrregularState) -> f64 {
+        self.bond_passes(state, false, true).strain
     }
 }
 
