@@ -155,11 +155,11 @@ fn the_exterior_boundary_refuses_static_and_a_thin_annulus() {
     assert!(err.contains("loading.control"), "{err}");
 }
 
-/// The default lining in rock runs until its ring is a mechanism and a tenth past it
+/// The default lining in rock runs until its ring is a mechanism and 3% past it
 /// (`stop.past_failure_share`), not on to the stop stress, and its progress rises through the run
 /// and never goes back.
 #[test]
-fn the_lining_in_rock_stops_a_tenth_past_its_failure_with_progress_that_only_rises() {
+fn the_lining_in_rock_stops_just_past_its_failure_with_progress_that_only_rises() {
     let spec = common::spec(json!({
         "scenario": {"kind": "lining_in_rock"},
         "material": {"grade": "C60"},
@@ -180,7 +180,7 @@ fn the_lining_in_rock_stops_a_tenth_past_its_failure_with_progress_that_only_ris
     );
     assert!(s.stop_reason.contains("failed"), "{}", s.stop_reason);
     assert!(
-        end >= 1.1 * failure && end < 1.12 * failure,
+        end >= 1.03 * failure && end < 1.05 * failure,
         "stopped at {end} MPa, failure {failure} MPa"
     );
     assert!(end < 60.0);
@@ -240,21 +240,31 @@ fn the_elastic_start_lands_on_the_equilibrium_and_cracks_as_the_run_from_zero() 
         }))
     };
     let mut started = Simulation::new(&spec(true), &Limits::default(), 1).expect("valid spec");
-    started.advance(200);
+    started.advance(300);
     let c = started.curve();
-    let (ke, se) = (
-        *c.column(Column::KineticEnergy).unwrap().last().unwrap(),
-        *c.column(Column::StrainEnergy).unwrap().last().unwrap(),
+    let col = |k: Column| c.column(k).unwrap();
+    let (ke, se, rate) = (
+        col(Column::KineticEnergy),
+        col(Column::StrainEnergy),
+        col(Column::LoadingRate),
     );
     let p0 = started
         .summary()
         .elastic_start_MPa
         .expect("an elastic start");
-    println!("start at {p0:.3} MPa; after 200 steps KE {ke:.3e} J, SE {se:.3e} J");
+    // Rows: the unloaded origin, the start, then every 100 steps. The run starts in its
+    // quasi-static motion at the adaptive control's speed (half its kinetic share, 1e-4): no
+    // start-up ramp, and no transient, which would show as kinetic energy out of that proportion.
+    let shares: Vec<f64> = ke.iter().zip(&se).skip(1).map(|(k, s)| k / s).collect();
+    println!("start at {p0:.3} MPa; KE/SE {shares:.2?}; loading rate {rate:.3?}");
     assert!(p0 > 5.0 && p0 < 15.0, "began at {p0} MPa");
     assert!(
-        ke < 1e-4 * se,
-        "the start is out of balance: KE {ke} against SE {se}"
+        shares.iter().all(|&r| r > 2e-5 && r < 1e-4),
+        "the start is out of balance: KE/SE {shares:?}"
+    );
+    assert!(
+        rate[2] > 1.0 && rate[2] >= 0.9 * rate[rate.len() - 1],
+        "the first steps ramp up: loading rate {rate:?}"
     );
     started.run();
     let mut zero = Simulation::new(&spec(false), &Limits::default(), 1).expect("valid spec");

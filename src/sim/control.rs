@@ -21,6 +21,9 @@ pub(super) struct LoadControl {
     pub loaded_s: f64,
     /// The far field p_v (Pa) an elastic start began at.
     pub elastic_start_pa: Option<f64>,
+    /// Steps of the start-up velocity ramp: `loading.ramp_steps`, or none where the run began
+    /// already moving (an elastic start in its quasi-static motion).
+    pub ramp_steps: u64,
 }
 
 /// The stop criteria and what they read: the peak, the reaction's recent window, progress.
@@ -191,7 +194,7 @@ impl Simulation {
         // A filtered measure: single crack events spike the gap for a few checks, and a controller
         // that jumps at every spike makes impacts of its own.
         self.control.measure_filtered += 0.1 * (measure - self.control.measure_filtered);
-        if self.state.step < l.ramp_steps {
+        if self.state.step < self.control.ramp_steps {
             return;
         }
         let m = self
@@ -220,7 +223,7 @@ impl Simulation {
             return;
         };
         // Until the ramp is over the faces' reactions are the start-up wave's, not stresses.
-        if self.state.step <= self.spec.loading.ramp_steps {
+        if self.state.step <= self.control.ramp_steps {
             return;
         }
         let target = ratio.next_q(sv, sh);

@@ -185,7 +185,7 @@ impl Simulation {
             // the half-step offsets of the first wave front (2% at step 100, 0.05% at step 2000
             // on the D = 5 mm beam): judge the balance after it.
             if e.external > 0.05 * self.peak_work_scale()
-                && (self.state.step > self.spec.loading.ramp_steps || self.statics.is_some())
+                && (self.state.step > self.control.ramp_steps || self.statics.is_some())
             {
                 self.energy.balance_max = self.energy.balance_max.max(err);
             }

@@ -127,6 +127,7 @@ impl Simulation {
         } else {
             None
         };
+        let ramp_steps = spec.loading.ramp_steps;
         let sim = Simulation {
             record: Record {
                 curve: Curve {
@@ -158,6 +159,7 @@ impl Simulation {
                 stress_ratio_q: built_q,
                 loaded_s: 0.0,
                 elastic_start_pa: None,
+                ramp_steps,
             },
             stopping: Stopping {
                 criteria: stop,
@@ -210,24 +212,35 @@ impl Simulation {
         self.energy.external = start.work_per_pa2 * p0 * p0;
         self.energy.strain = self.energy.external;
         self.control.elastic_start_pa = Some(p0);
+        let lat = &self.built.model.lattice;
+        let mass = |site: usize| self.built.model.mass[lat.site_material[site] as usize];
+        let m_u2: f64 = start
+            .u_per_pa
+            .iter()
+            .map(|&(site, u)| mass(site) * (u[0] * u[0] + u[1] * u[1]))
+            .sum();
         // The adaptive control's speed-up where its own criterion would have it: the quasi-static
         // motion v = ṗ u₁ has kinetic energy ½ ṗ² Σ m |u₁|² against the strain energy w p₀², and
         // the control grows the speed while that ratio is under half its threshold.
         if self.spec.loading_control() == LoadingControl::Adaptive {
-            let lat = &self.built.model.lattice;
-            let m_u2: f64 = start
-                .u_per_pa
-                .iter()
-                .map(|&(site, u)| {
-                    self.built.model.mass[lat.site_material[site] as usize]
-                        * (u[0] * u[0] + u[1] * u[1])
-                })
-                .sum();
             let ratio = 0.5 * self.spec.max_kinetic_share();
             let p_dot = p0 * (2.0 * start.work_per_pa2 * ratio / m_u2).sqrt();
             let l = &self.spec.loading;
             self.control.speedup = (p_dot / ext.pa_per_s).clamp(1.0, l.max_speedup);
         }
+        // The run begins in that quasi-static motion, v = ṗ u₁ at full speed, instead of at rest
+        // with a start-up ramp: from rest the far field's pull would be an impact, and the ramp
+        // (2 000 steps at half speed on average) was an eighth of the default run. The motion's
+        // kinetic energy is work put in, booked as such.
+        let p_dot = ext.pa_per_s * self.control.speedup;
+        for &(site, u) in &start.u_per_pa {
+            self.state.vx[site] = p_dot * u[0];
+            self.state.vy[site] = p_dot * u[1];
+        }
+        let kinetic = 0.5 * p_dot * p_dot * m_u2;
+        self.energy.external += kinetic;
+        self.energy.kinetic = kinetic;
+        self.control.ramp_steps = 0;
         Ok(())
     }
 
@@ -342,7 +355,7 @@ impl Simulation {
     }
 
     fn one_step(&mut self) {
-        let ramp = self.spec.loading.ramp_steps.max(1);
+        let ramp = self.control.ramp_steps.max(1);
         let t = ((self.state.step + 1) as f64 / ramp as f64).min(1.0);
         // Smooth start: a sudden velocity is an impact.
         // libm, not the platform's cos: the WASM build must take the same steps bit for bit.

@@ -244,7 +244,7 @@ impl Simulation {
         if p.applied.slots == p.reaction.slots || peak.is_nan() || peak <= 0.0 {
             return 0.0;
         }
-        let ramp = self.spec.loading.ramp_steps as f64;
+        let ramp = self.control.ramp_steps as f64;
         load.iter()
             .zip(&applied)
             .zip(&step)

@@ -84,7 +84,7 @@ pub struct LoadingSpec {
 
 /// Where the elastic start begins, as a share of the first bond's elastic limit (and at most
 /// half the stop stress).
-pub const ELASTIC_START_SHARE: f64 = 0.9;
+pub const ELASTIC_START_SHARE: f64 = 0.97;
 
 impl Default for LoadingSpec {
     fn default() -> Self {
@@ -196,8 +196,10 @@ pub fn default_stop(spec: &Spec) -> StopSpec {
             if s.stress_MPa.is_none() {
                 out.stress_MPa = Some(60.0);
             }
+            // Nothing the summary reports changes after the fourth through-crack; 3% more shows
+            // the mechanism's hinges opening (10% had been a fifth of the default run).
             if s.past_failure_share.is_none() {
-                out.past_failure_share = Some(0.1);
+                out.past_failure_share = Some(0.03);
             }
         }
     }

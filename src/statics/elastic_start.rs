@@ -3,17 +3,17 @@
 //! that an explicit run can begin at a far field just below its first bond's elastic limit
 //! instead of climbing there step by step (about two thirds of an adaptive run's steps).
 //!
-//! The operator is the undamaged lattice's stiffness (`apply`, the same linear map the static
-//! solver iterates with) plus the exterior's, K_ext x = −forces(0, x); the right-hand side is the
+//! The operator is the undamaged lattice's stiffness (the static solver's linear map, assembled
+//! once: `assembled.rs`) plus the exterior's, K_ext x = −forces(0, x); the right-hand side is the
 //! exterior's forces at p_v = 1 Pa on the undisplaced lattice (the far field's traction and the
 //! stiffness acting on its displacement). The rigid translation, which neither resists, is held
 //! by the solver's grounding spring (10⁻⁹ k_n). Sums run in the solver's fixed order: the same
 //! bits on every thread count and target.
 
+use super::assembled::BlockRows;
 use super::solve::pcg;
 use super::{StaticSolver, NONE};
 use crate::exterior::ExteriorRock;
-use crate::lattice::DIRS;
 use crate::model::Model;
 
 /// The unit response and what the run needs from it.
@@ -59,21 +59,18 @@ impl StaticSolver {
             rhs[2 * p] = f[k][0];
             rhs[2 * p + 1] = f[k][1];
         }
-        // Jacobi: each dof's normal and shear spring stiffnesses along its axis.
-        let mut diag = vec![s.ground; 2 * n];
-        for bd in &s.bonds {
-            let c = &s.classes[bd.class as usize];
-            let d = DIRS[bd.k as usize];
-            for a in 0..2 {
-                let k = c.kn * d[a] * d[a] + c.ks * (1.0 - d[a] * d[a]);
-                diag[2 * bd.i as usize + a] += k;
-                diag[2 * bd.j as usize + a] += k;
-            }
-        }
+        // The lattice's stiffness assembled once (the CG multiplies by it some hundred times),
+        // Jacobi-preconditioned by its diagonal.
+        let k = BlockRows::assemble(&s);
+        let diag: Vec<f64> = k
+            .diagonal()
+            .into_iter()
+            .map(|d| if d > 0.0 { d } else { 1.0 })
+            .collect();
         let mut x = vec![0.0; 2 * n];
         let ring_sites: Vec<usize> = ext.sites.iter().map(|&q| q as usize).collect();
         let apply = |v: &[f64], y: &mut [f64]| {
-            s.apply(v, y);
+            k.apply(v, y);
             for (k, &p) in ring.iter().enumerate() {
                 ux[ring_sites[k]] = v[2 * p];
                 uy[ring_sites[k]] = v[2 * p + 1];

@@ -42,6 +42,7 @@
 //! CG and the Anderson-mixed iterations over every dof; `zone` the damage zone; `skyline` the
 //! profile Cholesky factor.
 
+mod assembled;
 mod bonds;
 mod elastic_start;
 pub mod skyline;

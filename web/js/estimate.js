@@ -5,8 +5,8 @@
 // beam's explicit step, over this browser's speed now in those units (bond-steps per second of the
 // worker's calibration run: the median of the last three, one after each lattice the page draws):
 //  - explicit runs: the steps the run takes at D (steps are the same in WASM and natively) times
-//    the cost of one step at the lattice's size, the page's own overhead included (drawing frames
-//    and curves while the worker steps: the run's wall time is 1.2–1.3 times its stepping time);
+//    the cost of one step at the lattice's size, the page's own overhead included (the ticks the
+//    worker sends between batches: the run's wall time is 1.01–1.02 times its stepping time);
 //  - static runs: the whole run's cost at the lattice's size (increments and iterations do not
 //    follow a simple rule in D: more increments and iterations as the ring gets finer).
 // Between the measured sizes the figures are interpolated on log–log axes, beyond them extended
@@ -17,9 +17,10 @@ import { SCN } from './spec-form.js';
 /** Seconds from Play to the finished run on the page beyond what the worker computes (the last
  *  tick, the summary, the charts): 0.2–0.6 s in the runs below. */
 const PAGE_LATENCY_S = 0.3;
-/** Wall time over stepping time of an explicit run in the page (the frames, curves and ticks the
- *  page draws meanwhile): 1.21–1.25 in the runs below. */
-const PAGE_EXPLICIT_OVERHEAD = 1.23;
+/** Wall time over stepping time of an explicit run in the worker (its ticks between batches):
+ *  1.01–1.02 in the runs of 2026-12-21 below (1.21–1.25 while the worker's batches were chained
+ *  by setTimeout, which clamps to 4 ms). */
+const PAGE_EXPLICIT_OVERHEAD = 1.03;
 
 /**
  * Measured in headless Chromium (the page at fef0d70 with the calibration run of
@@ -56,13 +57,18 @@ export const COST = {
   },
   lining_in_rock: {
     // The exterior boundary's disc, λ = 1, the default adaptive control (kinetic energy under
-    // 1e-4 of the strain energy), from the elastic start at 0.9 of the first bond's limit, stopped
-    // 10% past failure (`dlsm run`, the same counts as WebAssembly; counted on 2026-12-21). The counts are not smooth in D: the
-    // fourth through-crack that ends the run forms at stresses that jump with the lattice (at
-    // 95 mm 1.5× the count between 90 and 100 mm), so they are kept every 5–10 mm.
-    steps: [[50, 25680], [60, 20240], [70, 15370], [80, 10560], [85, 13760], [90, 8530], [95, 12020], [100, 7710]],
-    // D = 100 mm (both passes), 90 and 80 mm (the first).
-    perStep: [[9480, 32760], [11703, 35030], [14811, 41350]],
+    // 1e-4 of the strain energy), from the elastic start at 0.97 of the first bond's limit in its
+    // quasi-static motion, stopped 3% past failure (`dlsm run`, the same counts as WebAssembly;
+    // counted on 2026-12-21). The counts are not smooth in D: the fourth through-crack that ends
+    // the run forms at stresses that jump with the lattice (at 95 mm 1.9× the count at 100 mm),
+    // so they are kept every 5–10 mm.
+    steps: [[50, 20030], [60, 15990], [70, 11760], [80, 6890], [85, 9900], [90, 5340], [95, 8640], [100, 4430]],
+    // D = 100 mm: two passes in the page (2026-12-21, 24 100 and 27 100; the calibration read
+    // 4.4 and 4.8 × 10⁷ bond-steps/s). 90 and 80 mm scaled from it by the native one-thread step
+    // times (1.05 and 1.21 × D = 100 mm's): the page's passes there scattered by 1.5× with the
+    // machine's load, the calibration between 2.7 and 4.2 × 10⁷. A ring's step grows more slowly
+    // than its bonds: part of it is per row.
+    perStep: [[9480, 25600], [11703, 26900], [14811, 31000]],
   },
   uniaxial: {
     // The notched C20 prism in tension as the page offers it (10 mm notches), at its default
@@ -70,8 +76,10 @@ export const COST = {
     // on 2026-12-21).
     steps: [[2, 19900], [2.5, 16410], [3.5, 11930], [5, 8620], [6.5, 6620], [8, 5660], [10, 5220]],
     // Measured on the un-notched block at D = 10, 5 mm (both passes), 3.5 mm (the first): what a
-    // step costs depends on the bonds, not on the notches.
-    perStep: [[795, 2577], [2973, 6274], [5943, 8896]],
+    // step costs depends on the bonds, not on the notches. Times 0.7: the notched prism at D = 5
+    // and 3.5 mm in the page after the worker's batches stopped waiting on setTimeout's 4 ms
+    // (2026-12-21, four and two passes: 0.60 and 0.81 of these costs).
+    perStep: [[795, 1800], [2973, 4390], [5943, 6230]],
     // Static increments (the page's checkbox; not measured in the browser): the notched prism's
     // native one-thread times at D = 10, 5, 2 mm (0.20, 0.23, 8.5 s for 63, 86, 457 increments)
     // in the beam's units, scaled by the D = 5 mm beam's (0.80 s natively for its 58.2).

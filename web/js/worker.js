@@ -122,10 +122,16 @@ function loop() {
   }
 }
 
+// The next batch through a message to ourselves, not setTimeout(0): chained timeouts are clamped
+// to 4 ms after five levels, which on 20 ms batches was a sixth of a run's time. A message is
+// queued behind the page's own (pause, reset), so those are still answered between batches.
+const wake = new MessageChannel();
+wake.port1.onmessage = loop;
+
 function schedule() {
   if (!loopScheduled) {
     loopScheduled = true;
-    setTimeout(loop, 0);
+    wake.port2.postMessage(0);
   }
 }
 

@@ -42,7 +42,7 @@ const BEAM = {
 };
 
 // The lining in rock as the page offers it (C60, D = 100 mm, λ = 1, the exterior boundary's disc):
-// its four faces crack within about 2 % of the same σ_v (8 960 steps to 10 % past its failure).
+// its four faces crack within about 2 % of the same σ_v (4 430 steps to 3 % past its failure).
 const ROCK = {
   scenario: { kind: 'lining_in_rock', lambda: 1 },
   material: { grade: 'C60' },
