@@ -14,6 +14,33 @@ const SIDE_M: f64 = 0.1;
 const NOTCH_M: f64 = 0.015;
 const THICKNESS_M: f64 = 0.1;
 
+/// Options of the lattice against its defaults, for the measurement below.
+#[derive(Debug)]
+struct Variant {
+    /// C20 with this ν and uncalibrated springs (the facet rule's own constants).
+    uncalibrated_nu: Option<f64>,
+    shear_damage: bool,
+    closure: bool,
+}
+
+impl Variant {
+    const DEFAULTS: Variant = Variant {
+        uncalibrated_nu: None,
+        shear_damage: false,
+        closure: true,
+    };
+
+    /// `DLSM_NU` (uncalibrated ν), `DLSM_SHEAR_DAMAGE=1`, `DLSM_CLOSURE=0`.
+    fn from_env() -> Variant {
+        let var = |k: &str| std::env::var(k).ok();
+        Variant {
+            uncalibrated_nu: var("DLSM_NU").and_then(|v| v.parse().ok()),
+            shear_damage: var("DLSM_SHEAR_DAMAGE").is_some_and(|v| v == "1"),
+            closure: var("DLSM_CLOSURE").is_none_or(|v| v != "0"),
+        }
+    }
+}
+
 /// What a pulled notched block gave.
 #[derive(Debug)]
 struct Fracture {
@@ -33,7 +60,14 @@ struct Fracture {
 /// A C20 square with two line notches at mid-length across `axis`, pulled along `axis` at
 /// `v_m_s` until the load falls below `stop_share` of its peak (or the pulled face has travelled
 /// 0.4 mm).
-fn pull(d_m: f64, seed: u64, axis: usize, v_m_s: f64, stop_share: f64) -> Fracture {
+fn pull(
+    d_m: f64,
+    seed: u64,
+    axis: usize,
+    v_m_s: f64,
+    stop_share: f64,
+    variant: &Variant,
+) -> Fracture {
     let mid = 0.5 * SIDE_M;
     let notch = |from_low: bool| {
         // Zero-width cuts across the pulled axis, from a face inward.
@@ -75,7 +109,10 @@ fn pull(d_m: f64, seed: u64, axis: usize, v_m_s: f64, stop_share: f64) -> Fractu
     };
     let nodes = place_nodes(&geom, [0.0, 0.0, SIDE_M, SIDE_M], d_m, 0.8, seed).expect("nodes");
     let bonds = triangulate(&nodes, &geom).expect("bonds");
-    let c20 = Grade::C20.properties();
+    let mut c20 = Grade::C20.properties();
+    if let Some(nu) = variant.uncalibrated_nu {
+        c20.poisson_ratio = nu;
+    }
     let (gamma, theta, xi) = (0.8, 1.5, 0.5);
     let s = theta * c20.tensile_strength_pa;
     let g_f = c20.fracture_energy_n_m;
@@ -97,10 +134,10 @@ fn pull(d_m: f64, seed: u64, axis: usize, v_m_s: f64, stop_share: f64) -> Fractu
             rule: StiffnessRule::Facet,
             second_order: true,
             fade: Fade::new(0.5, 0.3),
-            closure: true,
+            closure: variant.closure,
             friction: 0.6,
             energy_regularised: true,
-            calibrated: true,
+            calibrated: variant.uncalibrated_nu.is_none(),
         },
     )
     .expect("model");
@@ -116,6 +153,7 @@ fn pull(d_m: f64, seed: u64, axis: usize, v_m_s: f64, stop_share: f64) -> Fractu
         }
     };
     let mut stepper = IrregularStepper::new(model, 1, 0.5);
+    stepper.shear_damage = variant.shear_damage;
     stepper.rules = vec![
         dof(Dof::Fixed, Dof::Free),
         dof(Dof::Fixed, Dof::Fixed),
@@ -205,7 +243,7 @@ fn micro_strength_pa() -> f64 {
 fn a_notched_irregular_block_breaks_across_its_ligament_at_the_same_strength_either_way() {
     let mut strength = [0.0; 2];
     for (axis, s) in strength.iter_mut().enumerate() {
-        let f = pull(5e-3, 1, axis, 0.01, 0.5);
+        let f = pull(5e-3, 1, axis, 0.01, 0.5, &Variant::DEFAULTS);
         *s = f.peak_n / (f.ligament_m * THICKNESS_M);
         assert!(
             f.last_share < 0.5,
@@ -231,18 +269,21 @@ fn a_notched_irregular_block_breaks_across_its_ligament_at_the_same_strength_eit
 }
 
 /// The fracture energy per ligament area: not yet G_F (docs/model.md, "The irregular lattice's
-/// fracture energy"): `cargo test --release --test irregular_fracture -- --ignored --nocapture`.
+/// fracture energy"): `cargo test --release --test irregular_fracture -- --ignored --nocapture`,
+/// with `DLSM_D_MM` (sizes, default 5,2.5) and the variants of `Variant::from_env`.
 #[test]
 #[ignore]
 fn fracture_energy_per_ligament_area() {
     let g_f = Grade::C20.properties().fracture_energy_n_m;
+    let variant = Variant::from_env();
+    eprintln!("{variant:?}");
     let sizes: Vec<f64> = std::env::var("DLSM_D_MM")
         .ok()
         .map(|v| v.split(',').filter_map(|x| x.parse().ok()).collect())
         .unwrap_or_else(|| vec![5.0, 2.5]);
     for d_mm in sizes {
         for (axis, seed) in [(1, 1), (0, 1), (1, 2), (0, 2)] {
-            let f = pull(d_mm * 1e-3, seed, axis, 0.01, 0.01);
+            let f = pull(d_mm * 1e-3, seed, axis, 0.01, 0.01, &variant);
             let per_area = f.dissipated_j / (f.ligament_m * THICKNESS_M);
             eprintln!(
                 "D {d_mm} mm, axis {axis}, seed {seed}: ligament strength {:.3} ϑσt, G {:.1} N/m = {:.3} G_F, last load {:.3} of the peak, broken {} / {}, past D = 0.5 {} / {} (near the notches' line / away), {} steps",

@@ -117,3 +117,33 @@ fn an_undamped_elastic_irregular_block_keeps_its_energy() {
         100.0 * (hi - lo) / e0
     );
 }
+
+/// `shear_damage` on the irregular lattice: a block squeezed along y (no bond stretched, shear
+/// deformations up to half the strain) damages its bonds on their shear only when it is on
+/// (the shear envelope is the normal one, as on the regular lattice with `law.shear_damage`).
+#[test]
+fn shear_damage_breaks_sheared_bonds_only_when_asked() {
+    let sheared = |shear_damage: bool| {
+        let mut case = IrregularBenchCase::new(20_000, 1).expect("block");
+        case.stepper.shear_damage = shear_damage;
+        let m = &case.stepper.model;
+        // ε_yy = −4e-4: every bond shortens (by 4e-4 sin²θ), the shear deformation per length
+        // reaches 2e-4 at 45°, past the peak stretch.
+        for p in 0..m.nodes() {
+            case.state.uy[p] = -4e-4 * m.y[p];
+        }
+        let peak_stretch = (0..m.bonds())
+            .map(|k| m.peak[k] / m.len[k])
+            .fold(f64::INFINITY, f64::min);
+        case.stepper.step(&mut case.state, 1.0, false);
+        let damaged = case.state.damage.iter().filter(|&&d| d > 0.0).count();
+        (damaged, peak_stretch)
+    };
+    let ((off, peak), (on, _)) = (sheared(false), sheared(true));
+    println!(
+        "damaged bonds: {off} without shear damage, {on} with; smallest peak stretch {peak:.2e}"
+    );
+    assert!(peak < 2e-4, "the shear does not reach the peak: {peak:.2e}");
+    assert_eq!(off, 0, "{off} bonds damaged on their normal stretch alone");
+    assert!(on > 100, "only {on} bonds damaged in shear");
+}

@@ -353,9 +353,11 @@ impl IrregularModel {
             uu,
             d1,
             d2,
-            suu: f64::INFINITY,
-            sd1: 1.0,
-            sd2: 1.0,
+            // The shear envelope is the normal one, as the regular lattice's with
+            // `law.shear_damage` (read only when the step's `shear_damage` is on).
+            suu: uu,
+            sd1: d1,
+            sd2: d2,
             rot: self.rot[k],
             closure: self.closure,
             friction: self.friction,

@@ -1,0 +1,261 @@
+//! The lining in exterior rock on the irregular lattice, measured (docs/model.md, "The irregular
+//! lattice in the lining"): the ring's inner and outer faces are circles of nodes, not the
+//! regular lattice's staircase, and no bond direction is preferred. The regular lattice's ring
+//! cracks first at 15.2 MPa (λ = 1, D = 100 mm) where the continuum's Poisson split at a smooth
+//! inner face puts the onset near 23 MPa, and its λ = 0.5 and λ = 2 (mirror images) fail a factor
+//! two apart.
+//!
+//! The run: C60 lining (2.7 / 3.0 m) and 1 m of elastic granite, the infinite rock beyond as
+//! src/exterior.rs's forces on the disc's outermost nodes, the far field raised at a constant
+//! rate from rest; each quarter of the ring "cracks" when it holds max(2, 0.3 t / D) broken bonds
+//! (the regular lattice's rule). A measurement, not yet a check:
+//! `cargo test --release --test irregular_lining -- --ignored --nocapture`
+//! (`DLSM_LAMBDA=0.5,1,2`, `DLSM_D_MM=100`, `DLSM_SEEDS=1`).
+
+use dlsm::closed_form::PlaneElastic;
+use dlsm::cluster::Fade;
+use dlsm::exterior::ExteriorRock;
+use dlsm::geometry::{Geometry, Region, Shape};
+use dlsm::irregular::mechanics::{IrregularModel, MechanicsOptions, NodeMaterial, StiffnessRule};
+use dlsm::irregular::step::{IrregularState, IrregularStepper};
+use dlsm::irregular::{place_nodes, triangulate};
+use dlsm::material::{Grade, Plane};
+use dlsm::model::{BcRule, Dof};
+
+const R_IN_M: f64 = 2.7;
+const R_OUT_M: f64 = 3.0;
+const ROCK_M: f64 = 1.0;
+/// σ_v per second from rest: twice the regular lattice's 5 mm/s on its 15 m block (35 MPa/s),
+/// whose adaptive runs load faster still within 2%.
+const PA_PER_S: f64 = 70e6;
+
+/// σ_v (MPa) at each quarter's crack, by top, left, bottom, right, and at the first broken bond.
+#[derive(Debug)]
+struct Cracking {
+    /// σ_v at the first damage in the lining, and that bond's midpoint radius (m), angle from
+    /// the crown (°) and angle to the radial direction (°).
+    onset_mpa: f64,
+    onset_at: [f64; 3],
+    first_broken_mpa: f64,
+    quarters_mpa: [Option<f64>; 4],
+    nodes: usize,
+    bonds: usize,
+    steps: usize,
+}
+
+fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
+    let rb = R_OUT_M + ROCK_M;
+    let geom = Geometry {
+        regions: vec![
+            Region::solid(
+                Shape::Circle {
+                    cx: 0.0,
+                    cy: 0.0,
+                    r: rb,
+                },
+                0,
+            ),
+            Region::solid(
+                Shape::Circle {
+                    cx: 0.0,
+                    cy: 0.0,
+                    r: R_OUT_M,
+                },
+                1,
+            ),
+            Region::cut(Shape::Circle {
+                cx: 0.0,
+                cy: 0.0,
+                r: R_IN_M,
+            }),
+        ],
+    };
+    let nodes = place_nodes(&geom, [-rb, -rb, rb, rb], d_m, 0.8, seed).expect("nodes");
+    let bonds = triangulate(&nodes, &geom).expect("bonds");
+    let (granite, c60) = (Grade::Granite.properties(), Grade::C60.properties());
+    let (gamma, theta, xi) = (0.8, 1.5, 0.5);
+    let s = theta * c60.tensile_strength_pa;
+    let g_f = c60.fracture_energy_n_m;
+    let law = [
+        gamma * s / c60.youngs_modulus_pa,
+        (8.0 - 2.4 / xi) * g_f / s,
+        0.6 * g_f / (xi * s),
+    ];
+    let model = IrregularModel::new(
+        &nodes,
+        &bonds,
+        &[
+            NodeMaterial {
+                macro_: granite,
+                law: None,
+            },
+            NodeMaterial {
+                macro_: c60,
+                law: Some(law),
+            },
+        ],
+        MechanicsOptions {
+            plane: Plane::Strain,
+            thickness_m: 1.0,
+            rule: StiffnessRule::Facet,
+            second_order: true,
+            fade: Fade::new(0.5, 0.3),
+            closure: true,
+            friction: 0.6,
+            energy_regularised: false,
+            calibrated: true,
+        },
+    )
+    .expect("model");
+    let threads = 2;
+    let mut stepper = IrregularStepper::new(model, threads, 0.5);
+    let m = &stepper.model;
+    let ring: Vec<(u32, f64, f64)> = (0..m.nodes())
+        .filter(|&p| m.on_face[p] && libm::hypot(m.x[p], m.y[p]) > rb - 1e-6)
+        .map(|p| (p as u32, m.x[p], m.y[p]))
+        .collect();
+    let rock = PlaneElastic::new(
+        granite.youngs_modulus_pa,
+        granite.poisson_ratio,
+        Plane::Strain,
+    );
+    let ext = ExteriorRock::new(&ring, rock, lambda, 0.0, 1.0, PA_PER_S);
+    stepper.rules = vec![
+        BcRule {
+            x: Dof::Force(0.0),
+            y: Dof::Force(0.0)
+        };
+        ring.len()
+    ];
+    for (k, &(p, _, _)) in ring.iter().enumerate() {
+        stepper.bc[p as usize] = k as u32;
+    }
+    // The lining's bonds by quarter of the midpoint's angle from the crown.
+    let m = &stepper.model;
+    let quarter: Vec<Option<usize>> = (0..m.bonds())
+        .map(|k| {
+            let (i, j) = (m.a[k] as usize, m.b[k] as usize);
+            if nodes.material[i] != 1 && nodes.material[j] != 1 {
+                return None;
+            }
+            let (x, y) = (0.5 * (m.x[i] + m.x[j]), 0.5 * (m.y[i] + m.y[j]));
+            let deg = libm::atan2(y, x).to_degrees().rem_euclid(360.0);
+            Some(match deg {
+                d if (45.0..135.0).contains(&d) => 0,
+                d if (135.0..225.0).contains(&d) => 1,
+                d if (225.0..315.0).contains(&d) => 2,
+                _ => 3,
+            })
+        })
+        .collect();
+    let needed = (0.3 * (R_OUT_M - R_IN_M) / d_m).max(2.0) as usize;
+    let mut state = IrregularState::new(&stepper.model);
+    let ramp = 2000.0;
+    let (mut loaded_s, mut steps) = (0.0, 0);
+    let mut out = Cracking {
+        onset_mpa: f64::NAN,
+        onset_at: [f64::NAN; 3],
+        first_broken_mpa: f64::NAN,
+        quarters_mpa: [None; 4],
+        nodes: stepper.model.nodes(),
+        bonds: stepper.model.bonds(),
+        steps: 0,
+    };
+    loop {
+        steps += 1;
+        let rate = (steps as f64 / ramp).min(1.0);
+        let p_v = PA_PER_S * loaded_s;
+        ext.apply(p_v, &state.ux, &state.uy, &mut stepper.rules);
+        stepper.step(&mut state, 0.0, false);
+        loaded_s += rate * stepper.dt;
+        if steps % 50 != 0 {
+            continue;
+        }
+        let mut counts = [0usize; 4];
+        for (k, q) in quarter.iter().enumerate() {
+            if let Some(q) = q {
+                if state.damage[k] >= 0.999 {
+                    counts[*q] += 1;
+                }
+            }
+        }
+        let mpa = p_v / 1e6;
+        if out.onset_mpa.is_nan() {
+            let m = &stepper.model;
+            if let Some(k) = (0..m.bonds()).find(|&k| quarter[k].is_some() && state.damage[k] > 0.0)
+            {
+                let (i, j) = (m.a[k] as usize, m.b[k] as usize);
+                let (x, y) = (0.5 * (m.x[i] + m.x[j]), 0.5 * (m.y[i] + m.y[j]));
+                let r = libm::hypot(x, y);
+                let cos_radial = ((m.n[k][0] * x + m.n[k][1] * y) / r).abs().min(1.0);
+                out.onset_mpa = mpa;
+                out.onset_at = [
+                    r,
+                    (90.0 - libm::atan2(y, x).to_degrees()).rem_euclid(360.0),
+                    libm::acos(cos_radial).to_degrees(),
+                ];
+            }
+        }
+        if out.first_broken_mpa.is_nan() && counts.iter().sum::<usize>() > 0 {
+            out.first_broken_mpa = mpa;
+        }
+        for (at, &n) in out.quarters_mpa.iter_mut().zip(&counts) {
+            if at.is_none() && n >= needed {
+                *at = Some(mpa);
+            }
+        }
+        if out.quarters_mpa.iter().all(Option::is_some) || mpa > stop_mpa {
+            break;
+        }
+    }
+    out.steps = steps;
+    out
+}
+
+fn env_list(name: &str, default: &[f64]) -> Vec<f64> {
+    std::env::var(name)
+        .ok()
+        .map(|v| v.split(',').filter_map(|x| x.parse().ok()).collect())
+        .unwrap_or_else(|| default.to_vec())
+}
+
+#[test]
+#[ignore]
+fn irregular_lining_in_exterior_rock_first_cracks() {
+    for d_mm in env_list("DLSM_D_MM", &[100.0]) {
+        for seed in env_list("DLSM_SEEDS", &[1.0]) {
+            for lambda in env_list("DLSM_LAMBDA", &[1.0, 0.5, 2.0]) {
+                let t = std::time::Instant::now();
+                let c = run(lambda, d_mm * 1e-3, seed as u64, 45.0);
+                let major = |v: f64| v * lambda.max(1.0);
+                let q = c
+                    .quarters_mpa
+                    .map(|v| v.map_or("—".to_string(), |v| format!("{v:.2}")));
+                let first_quarter = c
+                    .quarters_mpa
+                    .iter()
+                    .flatten()
+                    .fold(f64::INFINITY, |a, &b| a.min(b));
+                let last_quarter = c
+                    .quarters_mpa
+                    .iter()
+                    .flatten()
+                    .fold(0.0f64, |a, &b| a.max(b));
+                eprintln!(
+                    "D {d_mm} mm, seed {seed}, λ {lambda}: {} nodes, {} bonds; first damage at σ_v {:.2} MPa (r {:.3} m, {:.0}° from the crown, {:.0}° off radial); first broken bond at σ_v {:.2} MPa; quarters cracked (top, left, bottom, right) at σ_v {q:?}; first / last quarter in the major stress {:.2} / {:.2} MPa; {} steps, {:.0} s",
+                    c.nodes,
+                    c.bonds,
+                    c.onset_mpa,
+                    c.onset_at[0],
+                    c.onset_at[1],
+                    c.onset_at[2],
+                    c.first_broken_mpa,
+                    major(first_quarter),
+                    major(last_quarter),
+                    c.steps,
+                    t.elapsed().as_secs_f64()
+                );
+            }
+        }
+    }
+}
