@@ -63,12 +63,13 @@ export const COST = {
     // the run forms at stresses that jump with the lattice (at 95 mm 1.9× the count at 100 mm),
     // so they are kept every 5–10 mm.
     steps: [[50, 20030], [60, 15990], [70, 11760], [80, 6890], [85, 9900], [90, 5340], [95, 8640], [100, 4430]],
-    // D = 100 mm: two passes in the page (2026-12-21, 24 100 and 27 100; the calibration read
-    // 4.4 and 4.8 × 10⁷ bond-steps/s). 90 and 80 mm scaled from it by the native one-thread step
-    // times (1.05 and 1.21 × D = 100 mm's): the page's passes there scattered by 1.5× with the
-    // machine's load, the calibration between 2.7 and 4.2 × 10⁷. A ring's step grows more slowly
+    // D = 100 mm: three passes in the page (2026-12-21: 24 100, 27 100 and 16 000, the
+    // calibration reading 4.4, 4.8 and 2.3 × 10⁷ bond-steps/s: on a slow machine the small
+    // calibration beam slows more than the ring), their geometric mean. 90 and 80 mm scaled
+    // from it by the native one-thread step times (1.05 and 1.21 × D = 100 mm's): the page's
+    // passes there scattered by 1.5× with the machine's load. A ring's step grows more slowly
     // than its bonds: part of it is per row.
-    perStep: [[9480, 25600], [11703, 26900], [14811, 31000]],
+    perStep: [[9480, 22000], [11703, 23100], [14811, 26600]],
   },
   uniaxial: {
     // The notched C20 prism in tension as the page offers it (10 mm notches), at its default

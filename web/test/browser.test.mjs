@@ -11,6 +11,7 @@
 // Prints one line per check and "browser: N passed, M failed"; exits non-zero on any failure.
 
 import { chromium } from 'playwright-core';
+import { pickScenario } from './page-steps.mjs';
 import { mkdirSync, mkdtempSync, rmSync } from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
@@ -415,18 +416,7 @@ try {
   await pe.waitForSelector('body[data-ready="1"]', { timeout: 30000 });
   await pe.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.lattice, null, { timeout: 30000 });
   for (const [kind, d] of ESTIMATED) {
-    // From another scenario first, so that the click rebuilds at the scenario's default D.
-    await pe.click(`button[data-kind="${kind === 'uniaxial' ? 'three_point_bending' : 'uniaxial'}"]`);
-    await pe.click(`button[data-kind="${kind}"]`);
-    if (d) {
-      const [a, b] = await pe.evaluate((k) => window.dlsmLab.scenarios[k].d, kind);
-      await pe.locator('#dsize').fill(String(Math.round(1000 * Math.log(d / a) / Math.log(b / a))));
-    }
-    const want = d || await pe.evaluate((k) => window.dlsmLab.scenarios[k].dDefault, kind);
-    await pe.waitForFunction(([k, D]) => {
-      const r = window.dlsmLab.current;
-      return r && r.kind === k && r.lattice && r.calibrated && r.spec && r.spec.particle_size_mm === D;
-    }, [kind, want], { timeout: 60000 });
+    const want = await pickScenario(pe, kind, d);
     const shown = await pe.evaluate(() => ({ info: document.getElementById('dsize-info').textContent, rate: window.dlsmLab.measuredRate,
       bonds: window.dlsmLab.current.lattice.bonds, control: window.dlsmLab.current.spec.loading.control }));
     const m = shown.info.match(/run ≈ ([\d.]+) (s|min)/);

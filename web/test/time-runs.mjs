@@ -4,6 +4,7 @@
 // time, the steps and the calibration speed: the figures behind web/js/estimate.js's COST.
 //   node web/test/time-runs.mjs BASE_URL lining_in_rock,lining_in_rock:90,uniaxial:5
 import { chromium } from 'playwright-core';
+import { pickScenario } from './page-steps.mjs';
 import { mkdtempSync } from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
@@ -22,14 +23,7 @@ await pe.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.
 for (const item of (process.argv[3] || 'lining_in_rock').split(',')) {
   const [kind, dArg] = item.split(':');
   const d = dArg ? Number(dArg) : null;
-  await pe.click(`button[data-kind="${kind === 'uniaxial' ? 'three_point_bending' : 'uniaxial'}"]`);
-  await pe.click(`button[data-kind="${kind}"]`);
-  if (d) {
-    const [a, b] = await pe.evaluate((k) => window.dlsmLab.scenarios[k].d, kind);
-    await pe.locator('#dsize').fill(String(Math.round(1000 * Math.log(d / a) / Math.log(b / a))));
-  }
-  const want = d || await pe.evaluate((k) => window.dlsmLab.scenarios[k].dDefault, kind);
-  await pe.waitForFunction(([k, D]) => { const r = window.dlsmLab.current; return r && r.kind === k && r.lattice && r.calibrated && r.spec && r.spec.particle_size_mm === D; }, [kind, want], { timeout: 60000 });
+  const want = await pickScenario(pe, kind, d);
   const info = await pe.evaluate(() => document.getElementById('dsize-info').textContent);
   await pe.evaluate(() => {
     window.__t = {};
