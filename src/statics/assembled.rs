@@ -88,16 +88,18 @@ impl BlockRows {
 
     /// y = K x.
     pub(super) fn apply(&self, x: &[f64], y: &mut [f64]) {
-        for (p, w) in self.start.windows(2).enumerate() {
+        // Pairs of dofs per particle: one bounds check per block instead of two.
+        let (xs, _) = x.as_chunks::<2>();
+        let (ys, _) = y.as_chunks_mut::<2>();
+        for (w, yp) in self.start.windows(2).zip(ys) {
+            let r = w[0] as usize..w[1] as usize;
             let (mut yx, mut yy) = (0.0, 0.0);
-            for e in w[0] as usize..w[1] as usize {
-                let q = self.col[e] as usize;
-                let k = &self.blk[e];
-                yx += k[0] * x[2 * q] + k[1] * x[2 * q + 1];
-                yy += k[2] * x[2 * q] + k[3] * x[2 * q + 1];
+            for (&q, k) in self.col[r.clone()].iter().zip(&self.blk[r]) {
+                let xq = xs[q as usize];
+                yx += k[0] * xq[0] + k[1] * xq[1];
+                yy += k[2] * xq[0] + k[3] * xq[1];
             }
-            y[2 * p] = yx;
-            y[2 * p + 1] = yy;
+            *yp = [yx, yy];
         }
     }
 }
