@@ -256,7 +256,7 @@ fn the_elastic_start_lands_on_the_equilibrium_and_cracks_as_the_run_from_zero() 
     // quasi-static motion at the adaptive control's speed (half its kinetic share, 1e-4): no
     // start-up ramp, and no transient, which would show as kinetic energy out of that proportion.
     let shares: Vec<f64> = ke.iter().zip(&se).skip(1).map(|(k, s)| k / s).collect();
-    println!("start at {p0:.3} MPa; KE/SE {shares:.2?}; loading rate {rate:.3?}");
+    println!("start at {p0:.3} MPa; KE/SE {shares:?}; loading rate {rate:.3?}");
     assert!(p0 > 5.0 && p0 < 15.0, "began at {p0} MPa");
     assert!(
         shares.iter().all(|&r| r > 2e-5 && r < 1e-4),

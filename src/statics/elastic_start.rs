@@ -61,8 +61,8 @@ impl StaticSolver {
         }
         // The lattice's stiffness assembled once (the CG multiplies by it some hundred times),
         // Jacobi-preconditioned by its diagonal.
-        let k = BlockRows::assemble(&s);
-        let diag: Vec<f64> = k
+        let stiffness = BlockRows::assemble(&s);
+        let diag: Vec<f64> = stiffness
             .diagonal()
             .into_iter()
             .map(|d| if d > 0.0 { d } else { 1.0 })
@@ -70,7 +70,7 @@ impl StaticSolver {
         let mut x = vec![0.0; 2 * n];
         let ring_sites: Vec<usize> = ext.sites.iter().map(|&q| q as usize).collect();
         let apply = |v: &[f64], y: &mut [f64]| {
-            k.apply(v, y);
+            stiffness.apply(v, y);
             for (k, &p) in ring.iter().enumerate() {
                 ux[ring_sites[k]] = v[2 * p];
                 uy[ring_sites[k]] = v[2 * p + 1];
