@@ -10,7 +10,8 @@
 //! rate from rest; each quarter of the ring "cracks" when it holds max(2, 0.3 t / D) broken bonds
 //! (the regular lattice's rule). A measurement, not yet a check:
 //! `cargo test --release --test irregular_lining -- --ignored --nocapture`
-//! (`DLSM_LAMBDA=0.5,1,2`, `DLSM_D_MM=100`, `DLSM_SEEDS=1`).
+//! (`DLSM_LAMBDA=0.5,1,2`, `DLSM_D_MM=100`, `DLSM_SEEDS=1`; `DLSM_STRETCH_AT_MPA=5` also lists
+//! the lining's most stretched bonds at that σ_v).
 
 use dlsm::closed_form::PlaneElastic;
 use dlsm::cluster::Fade;
@@ -152,6 +153,7 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
     let mut state = IrregularState::new(&stepper.model);
     let ramp = 2000.0;
     let (mut loaded_s, mut steps) = (0.0, 0);
+    let mut reported = false;
     let mut out = Cracking {
         onset_mpa: f64::NAN,
         onset_at: [f64::NAN; 3],
@@ -180,6 +182,12 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
             }
         }
         let mpa = p_v / 1e6;
+        if std::env::var("DLSM_STRETCH_AT_MPA")
+            .is_ok_and(|v| v.parse().is_ok_and(|at: f64| !reported && mpa >= at))
+        {
+            reported = true;
+            report_stretches(&stepper.model, &state, &quarter, mpa, d_m);
+        }
         if out.onset_mpa.is_nan() {
             let m = &stepper.model;
             if let Some(k) = (0..m.bonds()).find(|&k| quarter[k].is_some() && state.damage[k] > 0.0)
@@ -210,6 +218,63 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
     }
     out.steps = steps;
     out
+}
+
+/// The lining's bonds' stretch over their peak at σ_v = `mpa`: the largest, and the mean of the
+/// near-radial ones (within 20° of the radius) by radial layer, against the continuum's radial
+/// strain at a free inner face, ν(1 + ν)|σ_θ| / E with σ_θ = −0.955 σ_v (the closed form at λ = 1).
+fn report_stretches(
+    m: &dlsm::irregular::mechanics::IrregularModel,
+    state: &IrregularState,
+    quarter: &[Option<usize>],
+    mpa: f64,
+    d_m: f64,
+) {
+    let c60 = Grade::C60.properties();
+    let nu = c60.poisson_ratio;
+    let continuum = nu * (1.0 + nu) * 0.955 * mpa * 1e6 / c60.youngs_modulus_pa;
+    let mut rows = Vec::new();
+    let layers = ((R_OUT_M - R_IN_M) / (0.5 * d_m)).ceil() as usize;
+    let mut by_layer = vec![(0.0, 0usize); layers];
+    for (k, _) in quarter.iter().enumerate().filter(|(_, q)| q.is_some()) {
+        let (i, j) = (m.a[k] as usize, m.b[k] as usize);
+        let un = (state.ux[j] - state.ux[i]) * m.n[k][0] + (state.uy[j] - state.uy[i]) * m.n[k][1];
+        let ratio = un / m.peak[k];
+        let (x, y) = (0.5 * (m.x[i] + m.x[j]), 0.5 * (m.y[i] + m.y[j]));
+        let r = libm::hypot(x, y);
+        let off = libm::acos(((m.n[k][0] * x + m.n[k][1] * y) / r).abs().min(1.0)).to_degrees();
+        let strain = un / m.len[k];
+        rows.push((ratio, r, off, strain, m.on_face[i] || m.on_face[j]));
+        if off < 20.0 && r < R_OUT_M {
+            let l = (((r - R_IN_M) / (0.5 * d_m)) as usize).min(layers - 1);
+            by_layer[l].0 += strain;
+            by_layer[l].1 += 1;
+        }
+    }
+    rows.sort_by(|a, b| b.0.total_cmp(&a.0));
+    eprintln!("σ_v {mpa:.2} MPa: continuum radial strain at the inner face {continuum:.2e}; largest stretch / peak:");
+    for (ratio, r, off, strain, face) in rows.iter().take(8) {
+        eprintln!(
+            "  {ratio:.3} at r {r:.3} m, {off:.0}° off radial, strain {strain:.2e}{}",
+            if *face { ", a face node's" } else { "" }
+        );
+    }
+    let means: Vec<String> = by_layer
+        .iter()
+        .enumerate()
+        .map(|(l, &(s, n))| {
+            format!(
+                "{:.2}–{:.2} m: {:.2e} ({n})",
+                R_IN_M + 0.5 * d_m * l as f64,
+                R_IN_M + 0.5 * d_m * (l + 1) as f64,
+                if n > 0 { s / n as f64 } else { f64::NAN }
+            )
+        })
+        .collect();
+    eprintln!(
+        "  near-radial bonds' mean strain by layer: {}",
+        means.join("; ")
+    );
 }
 
 fn env_list(name: &str, default: &[f64]) -> Vec<f64> {
