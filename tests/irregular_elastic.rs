@@ -182,3 +182,73 @@ fn bond_strain_scatter() {
         ratios[ratios.len() - 1]
     );
 }
+
+/// How far a Voronoi (Green) gradient, ε_p = sym Σ_k (u_k − u_p) ⊗ f_pk n_pk / (2 A_p), reads an
+/// affine field: ε_p = sym(ε M_p) with M_p = Σ_k f l n⊗n / (2 A_p), exactly I where every facet's
+/// centroid lies on its bond (docs/model.md, "The irregular lattice's fracture energy"). Prints
+/// the spread of M_p − I over the interior nodes:
+/// `cargo test --release --test irregular_elastic -- --ignored --nocapture green_strain_bias`.
+#[test]
+#[ignore]
+fn green_strain_bias() {
+    use dlsm::geometry::{Geometry, Region, Shape};
+    use dlsm::irregular::{place_nodes, triangulate};
+    let side = 0.2;
+    let geom = Geometry {
+        regions: vec![Region::solid(
+            Shape::Rect {
+                x0: 0.0,
+                y0: 0.0,
+                x1: side,
+                y1: side,
+            },
+            0,
+        )],
+    };
+    for ratio in [0.6, 0.8] {
+        let nodes = place_nodes(&geom, [0.0, 0.0, side, side], 5e-3, ratio, 1).expect("nodes");
+        let bonds = triangulate(&nodes, &geom).expect("bonds");
+        let n = nodes.x.len();
+        let mut m = vec![[0.0f64; 3]; n];
+        let mut sum_fn = vec![[0.0f64; 2]; n];
+        for k in 0..bonds.a.len() {
+            let (i, j) = (bonds.a[k] as usize, bonds.b[k] as usize);
+            let (l, f) = (bonds.length_m[k], bonds.facet_m[k]);
+            let nx = (nodes.x[j] - nodes.x[i]) / l;
+            let ny = (nodes.y[j] - nodes.y[i]) / l;
+            for (p, s) in [(i, 1.0), (j, -1.0)] {
+                m[p][0] += f * l * nx * nx;
+                m[p][1] += f * l * ny * ny;
+                m[p][2] += f * l * nx * ny;
+                sum_fn[p][0] += s * f * nx;
+                sum_fn[p][1] += s * f * ny;
+            }
+        }
+        // Interior nodes: a closed cell (Σ f n = 0), more than 2 D from every face.
+        let mut dev = Vec::new();
+        for p in 0..n {
+            let (x, y) = (nodes.x[p], nodes.y[p]);
+            let inner = x > 0.01 && x < side - 0.01 && y > 0.01 && y < side - 0.01;
+            let closed = libm::hypot(sum_fn[p][0], sum_fn[p][1]) < 1e-9;
+            if !inner || !closed || nodes.on_face[p] {
+                continue;
+            }
+            let a2 = 2.0 * bonds.node_area_m2[p];
+            let (mxx, myy, mxy) = (m[p][0] / a2 - 1.0, m[p][1] / a2 - 1.0, m[p][2] / a2);
+            // The largest eigenvalue's size of the symmetric M − I.
+            let mean = 0.5 * (mxx + myy);
+            let rad = (0.25 * (mxx - myy) * (mxx - myy) + mxy * mxy).sqrt();
+            dev.push(mean.abs() + rad);
+        }
+        dev.sort_by(f64::total_cmp);
+        let q = |s: f64| dev[((dev.len() - 1) as f64 * s) as usize];
+        let mean = dev.iter().sum::<f64>() / dev.len() as f64;
+        eprintln!(
+            "ratio {ratio}: {} interior nodes; |M − I| mean {mean:.3}, median {:.3}, 95% {:.3}, largest {:.3}",
+            dev.len(),
+            q(0.5),
+            q(0.95),
+            q(1.0)
+        );
+    }
+}
