@@ -252,3 +252,224 @@ fn green_strain_bias() {
         );
     }
 }
+
+/// A candidate energy for the irregular lattice, built only as a stiffness to see its elastic
+/// response (docs/model.md, "The irregular lattice's fracture energy"): a vector spring per bond,
+/// ½ (2μ f / l) |Δu|², plus a node term ½ A_p λ (tr ε_p)², ε_p the Voronoi (Green) gradient over
+/// p's bonds. With λ = 0 an affine field is exactly its equilibrium; with λ > 0 it is one as far
+/// as the Green gradient reads it.
+mod green_volumetric {
+    use dlsm::geometry::{Geometry, Region, Shape};
+    use dlsm::irregular::{place_nodes, triangulate, Bonds, Nodes};
+    use std::collections::BTreeMap;
+
+    pub const SIDE_M: f64 = 0.2;
+
+    pub struct Block {
+        pub nodes: Nodes,
+        pub bonds: Bonds,
+        /// Rows of K (2 dofs per node).
+        k: Vec<BTreeMap<usize, f64>>,
+    }
+
+    impl Block {
+        pub fn new(ratio: f64, seed: u64, mu: f64, lambda: f64) -> Block {
+            let geom = Geometry {
+                regions: vec![Region::solid(
+                    Shape::Rect {
+                        x0: 0.0,
+                        y0: 0.0,
+                        x1: SIDE_M,
+                        y1: SIDE_M,
+                    },
+                    0,
+                )],
+            };
+            let nodes =
+                place_nodes(&geom, [0.0, 0.0, SIDE_M, SIDE_M], 5e-3, ratio, seed).expect("nodes");
+            let bonds = triangulate(&nodes, &geom).expect("bonds");
+            let n = nodes.x.len();
+            // Each node's bonds: (other node, f n / (2 A_p)) with n from p to the other.
+            let mut nb: Vec<Vec<(usize, [f64; 2])>> = vec![Vec::new(); n];
+            let mut k: Vec<BTreeMap<usize, f64>> = vec![BTreeMap::new(); 2 * n];
+            let mut add = |r: usize, c: usize, v: f64| *k[r].entry(c).or_insert(0.0) += v;
+            for b in 0..bonds.a.len() {
+                let (i, j) = (bonds.a[b] as usize, bonds.b[b] as usize);
+                let (l, f) = (bonds.length_m[b], bonds.facet_m[b]);
+                let nv = [(nodes.x[j] - nodes.x[i]) / l, (nodes.y[j] - nodes.y[i]) / l];
+                let (wi, wj) = (
+                    0.5 * f / bonds.node_area_m2[i],
+                    0.5 * f / bonds.node_area_m2[j],
+                );
+                nb[i].push((j, [wi * nv[0], wi * nv[1]]));
+                nb[j].push((i, [-wj * nv[0], -wj * nv[1]]));
+                let kv = 2.0 * mu * f / l;
+                for a in 0..2 {
+                    add(2 * i + a, 2 * i + a, kv);
+                    add(2 * j + a, 2 * j + a, kv);
+                    add(2 * i + a, 2 * j + a, -kv);
+                    add(2 * j + a, 2 * i + a, -kv);
+                }
+            }
+            for (p, nbp) in nb.iter().enumerate() {
+                // tr ε_p = Σ_k w_pk · (u_k − u_p): its gradient over the dofs.
+                let mut g: Vec<(usize, f64)> = Vec::new();
+                let mut own = [0.0; 2];
+                for &(q, w) in nbp {
+                    g.push((2 * q, w[0]));
+                    g.push((2 * q + 1, w[1]));
+                    own[0] -= w[0];
+                    own[1] -= w[1];
+                }
+                g.push((2 * p, own[0]));
+                g.push((2 * p + 1, own[1]));
+                let c = bonds.node_area_m2[p] * lambda;
+                for &(r, gr) in &g {
+                    for &(s, gs) in &g {
+                        add(r, s, c * gr * gs);
+                    }
+                }
+            }
+            Block { nodes, bonds, k }
+        }
+
+        /// (K u)_d.
+        pub fn force(&self, u: &[f64], d: usize) -> f64 {
+            self.k[d].iter().map(|(&c, &v)| v * u[c]).sum()
+        }
+
+        /// Equilibrium of the dofs not `fixed`, from `u` (which holds the fixed ones), by
+        /// Jacobi CG.
+        pub fn solve(&self, fixed: &[bool], u: &mut [f64]) {
+            let nd = u.len();
+            let mul = |x: &[f64], y: &mut [f64]| {
+                for d in 0..nd {
+                    y[d] = if fixed[d] { 0.0 } else { self.force(x, d) };
+                }
+            };
+            let mut r = vec![0.0; nd];
+            mul(u, &mut r);
+            r.iter_mut().for_each(|v| *v = -*v);
+            let diag: Vec<f64> = (0..nd).map(|d| self.k[d][&d]).collect();
+            let precondition =
+                |r: &[f64]| -> Vec<f64> { r.iter().zip(&diag).map(|(a, d)| a / d).collect() };
+            let mut z = precondition(&r);
+            let mut p = z.clone();
+            let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+            let r0 = rz.abs().sqrt();
+            let mut q = vec![0.0; nd];
+            for _ in 0..20_000 {
+                mul(&p, &mut q);
+                let alpha = rz / p.iter().zip(&q).map(|(a, b)| a * b).sum::<f64>();
+                for d in 0..nd {
+                    u[d] += alpha * p[d];
+                    r[d] -= alpha * q[d];
+                }
+                z = precondition(&r);
+                let rz1: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+                if rz1.abs().sqrt() < 1e-12 * r0 {
+                    return;
+                }
+                for d in 0..nd {
+                    p[d] = z[d] + rz1 / rz * p[d];
+                }
+                rz = rz1;
+            }
+            panic!("CG did not converge");
+        }
+    }
+}
+
+/// The candidate's bonds under an affine field on every face (as `bond_strain_scatter`), and
+/// its E and ν from a uniaxial pull with free sides, for C20 in plane stress:
+/// `cargo test --release --test irregular_elastic -- --ignored --nocapture green_volumetric`.
+#[test]
+#[ignore]
+fn green_volumetric_scatter_and_constants() {
+    use green_volumetric::{Block, SIDE_M};
+    let c20 = Grade::C20.properties();
+    let (e, nu) = (c20.youngs_modulus_pa, c20.poisson_ratio);
+    let mu = e / (2.0 * (1.0 + nu));
+    let lambda_ps = e * nu / (1.0 - nu * nu);
+    let strain = 1e-4;
+    for (ratio, seed, lambda) in [
+        (0.8, 1, 0.0),
+        (0.8, 1, lambda_ps),
+        (0.8, 2, lambda_ps),
+        (0.6, 1, lambda_ps),
+    ] {
+        let b = Block::new(ratio, seed, mu, lambda);
+        let (nodes, bonds) = (&b.nodes, &b.bonds);
+        let n = nodes.x.len();
+        // 1. Every face node affine (ε_yy, −ν ε_yy): the interior bonds' stretch over affine.
+        let fixed: Vec<bool> = (0..2 * n).map(|d| nodes.on_face[d / 2]).collect();
+        let mut u = vec![0.0; 2 * n];
+        for p in (0..n).filter(|&p| nodes.on_face[p]) {
+            u[2 * p] = -nu * strain * nodes.x[p];
+            u[2 * p + 1] = strain * nodes.y[p];
+        }
+        b.solve(&fixed, &mut u);
+        let mut ratios = Vec::new();
+        for k in 0..bonds.a.len() {
+            let (i, j) = (bonds.a[k] as usize, bonds.b[k] as usize);
+            let l = bonds.length_m[k];
+            let nv = [(nodes.x[j] - nodes.x[i]) / l, (nodes.y[j] - nodes.y[i]) / l];
+            if nodes.on_face[i] || nodes.on_face[j] || nv[1].abs() < 0.9 {
+                continue;
+            }
+            let aff = strain * (nv[1] * nv[1] - nu * nv[0] * nv[0]);
+            let un = (u[2 * j] - u[2 * i]) * nv[0] + (u[2 * j + 1] - u[2 * i + 1]) * nv[1];
+            ratios.push(un / l / aff);
+        }
+        ratios.sort_by(f64::total_cmp);
+        let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+        let sd =
+            (ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / ratios.len() as f64).sqrt();
+        let pct = |q: f64| ratios[((ratios.len() - 1) as f64 * q) as usize];
+        // 2. Uniaxial: the bottom face held along y (its leftmost node along x too), the top face
+        // moved by ε_yy × side, the sides free.
+        let eps = 1e-9;
+        let (bottom, top): (Vec<usize>, Vec<usize>) = (
+            (0..n).filter(|&p| nodes.y[p] < eps).collect(),
+            (0..n).filter(|&p| nodes.y[p] > SIDE_M - eps).collect(),
+        );
+        let anchor = *bottom
+            .iter()
+            .min_by(|&&a, &&c| nodes.x[a].total_cmp(&nodes.x[c]))
+            .unwrap();
+        let mut fixed = vec![false; 2 * n];
+        let mut u = vec![0.0; 2 * n];
+        for &p in &bottom {
+            fixed[2 * p + 1] = true;
+        }
+        fixed[2 * anchor] = true;
+        for &p in &top {
+            fixed[2 * p + 1] = true;
+            u[2 * p + 1] = strain * SIDE_M;
+        }
+        b.solve(&fixed, &mut u);
+        let load: f64 = top.iter().map(|&p| b.force(&u, 2 * p + 1)).sum();
+        let e_meas = load / SIDE_M / strain;
+        let side_ux = |x: f64| {
+            let s: Vec<usize> = (0..n)
+                .filter(|&p| {
+                    (nodes.x[p] - x).abs() < eps
+                        && nodes.y[p] > 0.25 * SIDE_M
+                        && nodes.y[p] < 0.75 * SIDE_M
+                })
+                .collect();
+            s.iter().map(|&p| u[2 * p]).sum::<f64>() / s.len() as f64
+        };
+        let nu_meas = -(side_ux(SIDE_M) - side_ux(0.0)) / SIDE_M / strain;
+        eprintln!(
+            "ratio {ratio}, seed {seed}, λ {:.2} GPa: {} bonds within 26° of the pull: stretch over affine mean {mean:.3}, sd {sd:.3}, 5% {:.3}, 95% {:.3}, max {:.3}; uniaxial E {:.3} of the target, ν {nu_meas:.3} (target {:.3})",
+            lambda / 1e9,
+            ratios.len(),
+            pct(0.05),
+            pct(0.95),
+            ratios[ratios.len() - 1],
+            e_meas / if lambda > 0.0 { e } else { 2.0 * mu },
+            if lambda > 0.0 { nu } else { 0.0 },
+        );
+    }
+}
