@@ -6,6 +6,9 @@ use dlsm::cluster::Fade;
 use dlsm::geometry::{Geometry, Region, Shape};
 use dlsm::irregular::mechanics::{IrregularModel, MechanicsOptions, NodeMaterial, StiffnessRule};
 use dlsm::irregular::step::{IrregularState, IrregularStepper};
+use dlsm::irregular::volumetric::{
+    VolumetricModel, VolumetricOptions, VolumetricState, VolumetricStepper,
+};
 use dlsm::irregular::{place_nodes, triangulate};
 use dlsm::material::{Grade, Plane};
 use dlsm::model::{BcRule, Dof};
@@ -21,6 +24,8 @@ struct Variant {
     uncalibrated_nu: Option<f64>,
     shear_damage: bool,
     closure: bool,
+    /// The candidate mechanics of src/irregular/volumetric.rs instead of the DLSM springs.
+    volumetric: bool,
 }
 
 impl Variant {
@@ -28,15 +33,64 @@ impl Variant {
         uncalibrated_nu: None,
         shear_damage: false,
         closure: true,
+        volumetric: false,
     };
 
-    /// `DLSM_NU` (uncalibrated ν), `DLSM_SHEAR_DAMAGE=1`, `DLSM_CLOSURE=0`.
+    /// `DLSM_NU` (uncalibrated ν), `DLSM_SHEAR_DAMAGE=1`, `DLSM_CLOSURE=0`, `DLSM_VOLUMETRIC=1`.
     fn from_env() -> Variant {
         let var = |k: &str| std::env::var(k).ok();
         Variant {
             uncalibrated_nu: var("DLSM_NU").and_then(|v| v.parse().ok()),
             shear_damage: var("DLSM_SHEAR_DAMAGE").is_some_and(|v| v == "1"),
             closure: var("DLSM_CLOSURE").is_none_or(|v| v != "0"),
+            volumetric: var("DLSM_VOLUMETRIC").is_some_and(|v| v == "1"),
+        }
+    }
+}
+
+/// Either mechanics with its state, as the pull drives them (one per run: their sizes may differ).
+#[allow(clippy::large_enum_variant)]
+enum Pulled {
+    Dlsm(IrregularStepper, IrregularState),
+    Volumetric(VolumetricStepper, VolumetricState),
+}
+
+impl Pulled {
+    fn bc(&mut self) -> &mut Vec<u32> {
+        match self {
+            Pulled::Dlsm(s, _) => &mut s.bc,
+            Pulled::Volumetric(s, _) => &mut s.bc,
+        }
+    }
+    fn rules(&mut self) -> &mut Vec<BcRule> {
+        match self {
+            Pulled::Dlsm(s, _) => &mut s.rules,
+            Pulled::Volumetric(s, _) => &mut s.rules,
+        }
+    }
+    /// One step; its dissipation.
+    fn step(&mut self, rate: f64) -> f64 {
+        match self {
+            Pulled::Dlsm(s, st) => s.step(st, rate, false).dissipated,
+            Pulled::Volumetric(s, st) => s.step(st, rate).dissipated,
+        }
+    }
+    fn node_force(&self, p: usize) -> [f64; 2] {
+        match self {
+            Pulled::Dlsm(s, _) => s.node_force(p),
+            Pulled::Volumetric(s, _) => s.node_force(p),
+        }
+    }
+    fn time_s(&self) -> f64 {
+        match self {
+            Pulled::Dlsm(_, st) => st.time_s,
+            Pulled::Volumetric(_, st) => st.time_s,
+        }
+    }
+    fn damage(&self) -> &[f32] {
+        match self {
+            Pulled::Dlsm(_, st) => &st.damage,
+            Pulled::Volumetric(_, st) => &st.damage,
         }
     }
 }
@@ -121,27 +175,50 @@ fn pull(
         (8.0 - 2.4 / xi) * g_f / s,
         0.6 * g_f / (xi * s),
     ];
-    let model = IrregularModel::new(
-        &nodes,
-        &bonds,
-        &[NodeMaterial {
-            macro_: c20,
-            law: Some(law),
-        }],
-        MechanicsOptions {
-            plane: Plane::Stress,
-            thickness_m: THICKNESS_M,
-            rule: StiffnessRule::Facet,
-            second_order: true,
-            fade: Fade::new(0.5, 0.3),
-            closure: variant.closure,
-            friction: 0.6,
-            energy_regularised: true,
-            calibrated: variant.uncalibrated_nu.is_none(),
-        },
-    )
-    .expect("model");
-    let (xs, ys) = (model.x.clone(), model.y.clone());
+    let material = NodeMaterial {
+        macro_: c20,
+        law: Some(law),
+    };
+    let (xs, ys) = (nodes.x.clone(), nodes.y.clone());
+    let mut run = if variant.volumetric {
+        let model = VolumetricModel::new(
+            &nodes,
+            &bonds,
+            &[material],
+            VolumetricOptions {
+                plane: Plane::Stress,
+                thickness_m: THICKNESS_M,
+                energy_regularised: true,
+                closure: variant.closure,
+                friction: 0.6,
+            },
+        );
+        let stepper = VolumetricStepper::new(model, 0.5);
+        let state = VolumetricState::new(&stepper.model);
+        Pulled::Volumetric(stepper, state)
+    } else {
+        let model = IrregularModel::new(
+            &nodes,
+            &bonds,
+            &[material],
+            MechanicsOptions {
+                plane: Plane::Stress,
+                thickness_m: THICKNESS_M,
+                rule: StiffnessRule::Facet,
+                second_order: true,
+                fade: Fade::new(0.5, 0.3),
+                closure: variant.closure,
+                friction: 0.6,
+                energy_regularised: true,
+                calibrated: variant.uncalibrated_nu.is_none(),
+            },
+        )
+        .expect("model");
+        let mut stepper = IrregularStepper::new(model, 1, 0.5);
+        stepper.shear_damage = variant.shear_damage;
+        let state = IrregularState::new(&stepper.model);
+        Pulled::Dlsm(stepper, state)
+    };
     let coord = |p: usize| if axis == 0 { xs[p] } else { ys[p] };
     let across = |p: usize| if axis == 0 { ys[p] } else { xs[p] };
     let eps = 1e-9;
@@ -152,75 +229,70 @@ fn pull(
             BcRule { x: other, y: along }
         }
     };
-    let mut stepper = IrregularStepper::new(model, 1, 0.5);
-    stepper.shear_damage = variant.shear_damage;
-    stepper.rules = vec![
+    *run.rules() = vec![
         dof(Dof::Fixed, Dof::Free),
         dof(Dof::Fixed, Dof::Fixed),
         dof(Dof::Velocity(v_m_s), Dof::Free),
     ];
-    let nn = stepper.model.nodes();
+    let nn = xs.len();
     let mut held = Vec::new();
     let mut pulled = Vec::new();
     for p in 0..nn {
         if coord(p) <= eps {
             held.push(p);
-            stepper.bc[p] = 0;
+            run.bc()[p] = 0;
         } else if coord(p) >= SIDE_M - eps {
             pulled.push(p);
-            stepper.bc[p] = 2;
+            run.bc()[p] = 2;
         }
     }
     let anchor = *held
         .iter()
         .min_by(|&&a, &&b| across(a).total_cmp(&across(b)))
         .expect("held face");
-    stepper.bc[anchor] = 1;
-    let mut state = IrregularState::new(&stepper.model);
+    run.bc()[anchor] = 1;
     let ramp = 2000.0;
     let (mut peak, mut dissipated) = (0.0f64, 0.0);
     let mut steps = 0;
+    let load = |run: &Pulled| -pulled.iter().map(|&p| run.node_force(p)[axis]).sum::<f64>();
     loop {
         steps += 1;
         let rate = (steps as f64 / ramp).min(1.0);
-        dissipated += stepper.step(&mut state, rate, false).dissipated;
-        let load: f64 = -pulled
-            .iter()
-            .map(|&p| stepper.node_force(p)[axis])
-            .sum::<f64>();
-        peak = peak.max(load);
-        let travel = v_m_s * state.time_s;
-        if (peak > 0.0 && load < stop_share * peak && travel > 2e-5) || travel > 4e-4 {
+        dissipated += run.step(rate);
+        let now = load(&run);
+        peak = peak.max(now);
+        let travel = v_m_s * run.time_s();
+        if (peak > 0.0 && now < stop_share * peak && travel > 2e-5) || travel > 4e-4 {
             break;
         }
     }
     let line = |k: usize| {
-        let m = &stepper.model;
-        let (i, j) = (m.a[k] as usize, m.b[k] as usize);
+        let (i, j) = (bonds.a[k] as usize, bonds.b[k] as usize);
         let c = if axis == 0 {
-            0.5 * (m.x[i] + m.x[j])
+            0.5 * (xs[i] + xs[j])
         } else {
-            0.5 * (m.y[i] + m.y[j])
+            0.5 * (ys[i] + ys[j])
         };
         (c - mid).abs() < 2.0 * d_m
     };
-    let nb = stepper.model.bonds();
-    let broken_near = (0..nb)
-        .filter(|&k| line(k) && state.damage[k] >= 0.999)
-        .count();
-    let broken_far = (0..nb)
-        .filter(|&k| !line(k) && state.damage[k] >= 0.999)
-        .count();
-    let opened_near = (0..nb)
-        .filter(|&k| line(k) && state.damage[k] > 0.5)
-        .count();
-    let opened_far = (0..nb)
-        .filter(|&k| !line(k) && state.damage[k] > 0.5)
-        .count();
-    let last: f64 = -pulled
-        .iter()
-        .map(|&p| stepper.node_force(p)[axis])
-        .sum::<f64>();
+    let damage = run.damage();
+    let nb = damage.len();
+    let count = |near: bool, past: fn(f32) -> bool| {
+        (0..nb)
+            .filter(|&k| line(k) == near && past(damage[k]))
+            .count()
+    };
+    let broken: fn(f32) -> bool = |d| d >= 0.999;
+    let opened: fn(f32) -> bool = |d| d > 0.5;
+    let (broken_near, broken_far) = (count(true, broken), count(false, broken));
+    let (opened_near, opened_far) = (count(true, opened), count(false, opened));
+    let last = load(&run);
+    if let Pulled::Volumetric(s, _) = &run {
+        let [n, t, node] = s.dissipated_split;
+        eprintln!(
+            "  dissipated: bonds' normal parts {n:.3} J, tangential {t:.3} J, node terms {node:.3} J"
+        );
+    }
     Fracture {
         broken_near,
         broken_far,
@@ -266,6 +338,46 @@ fn a_notched_irregular_block_breaks_across_its_ligament_at_the_same_strength_eit
     }
     let ratio = strength[0] / strength[1];
     assert!((ratio - 1.0).abs() < 0.03, "x over y: {ratio:.4}");
+}
+
+/// The candidate mechanics (src/irregular/volumetric.rs) dissipates G_F per ligament area with
+/// `energy_regularised`, whichever way the crack runs: seed 3, which the share of
+/// `volumetric::FACET_ENERGY_SHARE` was not measured on.
+#[test]
+fn a_notched_volumetric_block_dissipates_g_f_per_ligament_area_along_x_and_y() {
+    let g_f = Grade::C20.properties().fracture_energy_n_m;
+    let variant = Variant {
+        volumetric: true,
+        ..Variant::DEFAULTS
+    };
+    let mut g = [0.0; 2];
+    for (axis, g) in g.iter_mut().enumerate() {
+        let f = pull(5e-3, 3, axis, 0.01, 0.01, &variant);
+        *g = f.dissipated_j / (f.ligament_m * THICKNESS_M) / g_f;
+        println!(
+            "axis {axis}: G {:.3} G_F, ligament strength {:.3} ϑσt, broken {} / {} (near the line / away), last load {:.3} of the peak",
+            *g,
+            f.peak_n / (f.ligament_m * THICKNESS_M) / micro_strength_pa(),
+            f.broken_near,
+            f.broken_far,
+            f.last_share
+        );
+        assert!(
+            f.last_share < 0.02,
+            "axis {axis}: the crack did not open through"
+        );
+        assert!((*g - 1.0).abs() < 0.05, "axis {axis}: G = {:.3} G_F", *g);
+        assert!(
+            f.broken_far <= 2,
+            "axis {axis}: {} bonds broken away from the line",
+            f.broken_far
+        );
+    }
+    assert!(
+        (g[0] / g[1] - 1.0).abs() < 0.05,
+        "x against y: {:.3}",
+        g[0] / g[1]
+    );
 }
 
 /// The fracture energy per ligament area: not yet G_F (docs/model.md, "The irregular lattice's

@@ -16,10 +16,13 @@
 use dlsm::closed_form::PlaneElastic;
 use dlsm::cluster::Fade;
 use dlsm::exterior::ExteriorRock;
-use dlsm::geometry::{Geometry, Region, Shape};
+use dlsm::geometry::{Region, Shape};
 use dlsm::irregular::mechanics::{IrregularModel, MechanicsOptions, NodeMaterial, StiffnessRule};
 use dlsm::irregular::step::{IrregularState, IrregularStepper};
-use dlsm::irregular::{place_nodes, triangulate};
+use dlsm::irregular::volumetric::{
+    VolumetricModel, VolumetricOptions, VolumetricState, VolumetricStepper,
+};
+use dlsm::irregular::{place_nodes, triangulate, Bonds, Nodes};
 use dlsm::material::{Grade, Plane};
 use dlsm::model::{BcRule, Dof};
 
@@ -44,9 +47,98 @@ struct Cracking {
     steps: usize,
 }
 
+/// `DLSM_VOLUMETRIC=1`: the candidate mechanics (src/irregular/volumetric.rs) instead of the
+/// DLSM springs.
+fn volumetric() -> bool {
+    std::env::var("DLSM_VOLUMETRIC").is_ok_and(|v| v == "1")
+}
+
+/// The lattice's geometry as both mechanics share it, with each bond's peak stretch.
+struct Geometry {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    on_face: Vec<bool>,
+    a: Vec<u32>,
+    b: Vec<u32>,
+    n: Vec<[f64; 2]>,
+    len: Vec<f64>,
+    peak: Vec<f64>,
+}
+
+impl Geometry {
+    fn of(nodes: &Nodes, bonds: &Bonds, peak: Vec<f64>) -> Geometry {
+        let n = (0..bonds.a.len())
+            .map(|k| {
+                let (i, j) = (bonds.a[k] as usize, bonds.b[k] as usize);
+                let l = bonds.length_m[k];
+                [(nodes.x[j] - nodes.x[i]) / l, (nodes.y[j] - nodes.y[i]) / l]
+            })
+            .collect();
+        Geometry {
+            x: nodes.x.clone(),
+            y: nodes.y.clone(),
+            on_face: nodes.on_face.clone(),
+            a: bonds.a.clone(),
+            b: bonds.b.clone(),
+            n,
+            len: bonds.length_m.clone(),
+            peak,
+        }
+    }
+}
+
+/// Either mechanics with its state (one per run: their sizes may differ).
+#[allow(clippy::large_enum_variant)]
+enum Ring {
+    Dlsm(IrregularStepper, IrregularState),
+    Volumetric(VolumetricStepper, VolumetricState),
+}
+
+impl Ring {
+    fn peaks(&self) -> Vec<f64> {
+        match self {
+            Ring::Dlsm(s, _) => s.model.peak.clone(),
+            Ring::Volumetric(s, _) => s.model.envelope.iter().map(|e| e[1] * e[0]).collect(),
+        }
+    }
+    fn rules(&mut self) -> &mut Vec<BcRule> {
+        match self {
+            Ring::Dlsm(s, _) => &mut s.rules,
+            Ring::Volumetric(s, _) => &mut s.rules,
+        }
+    }
+    fn bc(&mut self) -> &mut Vec<u32> {
+        match self {
+            Ring::Dlsm(s, _) => &mut s.bc,
+            Ring::Volumetric(s, _) => &mut s.bc,
+        }
+    }
+    /// One step under the exterior's forces at σ_v = `p_v`; its Δt.
+    fn step(&mut self, ext: &ExteriorRock, p_v: f64) -> f64 {
+        match self {
+            Ring::Dlsm(s, st) => {
+                ext.apply(p_v, &st.ux, &st.uy, &mut s.rules);
+                s.step(st, 0.0, false);
+                s.dt
+            }
+            Ring::Volumetric(s, st) => {
+                ext.apply(p_v, &st.ux, &st.uy, &mut s.rules);
+                s.step(st, 0.0);
+                s.dt
+            }
+        }
+    }
+    fn state(&self) -> (&[f64], &[f64], &[f32]) {
+        match self {
+            Ring::Dlsm(_, st) => (&st.ux, &st.uy, &st.damage),
+            Ring::Volumetric(_, st) => (&st.ux, &st.uy, &st.damage),
+        }
+    }
+}
+
 fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
     let rb = R_OUT_M + ROCK_M;
-    let geom = Geometry {
+    let geom = dlsm::geometry::Geometry {
         regions: vec![
             Region::solid(
                 Shape::Circle {
@@ -82,38 +174,58 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
         (8.0 - 2.4 / xi) * g_f / s,
         0.6 * g_f / (xi * s),
     ];
-    let model = IrregularModel::new(
-        &nodes,
-        &bonds,
-        &[
-            NodeMaterial {
-                macro_: granite,
-                law: None,
-            },
-            NodeMaterial {
-                macro_: c60,
-                law: Some(law),
-            },
-        ],
-        MechanicsOptions {
-            plane: Plane::Strain,
-            thickness_m: 1.0,
-            rule: StiffnessRule::Facet,
-            second_order: true,
-            fade: Fade::new(0.5, 0.3),
-            closure: true,
-            friction: 0.6,
-            energy_regularised: false,
-            calibrated: true,
+    let materials = [
+        NodeMaterial {
+            macro_: granite,
+            law: None,
         },
-    )
-    .expect("model");
-    let threads = 2;
-    let mut stepper = IrregularStepper::new(model, threads, 0.5);
-    let m = &stepper.model;
-    let ring: Vec<(u32, f64, f64)> = (0..m.nodes())
-        .filter(|&p| m.on_face[p] && libm::hypot(m.x[p], m.y[p]) > rb - 1e-6)
-        .map(|p| (p as u32, m.x[p], m.y[p]))
+        NodeMaterial {
+            macro_: c60,
+            law: Some(law),
+        },
+    ];
+    let mut lattice = if volumetric() {
+        let model = VolumetricModel::new(
+            &nodes,
+            &bonds,
+            &materials,
+            VolumetricOptions {
+                plane: Plane::Strain,
+                thickness_m: 1.0,
+                energy_regularised: false,
+                closure: true,
+                friction: 0.6,
+            },
+        );
+        let stepper = VolumetricStepper::new(model, 0.5);
+        let state = VolumetricState::new(&stepper.model);
+        Ring::Volumetric(stepper, state)
+    } else {
+        let model = IrregularModel::new(
+            &nodes,
+            &bonds,
+            &materials,
+            MechanicsOptions {
+                plane: Plane::Strain,
+                thickness_m: 1.0,
+                rule: StiffnessRule::Facet,
+                second_order: true,
+                fade: Fade::new(0.5, 0.3),
+                closure: true,
+                friction: 0.6,
+                energy_regularised: false,
+                calibrated: true,
+            },
+        )
+        .expect("model");
+        let stepper = IrregularStepper::new(model, 2, 0.5);
+        let state = IrregularState::new(&stepper.model);
+        Ring::Dlsm(stepper, state)
+    };
+    let g = Geometry::of(&nodes, &bonds, lattice.peaks());
+    let ring: Vec<(u32, f64, f64)> = (0..g.x.len())
+        .filter(|&p| g.on_face[p] && libm::hypot(g.x[p], g.y[p]) > rb - 1e-6)
+        .map(|p| (p as u32, g.x[p], g.y[p]))
         .collect();
     let rock = PlaneElastic::new(
         granite.youngs_modulus_pa,
@@ -121,7 +233,7 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
         Plane::Strain,
     );
     let ext = ExteriorRock::new(&ring, rock, lambda, 0.0, 1.0, PA_PER_S);
-    stepper.rules = vec![
+    *lattice.rules() = vec![
         BcRule {
             x: Dof::Force(0.0),
             y: Dof::Force(0.0)
@@ -129,17 +241,16 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
         ring.len()
     ];
     for (k, &(p, _, _)) in ring.iter().enumerate() {
-        stepper.bc[p as usize] = k as u32;
+        lattice.bc()[p as usize] = k as u32;
     }
     // The lining's bonds by quarter of the midpoint's angle from the crown.
-    let m = &stepper.model;
-    let quarter: Vec<Option<usize>> = (0..m.bonds())
+    let quarter: Vec<Option<usize>> = (0..g.a.len())
         .map(|k| {
-            let (i, j) = (m.a[k] as usize, m.b[k] as usize);
+            let (i, j) = (g.a[k] as usize, g.b[k] as usize);
             if nodes.material[i] != 1 && nodes.material[j] != 1 {
                 return None;
             }
-            let (x, y) = (0.5 * (m.x[i] + m.x[j]), 0.5 * (m.y[i] + m.y[j]));
+            let (x, y) = (0.5 * (g.x[i] + g.x[j]), 0.5 * (g.y[i] + g.y[j]));
             let deg = libm::atan2(y, x).to_degrees().rem_euclid(360.0);
             Some(match deg {
                 d if (45.0..135.0).contains(&d) => 0,
@@ -150,7 +261,6 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
         })
         .collect();
     let needed = (0.3 * (R_OUT_M - R_IN_M) / d_m).max(2.0) as usize;
-    let mut state = IrregularState::new(&stepper.model);
     let ramp = 2000.0;
     let (mut loaded_s, mut steps) = (0.0, 0);
     let mut reported = false;
@@ -159,24 +269,23 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
         onset_at: [f64::NAN; 3],
         first_broken_mpa: f64::NAN,
         quarters_mpa: [None; 4],
-        nodes: stepper.model.nodes(),
-        bonds: stepper.model.bonds(),
+        nodes: g.x.len(),
+        bonds: g.a.len(),
         steps: 0,
     };
     loop {
         steps += 1;
         let rate = (steps as f64 / ramp).min(1.0);
         let p_v = PA_PER_S * loaded_s;
-        ext.apply(p_v, &state.ux, &state.uy, &mut stepper.rules);
-        stepper.step(&mut state, 0.0, false);
-        loaded_s += rate * stepper.dt;
+        loaded_s += rate * lattice.step(&ext, p_v);
         if steps % 50 != 0 {
             continue;
         }
+        let (ux, uy, damage) = lattice.state();
         let mut counts = [0usize; 4];
         for (k, q) in quarter.iter().enumerate() {
             if let Some(q) = q {
-                if state.damage[k] >= 0.999 {
+                if damage[k] >= 0.999 {
                     counts[*q] += 1;
                 }
             }
@@ -186,16 +295,14 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
             .is_ok_and(|v| v.parse().is_ok_and(|at: f64| !reported && mpa >= at))
         {
             reported = true;
-            report_stretches(&stepper.model, &state, &quarter, mpa, d_m);
+            report_stretches(&g, ux, uy, &quarter, mpa, d_m);
         }
         if out.onset_mpa.is_nan() {
-            let m = &stepper.model;
-            if let Some(k) = (0..m.bonds()).find(|&k| quarter[k].is_some() && state.damage[k] > 0.0)
-            {
-                let (i, j) = (m.a[k] as usize, m.b[k] as usize);
-                let (x, y) = (0.5 * (m.x[i] + m.x[j]), 0.5 * (m.y[i] + m.y[j]));
+            if let Some(k) = (0..g.a.len()).find(|&k| quarter[k].is_some() && damage[k] > 0.0) {
+                let (i, j) = (g.a[k] as usize, g.b[k] as usize);
+                let (x, y) = (0.5 * (g.x[i] + g.x[j]), 0.5 * (g.y[i] + g.y[j]));
                 let r = libm::hypot(x, y);
-                let cos_radial = ((m.n[k][0] * x + m.n[k][1] * y) / r).abs().min(1.0);
+                let cos_radial = ((g.n[k][0] * x + g.n[k][1] * y) / r).abs().min(1.0);
                 out.onset_mpa = mpa;
                 out.onset_at = [
                     r,
@@ -224,8 +331,9 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
 /// near-radial ones (within 20° of the radius) by radial layer, against the continuum's radial
 /// strain at a free inner face, ν(1 + ν)|σ_θ| / E with σ_θ = −0.955 σ_v (the closed form at λ = 1).
 fn report_stretches(
-    m: &dlsm::irregular::mechanics::IrregularModel,
-    state: &IrregularState,
+    m: &Geometry,
+    ux: &[f64],
+    uy: &[f64],
     quarter: &[Option<usize>],
     mpa: f64,
     d_m: f64,
@@ -238,7 +346,7 @@ fn report_stretches(
     let mut by_layer = vec![(0.0, 0usize); layers];
     for (k, _) in quarter.iter().enumerate().filter(|(_, q)| q.is_some()) {
         let (i, j) = (m.a[k] as usize, m.b[k] as usize);
-        let un = (state.ux[j] - state.ux[i]) * m.n[k][0] + (state.uy[j] - state.uy[i]) * m.n[k][1];
+        let un = (ux[j] - ux[i]) * m.n[k][0] + (uy[j] - uy[i]) * m.n[k][1];
         let ratio = un / m.peak[k];
         let (x, y) = (0.5 * (m.x[i] + m.x[j]), 0.5 * (m.y[i] + m.y[j]));
         let r = libm::hypot(x, y);

@@ -384,7 +384,7 @@ pub const FACET_ENERGY_SHARE: f64 = 1.0;
 /// `env` with its post-peak deformations stretched (or shrunk) about the peak so that the area
 /// under it per unit stiffness is `target` (m²): the regular lattice's regularisation
 /// (`scenario::regularise`) with the bond's own target.
-fn stretched_to(env: Envelope, target: f64) -> Envelope {
+pub(super) fn stretched_to(env: Envelope, target: f64) -> Envelope {
     let beta = crate::params::BETA;
     let u1 = env.delta1 * env.u_ultimate_m;
     let u2 = env.delta2 * env.u_ultimate_m;

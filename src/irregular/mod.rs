@@ -145,6 +145,7 @@ mod nodes;
 mod shapes;
 pub mod step;
 mod triangulate;
+pub mod volumetric;
 
 pub use nodes::{place_nodes, place_nodes_limited};
 pub use triangulate::{geometric_coefficient, triangulate, Bonds, GeometricCoefficient};
