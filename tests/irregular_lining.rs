@@ -11,7 +11,8 @@
 //! (the regular lattice's rule). A measurement, not yet a check:
 //! `cargo test --release --test irregular_lining -- --ignored --nocapture`
 //! (`DLSM_LAMBDA=0.5,1,2`, `DLSM_D_MM=100`, `DLSM_SEEDS=1`; `DLSM_STRETCH_AT_MPA=5` also lists
-//! the lining's most stretched bonds at that σ_v).
+//! the lining's most stretched bonds at that σ_v; `DLSM_VOLUMETRIC=1` the candidate mechanics of
+//! src/irregular/volumetric.rs, `DLSM_REGULARISED=1` with its bonds regularised).
 
 use dlsm::closed_form::PlaneElastic;
 use dlsm::cluster::Fade;
@@ -51,6 +52,12 @@ struct Cracking {
 /// DLSM springs.
 fn volumetric() -> bool {
     std::env::var("DLSM_VOLUMETRIC").is_ok_and(|v| v == "1")
+}
+
+/// `DLSM_REGULARISED=1`: the candidate's bonds regularised to G_F per crack area (the paper's
+/// law, unregularised, otherwise).
+fn regularised() -> bool {
+    std::env::var("DLSM_REGULARISED").is_ok_and(|v| v == "1")
 }
 
 /// The lattice's geometry as both mechanics share it, with each bond's peak stretch.
@@ -192,7 +199,7 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
             VolumetricOptions {
                 plane: Plane::Strain,
                 thickness_m: 1.0,
-                energy_regularised: false,
+                energy_regularised: regularised(),
                 closure: true,
                 friction: 0.6,
             },
