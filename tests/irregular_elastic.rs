@@ -191,23 +191,9 @@ fn bond_strain_scatter() {
 #[test]
 #[ignore]
 fn green_strain_bias() {
-    use dlsm::geometry::{Geometry, Region, Shape};
-    use dlsm::irregular::{place_nodes, triangulate};
     let side = 0.2;
-    let geom = Geometry {
-        regions: vec![Region::solid(
-            Shape::Rect {
-                x0: 0.0,
-                y0: 0.0,
-                x1: side,
-                y1: side,
-            },
-            0,
-        )],
-    };
     for ratio in [0.6, 0.8] {
-        let nodes = place_nodes(&geom, [0.0, 0.0, side, side], 5e-3, ratio, 1).expect("nodes");
-        let bonds = triangulate(&nodes, &geom).expect("bonds");
+        let (nodes, bonds) = calibration::square_lattice(side, 5e-3, ratio, 1).expect("lattice");
         let n = nodes.x.len();
         let mut m = vec![[0.0f64; 3]; n];
         let mut sum_fn = vec![[0.0f64; 2]; n];
@@ -259,8 +245,8 @@ fn green_strain_bias() {
 /// p's bonds. With λ = 0 an affine field is exactly its equilibrium; with λ > 0 it is one as far
 /// as the Green gradient reads it.
 mod green_volumetric {
-    use dlsm::geometry::{Geometry, Region, Shape};
-    use dlsm::irregular::{place_nodes, triangulate, Bonds, Nodes};
+    use dlsm::irregular::calibration::square_lattice;
+    use dlsm::irregular::{Bonds, Nodes};
     use std::collections::BTreeMap;
 
     pub const SIDE_M: f64 = 0.2;
@@ -274,20 +260,7 @@ mod green_volumetric {
 
     impl Block {
         pub fn new(ratio: f64, seed: u64, mu: f64, lambda: f64) -> Block {
-            let geom = Geometry {
-                regions: vec![Region::solid(
-                    Shape::Rect {
-                        x0: 0.0,
-                        y0: 0.0,
-                        x1: SIDE_M,
-                        y1: SIDE_M,
-                    },
-                    0,
-                )],
-            };
-            let nodes =
-                place_nodes(&geom, [0.0, 0.0, SIDE_M, SIDE_M], 5e-3, ratio, seed).expect("nodes");
-            let bonds = triangulate(&nodes, &geom).expect("bonds");
+            let (nodes, bonds) = square_lattice(SIDE_M, 5e-3, ratio, seed).expect("lattice");
             let n = nodes.x.len();
             // Each node's bonds: (other node, f n / (2 A_p)) with n from p to the other.
             let mut nb: Vec<Vec<(usize, [f64; 2])>> = vec![Vec::new(); n];

@@ -1,30 +1,16 @@
 //! The irregular lattice's candidate mechanics (src/irregular/volumetric.rs): its step conserves
 //! energy (its forces are its energy's gradient) and its damage only grows.
 
-use dlsm::geometry::{Geometry, Region, Shape};
+use dlsm::irregular::calibration::square_lattice;
 use dlsm::irregular::mechanics::NodeMaterial;
 use dlsm::irregular::volumetric::{
     VolumetricModel, VolumetricOptions, VolumetricState, VolumetricStepper,
 };
-use dlsm::irregular::{place_nodes, triangulate};
 use dlsm::material::{Grade, Plane};
 
 /// A 100 mm C20 square at D = 5 mm, elastic (no law) or with the paper's law.
 fn block(cracking: bool, time_step_safety: f64) -> (VolumetricStepper, VolumetricState) {
-    let side = 0.1;
-    let geom = Geometry {
-        regions: vec![Region::solid(
-            Shape::Rect {
-                x0: 0.0,
-                y0: 0.0,
-                x1: side,
-                y1: side,
-            },
-            0,
-        )],
-    };
-    let nodes = place_nodes(&geom, [0.0, 0.0, side, side], 5e-3, 0.8, 1).expect("nodes");
-    let bonds = triangulate(&nodes, &geom).expect("bonds");
+    let (nodes, bonds) = square_lattice(0.1, 5e-3, 0.8, 1).expect("lattice");
     let c20 = Grade::C20.properties();
     let s = 1.5 * c20.tensile_strength_pa;
     let g_f = c20.fracture_energy_n_m;

@@ -18,7 +18,7 @@
 use super::elastic::uniaxial_reading;
 use super::mechanics::{IrregularModel, MechanicsOptions, NodeMaterial, StiffnessRule};
 use super::step::IrregularStepper;
-use super::{place_nodes, triangulate};
+use super::{place_nodes, triangulate, Bonds, Nodes};
 use crate::cluster::Fade;
 use crate::geometry::{Geometry, Region, Shape};
 use crate::material::{MacroMaterial, Plane};
@@ -59,21 +59,7 @@ pub fn elastic_square(
     thickness_m: f64,
     calibrated: bool,
 ) -> Result<IrregularModel, String> {
-    let w = side_m;
-    let geom = Geometry {
-        regions: vec![Region::solid(
-            Shape::Rect {
-                x0: 0.0,
-                y0: 0.0,
-                x1: w,
-                y1: w,
-            },
-            0,
-        )],
-    };
-    let nodes =
-        place_nodes(&geom, [0.0, 0.0, w, w], d_m, ratio, seed).map_err(|e| e.to_string())?;
-    let bonds = triangulate(&nodes, &geom).map_err(|e| e.to_string())?;
+    let (nodes, bonds) = square_lattice(side_m, d_m, ratio, seed)?;
     IrregularModel::new(
         &nodes,
         &bonds,
@@ -93,6 +79,31 @@ pub fn elastic_square(
             calibrated,
         },
     )
+}
+
+/// The nodes and bonds of a square of side `side_m` with its corner at the origin.
+pub fn square_lattice(
+    side_m: f64,
+    d_m: f64,
+    ratio: f64,
+    seed: u64,
+) -> Result<(Nodes, Bonds), String> {
+    let w = side_m;
+    let geom = Geometry {
+        regions: vec![Region::solid(
+            Shape::Rect {
+                x0: 0.0,
+                y0: 0.0,
+                x1: w,
+                y1: w,
+            },
+            0,
+        )],
+    };
+    let nodes =
+        place_nodes(&geom, [0.0, 0.0, w, w], d_m, ratio, seed).map_err(|e| e.to_string())?;
+    let bonds = triangulate(&nodes, &geom).map_err(|e| e.to_string())?;
+    Ok((nodes, bonds))
 }
 
 /// The relaxed in-plane (E / E_in, ν) of blocks at `ratio` whose springs take (E_in, ν_in) in

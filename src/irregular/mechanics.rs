@@ -185,29 +185,11 @@ impl IrregularModel {
             kn.push(hi.0 * si + hj.0 * sj);
             ks.push(hi.1 * si + hj.1 * sj);
             rot.push(if opt.second_order { 0.5 / l } else { 0.0 });
-            // A bond between two materials takes the weaker one's envelope (the smaller peak).
-            let (ei, ej) = (mi.envelope(l), mj.envelope(l));
-            let (mut e, weaker) = if ej.u_peak() < ei.u_peak() {
-                (ej, mj)
-            } else {
-                (ei, mi)
-            };
-            if opt.energy_regularised && !e.is_elastic() {
-                let target = FACET_ENERGY_SHARE
-                    * weaker.macro_.fracture_energy_n_m
-                    * bonds.facet_m[k]
-                    * opt.thickness_m
-                    / kn[k];
-                e = stretched_to(e, target);
-            }
+            let share = opt.energy_regularised.then_some(FACET_ENERGY_SHARE);
+            let e = bond_envelope(mi, mj, l, bonds.facet_m[k] * opt.thickness_m, kn[k], share);
             envelope.push([e.u_ultimate_m, e.delta1, e.delta2]);
         }
-        let mass = (0..nn)
-            .map(|p| {
-                let m = &materials[nodes.material[p] as usize];
-                m.macro_.density_kg_m3 * bonds.node_area_m2[p] * opt.thickness_m
-            })
-            .collect();
+        let mass = node_masses(nodes, bonds, materials, opt.thickness_m);
         let (adj_start, adj) = adjacency(nn, &bonds.a, &bonds.b);
         let adj_other = adj
             .iter()
@@ -381,10 +363,51 @@ impl IrregularModel {
 /// the Voronoi facets, a zig-zag longer than the straight crack (measured: docs/model.md).
 pub const FACET_ENERGY_SHARE: f64 = 1.0;
 
+/// The envelope of a bond of length `l` between materials `mi` and `mj`: the weaker one's (the
+/// smaller peak), with `share` (energy regularised) its softening stretched so that breaking
+/// it dissipates share × G_F × `facet_area_m2` at normal stiffness `k`.
+pub(super) fn bond_envelope(
+    mi: &NodeMaterial,
+    mj: &NodeMaterial,
+    l: f64,
+    facet_area_m2: f64,
+    k: f64,
+    share: Option<f64>,
+) -> Envelope {
+    let (ei, ej) = (mi.envelope(l), mj.envelope(l));
+    let (e, weaker) = if ej.u_peak() < ei.u_peak() {
+        (ej, mj)
+    } else {
+        (ei, mi)
+    };
+    match share {
+        Some(share) if !e.is_elastic() => stretched_to(
+            e,
+            share * weaker.macro_.fracture_energy_n_m * facet_area_m2 / k,
+        ),
+        _ => e,
+    }
+}
+
+/// Each node's mass: its material's density over its Voronoi cell times the thickness.
+pub(super) fn node_masses(
+    nodes: &Nodes,
+    bonds: &Bonds,
+    materials: &[NodeMaterial],
+    thickness_m: f64,
+) -> Vec<f64> {
+    (0..nodes.x.len())
+        .map(|p| {
+            let m = &materials[nodes.material[p] as usize];
+            m.macro_.density_kg_m3 * bonds.node_area_m2[p] * thickness_m
+        })
+        .collect()
+}
+
 /// `env` with its post-peak deformations stretched (or shrunk) about the peak so that the area
 /// under it per unit stiffness is `target` (m²): the regular lattice's regularisation
 /// (`scenario::regularise`) with the bond's own target.
-pub(super) fn stretched_to(env: Envelope, target: f64) -> Envelope {
+fn stretched_to(env: Envelope, target: f64) -> Envelope {
     let beta = crate::params::BETA;
     let u1 = env.delta1 * env.u_ultimate_m;
     let u2 = env.delta2 * env.u_ultimate_m;
@@ -398,7 +421,7 @@ pub(super) fn stretched_to(env: Envelope, target: f64) -> Envelope {
 }
 
 /// Each node's bonds in bond order, as `bond << 1 | (node is b)`.
-fn adjacency(nn: usize, a: &[u32], b: &[u32]) -> (Vec<u32>, Vec<u32>) {
+pub(super) fn adjacency(nn: usize, a: &[u32], b: &[u32]) -> (Vec<u32>, Vec<u32>) {
     let mut count = vec![0u32; nn + 1];
     for k in 0..a.len() {
         count[a[k] as usize + 1] += 1;

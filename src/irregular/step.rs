@@ -307,25 +307,7 @@ impl IrregularStepper {
                         };
                         // SAFETY: p in this part's range; u and v are distinct arrays.
                         let v_old = unsafe { out[2 + d].read(p) };
-                        let v_new = match dof {
-                            Dof::Free | Dof::Force(_) => {
-                                let f_ext = if let Dof::Force(fe) = dof { fe } else { 0.0 };
-                                let ft = f[d] + f_ext;
-                                let damp = alpha * ft.abs() * sgn(v_old);
-                                let v = v_old + (ft - damp) * (dt / mass);
-                                let v_mid = 0.5 * (v_old + v);
-                                e.damping += damp * v_mid * dt;
-                                e.external_work += f_ext * v_mid * dt;
-                                v
-                            }
-                            Dof::Fixed => 0.0,
-                            Dof::Velocity(v_ref) => {
-                                let v = v_ref * rate;
-                                e.external_work +=
-                                    (mass * (v - v_old) - f[d] * dt) * (0.5 * (v_old + v));
-                                v
-                            }
-                        };
+                        let v_new = dof_velocity(dof, f[d], v_old, mass, dt, alpha, rate, &mut e);
                         unsafe {
                             out[2 + d].write(p, v_new);
                             out[d].write(p, out[d].read(p) + v_new * dt);
@@ -516,12 +498,59 @@ fn pair_force_pass(
     }
 }
 
+/// A boundary dof's new velocity from its force `f` (N) and old velocity: the local damping of
+/// Eqs. 24–26 on a free or forced dof (the force's work booked as external), zero on a fixed one,
+/// the prescribed velocity × `rate` on a driven one (the work of its inertia and its force
+/// booked as external).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn dof_velocity(
+    dof: Dof,
+    f: f64,
+    v_old: f64,
+    mass: f64,
+    dt: f64,
+    alpha: f64,
+    rate: f64,
+    e: &mut StepEnergies,
+) -> f64 {
+    match dof {
+        Dof::Free | Dof::Force(_) => {
+            let f_ext = if let Dof::Force(fe) = dof { fe } else { 0.0 };
+            let ft = f + f_ext;
+            let damp = alpha * ft.abs() * sgn(v_old);
+            let v = v_old + (ft - damp) * (dt / mass);
+            let v_mid = 0.5 * (v_old + v);
+            e.damping += damp * v_mid * dt;
+            e.external_work += f_ext * v_mid * dt;
+            v
+        }
+        Dof::Fixed => 0.0,
+        Dof::Velocity(v_ref) => {
+            let v = v_ref * rate;
+            e.external_work += (mass * (v - v_old) - f * dt) * (0.5 * (v_old + v));
+            v
+        }
+    }
+}
+
 /// Node p's internal force: its bonds' pair forces with their signs, in adjacency order.
 #[inline(always)]
 fn gather(m: &IrregularModel, f: &[[f64; 2]], p: usize) -> [f64; 2] {
-    let (e0, e1) = (m.adj_start[p] as usize, m.adj_start[p + 1] as usize);
+    gather_adjacency(&m.adj_start, &m.adj, f, p)
+}
+
+/// The same over any adjacency of `bond << 1 | (p is b)` entries.
+#[inline(always)]
+pub(super) fn gather_adjacency(
+    adj_start: &[u32],
+    adj: &[u32],
+    f: &[[f64; 2]],
+    p: usize,
+) -> [f64; 2] {
+    let (e0, e1) = (adj_start[p] as usize, adj_start[p + 1] as usize);
     let (mut fx, mut fy) = (0.0, 0.0);
-    for &entry in &m.adj[e0..e1] {
+    for &entry in &adj[e0..e1] {
         // +1 at the bond's a, −1 at its b: exact, so the same sum as adding or subtracting.
         let sign = 1.0 - 2.0 * ((entry & 1) as f64);
         let fk = f[(entry >> 1) as usize];

@@ -14,10 +14,10 @@
 //! The step: three passes in a fixed order (node traces, bond forces, node gathers and moves), one
 //! thread. A measurement tool beside `step.rs`, not yet a run's kernel.
 
-use super::mechanics::{stretched_to, NodeMaterial};
-use super::step::{StepEnergies, FREE};
+use super::mechanics::{adjacency, bond_envelope, node_masses, NodeMaterial};
+use super::step::{dof_velocity, gather_adjacency, StepEnergies, FREE};
 use super::{Bonds, Nodes};
-use crate::kernel::{closed_keeps, grown_damage, sgn, KClass};
+use crate::kernel::{closed_keeps, grown_damage, KClass};
 use crate::material::Plane;
 use crate::model::{BcRule, Dof};
 
@@ -114,17 +114,8 @@ impl VolumetricModel {
                 &materials[nodes.material[i] as usize],
                 &materials[nodes.material[j] as usize],
             );
-            let (ei, ej) = (mi.envelope(l), mj.envelope(l));
-            let (mut env, weaker) = if ej.u_peak() < ei.u_peak() {
-                (ej, mj)
-            } else {
-                (ei, mi)
-            };
-            if energy_regularised && !env.is_elastic() {
-                let target =
-                    FACET_ENERGY_SHARE * weaker.macro_.fracture_energy_n_m * f * thickness_m / ke;
-                env = stretched_to(env, target);
-            }
+            let share = energy_regularised.then_some(FACET_ENERGY_SHARE);
+            let env = bond_envelope(mi, mj, l, f * thickness_m, ke, share);
             envelope.push([env.u_ultimate_m, env.delta1, env.delta2]);
             let (ai, aj) = (bonds.node_area_m2[i], bonds.node_area_m2[j]);
             g_ab.push([0.5 * f * nv[0] / ai, 0.5 * f * nv[1] / ai]);
@@ -133,28 +124,8 @@ impl VolumetricModel {
         let lam = (0..nn)
             .map(|p| lame_of(p).1 * bonds.node_area_m2[p] * thickness_m)
             .collect();
-        let mass = (0..nn)
-            .map(|p| {
-                let m = &materials[nodes.material[p] as usize].macro_;
-                m.density_kg_m3 * bonds.node_area_m2[p] * thickness_m
-            })
-            .collect();
-        let mut count = vec![0u32; nn + 1];
-        for e in 0..nb {
-            count[bonds.a[e] as usize + 1] += 1;
-            count[bonds.b[e] as usize + 1] += 1;
-        }
-        for p in 0..nn {
-            count[p + 1] += count[p];
-        }
-        let mut fill = count.clone();
-        let mut adj = vec![0u32; 2 * nb];
-        for e in 0..nb {
-            for (p, is_b) in [(bonds.a[e], 0u32), (bonds.b[e], 1)] {
-                adj[fill[p as usize] as usize] = (e as u32) << 1 | is_b;
-                fill[p as usize] += 1;
-            }
-        }
+        let mass = node_masses(nodes, bonds, materials, thickness_m);
+        let (adj_start, adj) = adjacency(nn, &bonds.a, &bonds.b);
         VolumetricModel {
             x: nodes.x.clone(),
             y: nodes.y.clone(),
@@ -169,7 +140,7 @@ impl VolumetricModel {
             lam,
             g_ab,
             g_ba,
-            adj_start: count,
+            adj_start,
             adj,
             closure,
             friction,
@@ -279,16 +250,7 @@ impl VolumetricStepper {
 
     /// Node p's internal force from the last step's bond forces.
     pub fn node_force(&self, p: usize) -> [f64; 2] {
-        let m = &self.model;
-        let (s, e) = (m.adj_start[p] as usize, m.adj_start[p + 1] as usize);
-        let (mut fx, mut fy) = (0.0, 0.0);
-        for &entry in &m.adj[s..e] {
-            let sign = 1.0 - 2.0 * ((entry & 1) as f64);
-            let fk = self.f[(entry >> 1) as usize];
-            fx += sign * fk[0];
-            fy += sign * fk[1];
-        }
-        [fx, fy]
+        gather_adjacency(&self.model.adj_start, &self.model.adj, &self.f, p)
     }
 
     /// One step at loading rate `rate`.
@@ -386,25 +348,7 @@ impl VolumetricStepper {
                 } else {
                     (&mut st.vy[p], &mut st.uy[p])
                 };
-                let v_old = *v;
-                let v_new = match dof {
-                    Dof::Free | Dof::Force(_) => {
-                        let f_ext = if let Dof::Force(fe) = dof { fe } else { 0.0 };
-                        let ft = fd + f_ext;
-                        let damp = alpha * ft.abs() * sgn(v_old);
-                        let vn = v_old + (ft - damp) * (dt / mass);
-                        let v_mid = 0.5 * (v_old + vn);
-                        e.damping += damp * v_mid * dt;
-                        e.external_work += f_ext * v_mid * dt;
-                        vn
-                    }
-                    Dof::Fixed => 0.0,
-                    Dof::Velocity(v_ref) => {
-                        let vn = v_ref * rate;
-                        e.external_work += (mass * (vn - v_old) - fd * dt) * (0.5 * (v_old + vn));
-                        vn
-                    }
-                };
+                let v_new = dof_velocity(dof, fd, *v, mass, dt, alpha, rate, &mut e);
                 *v = v_new;
                 *u += v_new * dt;
                 e.kinetic += 0.5 * mass * v_new * v_new;
