@@ -6,7 +6,7 @@ import { SpecimenView } from './view.js';
 import { Chart, CHARTS, RUN_COLOURS, drawLaw, fmt } from './charts.js';
 import { ServerRuns, authHeaders } from './server.js';
 import { hudLines, headline } from './readouts.js';
-import { estimateRun, formatSeconds, modelSteps } from './estimate.js';
+import { estimateRun, formatSeconds, modelSteps, runCost } from './estimate.js';
 import { watchedJobId, linkSpec, fetchWatchedJob, showWatch, wireWatch } from './watch.js';
 import { Lessons } from './lessons.js';
 import { GRADES, SCN, ui, buildSpec as specOf, specToUi, round, staticAllowed, dToSlider, sliderToD, scenarioBase } from './spec-form.js';
@@ -19,15 +19,21 @@ const esc = (t) => String(t).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`)
  * The page's state besides the controls' (`ui`), in one place: what is on screen, what plays,
  * what the worker and the server connection are doing.
  */
+/** The speed this browser kept from its last page (bond-steps/s), 0 if none. */
+const STORED_RATE = (() => { try { return Number(localStorage.getItem('dlsm.rate')) || 0; } catch (_) { return 0; } })();
+/** Readings of the speed the estimate is the median of. */
+const SPEED_READINGS = 5;
+
 const lab = {
   /** The spec from the URL: fields the sliders do not control (stop criteria, geometry) survive. */
   baseSpec: {},
-  /** This browser's speed, bond-steps per second of the calibration run (browserSpeed); until
-   *  the first calibration answers, the last figure this browser kept, else a typical one (1–3.5 ×
-   *  10⁷ in headless Chromium on a shared 2-core machine, 2026-12-21). */
-  measuredRate: Number(localStorage.getItem('dlsm.rate')) || 2e7,
-  /** The last calibrations' speeds (bond-steps/s). */
-  speeds: [],
+  /** This browser's speed, bond-steps per second of the calibration run (noteSpeed); until
+   *  the first reading, the last figure this browser kept, else a typical one (1–5 × 10⁷ in
+   *  headless Chromium on a shared 2-core machine, 2026-12-21). */
+  measuredRate: STORED_RATE || 2e7,
+  /** The last readings of that speed (bond-steps/s): calibration runs and finished runs, the
+   *  figure this browser kept from its last page first. */
+  speeds: STORED_RATE ? [STORED_RATE] : [],
   runSeq: 0,
   /** The run on screen. */
   current: null,
@@ -214,12 +220,29 @@ const worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'modu
 const median = (xs) => [...xs].sort((a, b) => a - b)[xs.length >> 1];
 
 /** This browser's speed for the estimates (bond-steps of the calibration run per second): the
- *  median of the last three calibration runs (one taken while the machine was busy elsewhere does
- *  not make the estimate), kept for the next page until its own first one answers. */
-function browserSpeed() {
-  const v = median(lab.speeds);
-  try { localStorage.setItem('dlsm.rate', String(Math.round(v))); } catch (_) { /* no storage */ }
-  return v;
+ *  median of the last readings, each either a calibration run (0.3 s of a small beam, after each
+ *  lattice the page draws) or a finished run (its cost by the estimate's model over its time), and
+ *  kept for the next page. A median because one reading taken while the machine was busy
+ *  elsewhere must not make the estimate: on the shared 2-core machine of the browser test a
+ *  calibration at page start once read 1.4 × 10⁷ where the run after it went at 3.6 × 10⁷
+ *  (2026-12-21). A finished run is the longer and more representative sample; the calibration is
+ *  what a page has before its first run. */
+function noteSpeed(rate) {
+  if (!(rate > 0) || !Number.isFinite(rate)) return;
+  lab.speeds = [...lab.speeds.slice(1 - SPEED_READINGS), rate];
+  lab.measuredRate = median(lab.speeds);
+  try { localStorage.setItem('dlsm.rate', String(Math.round(lab.measuredRate))); } catch (_) { /* no storage */ }
+}
+
+/** A finished run's speed in the calibration's units: its cost by the estimate's model (its own
+ *  steps for an explicit run) over the worker's time from Play to its end; none for a run that
+ *  was paused (its wall time is not its running time) or was too short to time. */
+function runSpeed(run) {
+  const s = run.summary || {};
+  if (s.status !== 'done' || !(s.wall_seconds > 0.5) || !(s.wall_seconds < 1.1 * s.compute_seconds)) return 0;
+  const control = s.static_solver ? 'static' : run.spec.loading.control;
+  const { cost } = runCost(run.spec, control, s.steps, null);
+  return cost / s.wall_seconds;
 }
 
 /** What the worker says, by message type (worker.js posts these). */
@@ -231,8 +254,7 @@ const onWorkerMessage = {
   /** The calibration run's speed after a build: the estimate beside D. */
   speed(m) {
     if (!(m.rate > 0)) return;
-    lab.speeds = [...lab.speeds.slice(-2), m.rate];
-    lab.measuredRate = browserSpeed();
+    noteSpeed(m.rate);
     // Asked for once this run's lattice was drawn: its estimate is current (a test waits for it).
     if (lab.current && lab.current.source === 'browser' && lab.current.id === m.id) lab.current.calibrated = true;
     if (document.body.dataset.ready === '1') updateEstimate();
@@ -246,9 +268,12 @@ const onWorkerMessage = {
     lab.current.materials = m.materials;
     showLattice(lab.current);
     $('busy').hidden = true;
-    // This browser's speed now, for the estimate beside D: once the lattice is on screen.
+    // This browser's speed now, for the estimate beside D: once the lattice is on screen and
+    // the main thread has nothing left to do (its drawing would share the cores with it).
     const id = lab.current.id;
-    if (!lab.autoPlay) requestAnimationFrame(() => setTimeout(() => worker.postMessage({ type: 'calibrate', id }), 0));
+    const calibrate = () => worker.postMessage({ type: 'calibrate', id });
+    const whenIdle = window.requestIdleCallback ? (f) => requestIdleCallback(f, { timeout: 1000 }) : (f) => setTimeout(f, 0);
+    if (!lab.autoPlay) requestAnimationFrame(() => whenIdle(calibrate));
     setStatus(`ready: ${lab.current.lattice.particles.toLocaleString()} particles, ${lab.current.lattice.bonds.toLocaleString()} bonds — press Play`);
     if (lab.autoPlay) { lab.autoPlay = false; play(); }
   },
@@ -476,6 +501,7 @@ function finishRun(run) {
   refreshCharts();
   showHud(run);
   if (!runs.includes(run)) runs.unshift(run);
+  if (run.source === 'browser') noteSpeed(runSpeed(run));
   if (s0(run).status === 'done' && run.source === 'browser' && run.request.stop == null && !s0(run).static_solver) {
     // Learn how many steps this scenario takes against the count model, for the run-time estimate.
     localStorage.setItem(`dlsm.stepsRatio.${run.kind}`, String(run.summary.steps / modelSteps(run.spec)));
@@ -883,6 +909,8 @@ window.dlsmLab = {
   get ui() { return ui; },
   /** This browser's speed (bond-steps/s of the calibration run) that the estimates use. */
   get measuredRate() { return lab.measuredRate; },
+  /** The readings it is the median of (bond-steps/s). */
+  get speeds() { return [...lab.speeds]; },
   /** The scenarios the page offers (spec-form.js). */
   scenarios: SCN,
   brokenPixels: () => lab.view.brokenPixels(),

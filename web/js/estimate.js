@@ -3,7 +3,8 @@
 //
 // The estimate is the scenario's cost, measured in this page in units of one bond-step of a small
 // beam's explicit step, over this browser's speed now in those units (bond-steps per second of the
-// worker's calibration run: the median of the last three, one after each lattice the page draws):
+// worker's calibration run; app.js's noteSpeed: the median of the last five readings, each a
+// calibration run after a lattice the page draws or a finished run's cost here over its time):
 //  - explicit runs: the steps the run takes at D (steps are the same in WASM and natively) times
 //    the cost of one step at the lattice's size, the page's own overhead included (the ticks the
 //    worker sends between batches: the run's wall time is 1.01–1.02 times its stepping time);
