@@ -105,6 +105,112 @@ impl BenchCase {
     }
 }
 
+/// The irregular benchmark's block: a C40 square at D = 1 mm with nodes at a minimum distance of
+/// 0.8 D (seed 1), about `bonds` bonds, with the quasi-brittle law (ϑ, ξ, γ the defaults').
+fn bench_block(
+    bonds: usize,
+) -> Result<
+    (
+        crate::irregular::Nodes,
+        crate::irregular::Bonds,
+        [crate::irregular::mechanics::NodeMaterial; 1],
+    ),
+    String,
+> {
+    let d = 1e-3;
+    // 2.86 bonds per node (5.72 bond ends) at the regular lattice's density.
+    let nodes_wanted = bonds as f64 / 2.86;
+    let side = (nodes_wanted / crate::irregular::regular_density(d))
+        .sqrt()
+        .max(10.0 * d);
+    let geom = crate::geometry::Geometry {
+        regions: vec![crate::geometry::Region::solid(
+            crate::geometry::Shape::Rect {
+                x0: 0.0,
+                y0: 0.0,
+                x1: side,
+                y1: side,
+            },
+            0,
+        )],
+    };
+    let nodes = crate::irregular::place_nodes(&geom, [0.0, 0.0, side, side], d, 0.8, 1)
+        .map_err(|e| e.to_string())?;
+    let tri = crate::irregular::triangulate(&nodes, &geom).map_err(|e| e.to_string())?;
+    let mat = crate::material::Grade::C40.properties();
+    let q = crate::params::QuasiBrittleFactors::default();
+    let s = q.theta * mat.tensile_strength_pa;
+    let g_f = mat.fracture_energy_n_m;
+    let law = [
+        q.gamma * s / mat.youngs_modulus_pa,
+        (8.0 - 2.4 / q.xi) * g_f / s,
+        0.6 * g_f / (q.xi * s),
+    ];
+    let materials = [crate::irregular::mechanics::NodeMaterial {
+        macro_: mat,
+        law: Some(law),
+    }];
+    Ok((nodes, tri, materials))
+}
+
+/// The benchmarks' strained, moving state (the regular block's): u = (−0.2e-4 x, 1e-4 y) with a
+/// ripple, velocities of 1e-4 m/s.
+fn strain_and_move(x: &[f64], y: &[f64], [ux, uy, vx, vy]: [&mut Vec<f64>; 4]) {
+    for p in 0..x.len() {
+        ux[p] = -0.2e-4 * x[p] + 1e-9 * libm::sin(y[p] * 300.0);
+        uy[p] = 1e-4 * y[p];
+        vx[p] = 1e-4 * libm::cos(y[p] * 100.0);
+        vy[p] = 1e-4 * libm::sin(x[p] * 100.0);
+    }
+}
+
+/// The irregular lattice's benchmark case with the candidate mechanics (vector springs and the
+/// Voronoi volumetric term, src/irregular/volumetric.rs): the same block and state as
+/// [`IrregularBenchCase`]'s.
+pub struct VolumetricBenchCase {
+    pub stepper: crate::irregular::volumetric::VolumetricStepper,
+    pub state: crate::irregular::volumetric::VolumetricState,
+}
+
+impl VolumetricBenchCase {
+    pub fn new(bonds: usize, threads: usize) -> Result<VolumetricBenchCase, String> {
+        use crate::irregular::volumetric::{
+            VolumetricModel, VolumetricOptions, VolumetricState, VolumetricStepper,
+        };
+        let (nodes, tri, materials) = bench_block(bonds)?;
+        let model = VolumetricModel::new(
+            &nodes,
+            &tri,
+            &materials,
+            VolumetricOptions {
+                plane: crate::material::Plane::Stress,
+                thickness_m: 0.1,
+                energy_regularised: true,
+                closure: true,
+                friction: 0.6,
+            },
+        );
+        let mut state = VolumetricState::new(&model);
+        strain_and_move(
+            &model.x,
+            &model.y,
+            [&mut state.ux, &mut state.uy, &mut state.vx, &mut state.vy],
+        );
+        let stepper = VolumetricStepper::new(model, 0.5).with_threads(threads);
+        Ok(VolumetricBenchCase { stepper, state })
+    }
+
+    pub fn run(&mut self, steps: u64) {
+        for _ in 0..steps {
+            self.stepper.step(&mut self.state, 1.0);
+        }
+    }
+
+    pub fn bonds(&self) -> usize {
+        self.stepper.model.bonds()
+    }
+}
+
 /// The irregular lattice's benchmark case: a square quasi-brittle C40 block (D = 1 mm, minimum
 /// distance 0.8 D, seed 1) of about `bonds` bonds in the same strained, moving state as
 /// [`BenchCase`]'s, stepped by the bond-list kernel (src/irregular/step.rs).
@@ -116,46 +222,13 @@ pub struct IrregularBenchCase {
 
 impl IrregularBenchCase {
     pub fn new(bonds: usize, threads: usize) -> Result<IrregularBenchCase, String> {
-        use crate::irregular::mechanics::{
-            IrregularModel, MechanicsOptions, NodeMaterial, StiffnessRule,
-        };
+        use crate::irregular::mechanics::{IrregularModel, MechanicsOptions, StiffnessRule};
         use crate::irregular::step::{IrregularState, IrregularStepper};
-        let d = 1e-3;
-        // 2.86 bonds per node (5.72 bond ends) at the regular lattice's density.
-        let nodes_wanted = bonds as f64 / 2.86;
-        let side = (nodes_wanted / crate::irregular::regular_density(d))
-            .sqrt()
-            .max(10.0 * d);
-        let geom = crate::geometry::Geometry {
-            regions: vec![crate::geometry::Region::solid(
-                crate::geometry::Shape::Rect {
-                    x0: 0.0,
-                    y0: 0.0,
-                    x1: side,
-                    y1: side,
-                },
-                0,
-            )],
-        };
-        let nodes = crate::irregular::place_nodes(&geom, [0.0, 0.0, side, side], d, 0.8, 1)
-            .map_err(|e| e.to_string())?;
-        let tri = crate::irregular::triangulate(&nodes, &geom).map_err(|e| e.to_string())?;
-        let mat = crate::material::Grade::C40.properties();
-        let q = crate::params::QuasiBrittleFactors::default();
-        let s = q.theta * mat.tensile_strength_pa;
-        let g_f = mat.fracture_energy_n_m;
-        let law = [
-            q.gamma * s / mat.youngs_modulus_pa,
-            (8.0 - 2.4 / q.xi) * g_f / s,
-            0.6 * g_f / (q.xi * s),
-        ];
+        let (nodes, tri, materials) = bench_block(bonds)?;
         let model = IrregularModel::new(
             &nodes,
             &tri,
-            &[NodeMaterial {
-                macro_: mat,
-                law: Some(law),
-            }],
+            &materials,
             MechanicsOptions {
                 plane: crate::material::Plane::Stress,
                 thickness_m: 0.1,
@@ -169,13 +242,11 @@ impl IrregularBenchCase {
             },
         )?;
         let mut state = IrregularState::new(&model);
-        for p in 0..model.nodes() {
-            let (x, y) = (model.x[p], model.y[p]);
-            state.ux[p] = -0.2e-4 * x + 1e-9 * libm::sin(y * 300.0);
-            state.uy[p] = 1e-4 * y;
-            state.vx[p] = 1e-4 * libm::cos(y * 100.0);
-            state.vy[p] = 1e-4 * libm::sin(x * 100.0);
-        }
+        strain_and_move(
+            &model.x,
+            &model.y,
+            [&mut state.ux, &mut state.uy, &mut state.vx, &mut state.vy],
+        );
         let stepper = IrregularStepper::new(model, threads, 0.5);
         Ok(IrregularBenchCase {
             stepper,

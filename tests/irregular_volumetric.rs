@@ -10,7 +10,16 @@ use dlsm::material::{Grade, Plane};
 
 /// A 100 mm C20 square at D = 5 mm, elastic (no law) or with the paper's law.
 fn block(cracking: bool, time_step_safety: f64) -> (VolumetricStepper, VolumetricState) {
-    let (nodes, bonds) = square_lattice(0.1, 5e-3, 0.8, 1).expect("lattice");
+    square(0.1, cracking, time_step_safety)
+}
+
+/// A C20 square of `side_m` at D = 5 mm.
+fn square(
+    side_m: f64,
+    cracking: bool,
+    time_step_safety: f64,
+) -> (VolumetricStepper, VolumetricState) {
+    let (nodes, bonds) = square_lattice(side_m, 5e-3, 0.8, 1).expect("lattice");
     let c20 = Grade::C20.properties();
     let s = 1.5 * c20.tensile_strength_pa;
     let g_f = c20.fracture_energy_n_m;
@@ -107,4 +116,54 @@ fn volumetric_damage_grows_never_heals_and_is_booked() {
     let damaged = st.damage.iter().filter(|&&d| d > 0.0).count();
     assert!(damaged > 50, "only {damaged} bonds damaged");
     assert!(dissipated > 0.0, "damage grew but nothing was dissipated");
+}
+
+/// The passes split nodes and bonds into whole blocks per thread and add the blocks' sums in block
+/// order: a cracking block (12 k bonds, several blocks per pass) steps to the same bits on one, two
+/// and three threads, energies included.
+#[test]
+fn a_cracking_volumetric_block_has_the_same_bits_on_one_two_and_three_threads() {
+    let run = |threads: usize| {
+        let (s, mut st) = square(0.3, true, 0.5);
+        let mut s = s.with_threads(threads);
+        let m = &s.model;
+        for p in 0..m.nodes() {
+            st.uy[p] = 4e-4 * m.y[p] + 2e-6 * (m.x[p] * 400.0).sin();
+        }
+        let mut energies = Vec::new();
+        for _ in 0..40 {
+            let e = s.step(&mut st, 1.0);
+            energies.push([e.strain, e.dissipated, e.kinetic, e.damping].map(f64::to_bits));
+        }
+        assert!(
+            m_bonds(&s) > 3 * 2048,
+            "too few bonds to split: {}",
+            m_bonds(&s)
+        );
+        (
+            st,
+            energies,
+            s.dissipated_split.map(f64::to_bits),
+            s.threads(),
+        )
+    };
+    let (one, e1, split1, _) = run(1);
+    assert!(
+        one.damage.iter().filter(|&&d| d > 0.0).count() > 100,
+        "too little damage to test"
+    );
+    for threads in [2, 3] {
+        let (other, e, split, used) = run(threads);
+        println!("{used} threads");
+        assert_eq!(one, other, "the state differs on {threads} threads");
+        assert_eq!(e1, e, "the energies differ on {threads} threads");
+        assert_eq!(
+            split1, split,
+            "the dissipation's split differs on {threads} threads"
+        );
+    }
+}
+
+fn m_bonds(s: &VolumetricStepper) -> usize {
+    s.model.bonds()
 }

@@ -60,6 +60,11 @@ pub struct BenchArgs {
     /// bonds, the bond-list kernel of src/irregular/step.rs).
     #[arg(long, default_value = "regular", value_parser = ["regular", "irregular"], conflicts_with_all = ["spec", "beam"])]
     lattice: String,
+    /// Irregular lattice: the DLSM's springs and multi-body shear (dlsm, src/irregular/step.rs)
+    /// or the candidate mechanics, vector springs and a Voronoi volumetric term (volumetric,
+    /// src/irregular/volumetric.rs).
+    #[arg(long, default_value = "dlsm", value_parser = ["dlsm", "volumetric"])]
+    mechanics: String,
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
@@ -164,30 +169,61 @@ fn timed_rounds(a: &BenchArgs, bonds: usize, mut run: impl FnMut(u64)) -> (f64, 
     (sorted[(sorted.len() - 1) / 2], rates)
 }
 
+/// What the irregular benchmark reports of its case besides the rate.
+struct IrregularFigures {
+    nodes: usize,
+    threads: usize,
+    bytes_per_bond: f64,
+}
+
 fn irregular(a: &BenchArgs) -> Result<()> {
     let t0 = Instant::now();
-    let mut case =
-        dlsm::bench::IrregularBenchCase::new(a.bonds, a.threads).map_err(|e| anyhow::anyhow!(e))?;
-    let build_secs = t0.elapsed().as_secs_f64();
-    let bonds = case.bonds();
-    let (secs, rates) = timed_rounds(a, bonds, |steps| case.run(steps));
+    let err = |e: String| anyhow::anyhow!(e);
+    let (bonds, (secs, rates), build_secs, fig) = if a.mechanics == "volumetric" {
+        let mut case = dlsm::bench::VolumetricBenchCase::new(a.bonds, a.threads).map_err(err)?;
+        let build_secs = t0.elapsed().as_secs_f64();
+        let bonds = case.bonds();
+        let fig = IrregularFigures {
+            nodes: case.stepper.model.nodes(),
+            threads: case.stepper.threads(),
+            bytes_per_bond: case.stepper.bytes_per_bond(),
+        };
+        let timed = timed_rounds(a, bonds, |steps| case.run(steps));
+        (bonds, timed, build_secs, fig)
+    } else {
+        let mut case = dlsm::bench::IrregularBenchCase::new(a.bonds, a.threads).map_err(err)?;
+        let build_secs = t0.elapsed().as_secs_f64();
+        let bonds = case.bonds();
+        let fig = IrregularFigures {
+            nodes: case.stepper.model.nodes(),
+            threads: case.stepper.threads(),
+            bytes_per_bond: case.stepper.model.bytes_per_bond(),
+        };
+        let timed = timed_rounds(a, bonds, |steps| case.run(steps));
+        (bonds, timed, build_secs, fig)
+    };
     let rate = bonds as f64 * a.steps as f64 / secs;
-    let m = &case.stepper.model;
     let out = serde_json::json!({
-        "lattice": "irregular", "bond_steps_per_s": rate, "bonds": bonds, "nodes": m.nodes(),
-        "threads": case.stepper.threads(), "steps": a.steps, "seconds": secs,
+        "lattice": "irregular", "mechanics": a.mechanics, "bond_steps_per_s": rate,
+        "bonds": bonds, "nodes": fig.nodes,
+        "threads": fig.threads, "steps": a.steps, "seconds": secs,
         "rounds": a.rounds, "round_bond_steps_per_s": rates,
-        "bytes_per_bond": m.bytes_per_bond(), "build_seconds": build_secs,
+        "bytes_per_bond": fig.bytes_per_bond, "build_seconds": build_secs,
     });
     if a.json {
         println!("{out}");
     } else {
-        println!("lattice            irregular (bond list)");
+        let what = if a.mechanics == "volumetric" {
+            "vector springs and a volumetric node term"
+        } else {
+            "the DLSM's springs"
+        };
+        println!("lattice            irregular (bond list, {what})");
         println!("bond_steps_per_s   {rate:.3e}");
         println!("bonds              {bonds}");
-        println!("nodes              {}", m.nodes());
-        println!("threads            {}", case.stepper.threads());
-        println!("bytes_per_bond     {:.1}", m.bytes_per_bond());
+        println!("nodes              {}", fig.nodes);
+        println!("threads            {}", fig.threads);
+        println!("bytes_per_bond     {:.1}", fig.bytes_per_bond);
         println!("seconds            {secs:.3} for {} steps", a.steps);
         println!("build_seconds      {build_secs:.2} (nodes, triangulation, springs, clusters)");
         if a.rounds > 1 {

@@ -142,6 +142,7 @@ pub mod calibration;
 pub mod elastic;
 pub mod mechanics;
 mod nodes;
+mod passes;
 mod shapes;
 pub mod step;
 mod triangulate;

@@ -16,14 +16,10 @@
 //! the step for both ends of every bond whose fade weight moved.
 
 use super::mechanics::IrregularModel;
+pub use super::passes::BLOCK;
+use super::passes::{Out, Passes};
 use crate::kernel::{bond_shear_response, normal_part, sgn, shear_part, variational_force};
 use crate::model::{BcRule, Dof};
-#[cfg(feature = "parallel")]
-use crate::workers::Workers;
-
-/// Entries per block of the energy sums: fixed, so that the sums' order is the thread count's
-/// business in no way.
-pub const BLOCK: usize = 2048;
 /// A node without a boundary condition.
 pub const FREE: u32 = u32::MAX;
 
@@ -66,7 +62,7 @@ pub struct StepEnergies {
 }
 
 impl StepEnergies {
-    fn add(&mut self, o: &StepEnergies) {
+    pub(crate) fn add(&mut self, o: &StepEnergies) {
         self.strain += o.strain;
         self.dissipated += o.dissipated;
         self.kinetic += o.kinetic;
@@ -99,30 +95,7 @@ pub struct IrregularStepper {
     pub damping: f64,
     pub shear_damage: bool,
     scratch: Scratch,
-    #[cfg(feature = "parallel")]
-    workers: Option<Workers>,
-}
-
-/// A raw pointer shared by the parts of a pass, each writing a disjoint range of it.
-#[derive(Clone, Copy)]
-struct Out<T>(*mut T);
-// SAFETY: every pass hands each part a disjoint index range of the pointee.
-unsafe impl<T> Send for Out<T> {}
-unsafe impl<T> Sync for Out<T> {}
-impl<T> Out<T> {
-    /// SAFETY: `i` in the caller's own range, the buffer alive for the pass.
-    #[inline(always)]
-    unsafe fn write(&self, i: usize, v: T) {
-        unsafe { *self.0.add(i) = v }
-    }
-    /// SAFETY: as `write`.
-    #[inline(always)]
-    unsafe fn read(&self, i: usize) -> T
-    where
-        T: Copy,
-    {
-        unsafe { *self.0.add(i) }
-    }
+    passes: Passes,
 }
 
 impl IrregularStepper {
@@ -140,16 +113,6 @@ impl IrregularStepper {
                 dt = dt.min(2.0 * (model.mass[p] / k).sqrt());
             }
         }
-        #[cfg(not(feature = "parallel"))]
-        let _ = threads;
-        #[cfg(feature = "parallel")]
-        let threads = crate::workers::resolve_threads(threads).max(1);
-        #[cfg(feature = "parallel")]
-        let workers = if threads > 1 {
-            Workers::new(threads - 1).ok()
-        } else {
-            None
-        };
         IrregularStepper {
             bc: vec![FREE; nn],
             rules: Vec::new(),
@@ -166,35 +129,18 @@ impl IrregularStepper {
                 node_blocks: vec![StepEnergies::default(); nn.div_ceil(BLOCK)],
             },
             model,
-            #[cfg(feature = "parallel")]
-            workers,
+            passes: Passes::new(threads),
         }
     }
 
     /// Threads the passes run on.
     pub fn threads(&self) -> usize {
-        #[cfg(feature = "parallel")]
-        {
-            self.workers.as_ref().map_or(1, |w| w.len() + 1)
-        }
-        #[cfg(not(feature = "parallel"))]
-        {
-            1
-        }
+        self.passes.threads()
     }
 
     /// Runs `f(lo, hi)` over `0..n` cut into whole blocks, one contiguous part per thread.
     fn parts<F: Fn(usize, usize) + Sync>(&self, n: usize, f: F) {
-        let parts = self.threads();
-        let blocks = n.div_ceil(BLOCK);
-        let cut = |i: usize| ((blocks * i / parts) * BLOCK).min(n);
-        #[cfg(feature = "parallel")]
-        if let Some(w) = &self.workers {
-            w.run(|i| f(cut(i), cut(i + 1)));
-            return;
-        }
-        let _ = cut;
-        f(0, n);
+        self.passes.run(n, f)
     }
 
     /// The forces' passes 1–4 at `state`: the strains, the damage (grown into `state.damage`

@@ -11,10 +11,12 @@
 //! tension with the largest damage of its bonds (an open crack must not carry tension through it)
 //! and stays whole in compression.
 //!
-//! The step: three passes in a fixed order (node traces, bond forces, node gathers and moves), one
-//! thread. A measurement tool beside `step.rs`, not yet a run's kernel.
+//! The step: three passes in a fixed order (node traces, bond forces, node gathers and moves) over
+//! fixed blocks, on any number of threads with the same bits. A measurement tool beside `step.rs`,
+//! not yet a run's kernel.
 
 use super::mechanics::{adjacency, bond_envelope, node_masses, NodeMaterial};
+use super::passes::{Out, Passes, BLOCK};
 use super::step::{dof_velocity, gather_adjacency, StepEnergies, FREE};
 use super::{Bonds, Nodes};
 use crate::kernel::{closed_keeps, grown_damage, KClass};
@@ -41,7 +43,9 @@ pub struct VolumetricOptions {
     pub friction: f64,
 }
 
-/// The model: nodes and bonds as structures of arrays.
+/// The model: nodes and bonds as structures of arrays. Per bond 84 bytes with its scratch (ends,
+/// normal, ½ facet, stiffness, envelope, damage, pair force, two adjacency entries); per node the
+/// node term's Λ_p and 1/A_p besides position, mass and state.
 #[derive(Clone, Debug)]
 pub struct VolumetricModel {
     pub x: Vec<f64>,
@@ -51,16 +55,17 @@ pub struct VolumetricModel {
     pub a: Vec<u32>,
     pub b: Vec<u32>,
     pub n: Vec<[f64; 2]>,
-    pub len: Vec<f64>,
+    /// Half the bond's Voronoi facet, f/2 (m): its Green weight in a's trace is (f/2) n / A_a and
+    /// in b's −(f/2) n / A_b.
+    pub half_facet: Vec<f64>,
     /// Vector spring stiffness (N/m).
     pub k: Vec<f64>,
     /// (u′, δ1, δ2) of the normal stretch; u′ = ∞ for a bond that never fails.
     pub envelope: Vec<[f64; 3]>,
     /// Λ_p = λ A_p t (N·m).
     pub lam: Vec<f64>,
-    /// Green weight of b in a's trace and of a in b's (1/m).
-    pub g_ab: Vec<[f64; 2]>,
-    pub g_ba: Vec<[f64; 2]>,
+    /// 1 / A_p, the node's Voronoi area (1/m²).
+    pub inv_area: Vec<f64>,
     /// Node p's bonds: `adj[adj_start[p]..adj_start[p + 1]]`, each `bond << 1 | (p is b)`.
     pub adj_start: Vec<u32>,
     pub adj: Vec<u32>,
@@ -100,8 +105,6 @@ impl VolumetricModel {
         let mut n = Vec::with_capacity(nb);
         let mut k = Vec::with_capacity(nb);
         let mut envelope = Vec::with_capacity(nb);
-        let mut g_ab = Vec::with_capacity(nb);
-        let mut g_ba = Vec::with_capacity(nb);
         for e in 0..nb {
             let (i, j) = (bonds.a[e] as usize, bonds.b[e] as usize);
             let (l, f) = (bonds.length_m[e], bonds.facet_m[e]);
@@ -117,10 +120,9 @@ impl VolumetricModel {
             let share = energy_regularised.then_some(FACET_ENERGY_SHARE);
             let env = bond_envelope(mi, mj, l, f * thickness_m, ke, share);
             envelope.push([env.u_ultimate_m, env.delta1, env.delta2]);
-            let (ai, aj) = (bonds.node_area_m2[i], bonds.node_area_m2[j]);
-            g_ab.push([0.5 * f * nv[0] / ai, 0.5 * f * nv[1] / ai]);
-            g_ba.push([-0.5 * f * nv[0] / aj, -0.5 * f * nv[1] / aj]);
         }
+        let half_facet = bonds.facet_m.iter().map(|f| 0.5 * f).collect();
+        let inv_area = bonds.node_area_m2.iter().map(|a| 1.0 / a).collect();
         let lam = (0..nn)
             .map(|p| lame_of(p).1 * bonds.node_area_m2[p] * thickness_m)
             .collect();
@@ -134,12 +136,11 @@ impl VolumetricModel {
             a: bonds.a.clone(),
             b: bonds.b.clone(),
             n,
-            len: bonds.length_m.clone(),
+            half_facet,
             k,
             envelope,
             lam,
-            g_ab,
-            g_ba,
+            inv_area,
             adj_start,
             adj,
             closure,
@@ -201,7 +202,17 @@ impl VolumetricState {
     }
 }
 
-/// The explicit step with local damping, as the irregular lattice's.
+/// What one block of a pass adds to the step's sums.
+#[derive(Clone, Copy, Debug, Default)]
+struct Book {
+    e: StepEnergies,
+    /// Dissipation by the bonds' normal parts, their tangential parts, the node terms (J).
+    split: [f64; 3],
+}
+
+/// The explicit step with local damping, as the irregular lattice's: three passes (node traces,
+/// bond forces, node gathers and moves) over fixed blocks, on `threads` threads with the same bits
+/// as on one (src/irregular/passes.rs).
 pub struct VolumetricStepper {
     pub model: VolumetricModel,
     pub bc: Vec<u32>,
@@ -211,22 +222,30 @@ pub struct VolumetricStepper {
     /// Dissipation so far by where it went: bonds' normal parts, their tangential parts, the
     /// node terms (J).
     pub dissipated_split: [f64; 3],
-    /// Per node P_p = Λ_p (1 − D_p) tr ε_p; per bond the pair force on a.
-    p: Vec<f64>,
+    /// Per node π_p = (1 − D_p) Λ_p tr ε_p / A_p: the node term's force on a bond end is π_p times
+    /// the bond's ½ f n.
+    pressure: Vec<f64>,
+    /// Per bond the pair force on a.
     f: Vec<[f64; 2]>,
+    node_books: Vec<Book>,
+    bond_books: Vec<Book>,
+    passes: Passes,
 }
 
 impl VolumetricStepper {
     /// Δt is `time_step_safety` of the smallest node's 2 √(m / K), K the node's diagonal
-    /// stiffness with every neighbour's term (a bound of its row's sum).
+    /// stiffness with every neighbour's term (a bound of its row's sum). One thread;
+    /// `with_threads` for more.
     pub fn new(model: VolumetricModel, time_step_safety: f64) -> VolumetricStepper {
-        let nn = model.nodes();
+        let (nn, nb) = (model.nodes(), model.bonds());
         let mut kdiag = vec![0.0; nn];
-        for e in 0..model.bonds() {
+        for e in 0..nb {
             let (i, j) = (model.a[e] as usize, model.b[e] as usize);
-            let (ga, gb) = (model.g_ab[e], model.g_ba[e]);
-            let ga2 = ga[0] * ga[0] + ga[1] * ga[1];
-            let gb2 = gb[0] * gb[0] + gb[1] * gb[1];
+            let h2 = model.half_facet[e] * model.half_facet[e];
+            let (ga2, gb2) = (
+                h2 * model.inv_area[i] * model.inv_area[i],
+                h2 * model.inv_area[j] * model.inv_area[j],
+            );
             // The spring, and each end's node term through this bond (both ends' weights).
             let s = 2.0 * model.k[e] + 2.0 * (model.lam[i] * ga2 + model.lam[j] * gb2);
             kdiag[i] += s;
@@ -242,10 +261,33 @@ impl VolumetricStepper {
             dt: time_step_safety * dt,
             damping: 0.6,
             dissipated_split: [0.0; 3],
-            p: vec![0.0; nn],
-            f: vec![[0.0; 2]; model.bonds()],
+            pressure: vec![0.0; nn],
+            f: vec![[0.0; 2]; nb],
+            node_books: vec![Book::default(); nn.div_ceil(BLOCK)],
+            bond_books: vec![Book::default(); nb.div_ceil(BLOCK)],
+            passes: Passes::new(1),
             model,
         }
+    }
+
+    /// The passes on `threads` threads (0: every core); the results do not depend on it.
+    pub fn with_threads(mut self, threads: usize) -> VolumetricStepper {
+        self.passes = Passes::new(threads);
+        self
+    }
+
+    pub fn threads(&self) -> usize {
+        self.passes.threads()
+    }
+
+    /// Bytes the step keeps per bond, the nodes' arrays shared out over the bonds.
+    pub fn bytes_per_bond(&self) -> f64 {
+        let (nn, nb) = (self.model.nodes() as f64, self.model.bonds() as f64);
+        // a, b, n, ½ f, k, envelope, damage, f, two adjacency entries.
+        let per_bond = 8.0 + 16.0 + 8.0 + 8.0 + 24.0 + 4.0 + 16.0 + 8.0;
+        // x, y, mass, Λ, 1/A, adjacency start, bc, u, v, node damage, π, on_face.
+        let per_node = 8.0 * 5.0 + 4.0 + 4.0 + 32.0 + 4.0 + 8.0 + 1.0;
+        per_bond + per_node * nn / nb
     }
 
     /// Node p's internal force from the last step's bond forces.
@@ -255,48 +297,144 @@ impl VolumetricStepper {
 
     /// One step at loading rate `rate`.
     pub fn step(&mut self, st: &mut VolumetricState, rate: f64) -> StepEnergies {
+        let (nn, nb) = (self.model.nodes(), self.model.bonds());
         let m = &self.model;
-        let mut e = StepEnergies::default();
         // 1. Node traces and their pressures.
-        for p in 0..m.nodes() {
-            let (s0, s1) = (m.adj_start[p] as usize, m.adj_start[p + 1] as usize);
-            let mut tr = 0.0;
-            let mut dmax = st.node_damage[p];
-            for &entry in &m.adj[s0..s1] {
-                let b = (entry >> 1) as usize;
-                let (q, g) = if entry & 1 == 0 {
-                    (m.b[b] as usize, m.g_ab[b])
-                } else {
-                    (m.a[b] as usize, m.g_ba[b])
-                };
-                tr += g[0] * (st.ux[q] - st.ux[p]) + g[1] * (st.uy[q] - st.uy[p]);
-                if st.damage[b] > dmax {
-                    dmax = st.damage[b];
-                }
-            }
-            let lam = m.lam[p];
-            let keep = if tr > 0.0 { 1.0 - dmax as f64 } else { 1.0 };
-            if dmax > st.node_damage[p] {
-                if tr > 0.0 {
-                    let d = 0.5 * (dmax - st.node_damage[p]) as f64 * lam * tr * tr;
-                    e.dissipated += d;
-                    self.dissipated_split[2] += d;
-                }
-                st.node_damage[p] = dmax;
-            }
-            e.strain += 0.5 * keep * lam * tr * tr;
-            self.p[p] = keep * lam * tr;
+        {
+            let (ux, uy, damage) = (&st.ux[..], &st.uy[..], &st.damage[..]);
+            let node_damage = Out::of(&mut st.node_damage);
+            let pressure = Out::of(&mut self.pressure);
+            let books = Out::of(&mut self.node_books);
+            self.passes.run(nn, |lo, hi| {
+                trace_pass(m, ux, uy, damage, node_damage, pressure, books, lo, hi)
+            });
         }
         // 2. Bond forces (on a; b takes the opposite), the law first.
-        for b in 0..m.bonds() {
+        {
+            let (ux, uy, pressure) = (&st.ux[..], &st.uy[..], &self.pressure[..]);
+            let damage = Out::of(&mut st.damage);
+            let f = Out::of(&mut self.f);
+            let books = Out::of(&mut self.bond_books);
+            self.passes.run(nb, |lo, hi| {
+                bond_pass(m, ux, uy, pressure, damage, f, books, lo, hi)
+            });
+        }
+        // 3. Gather, boundary conditions, damping, move.
+        {
+            let mover = Mover {
+                m,
+                f: &self.f,
+                bc: &self.bc,
+                rules: &self.rules,
+                dt: self.dt,
+                damping: self.damping,
+                rate,
+            };
+            let out = [
+                Out::of(&mut st.ux),
+                Out::of(&mut st.uy),
+                Out::of(&mut st.vx),
+                Out::of(&mut st.vy),
+            ];
+            let books = Out::of(&mut self.node_books);
+            self.passes
+                .run(nn, |lo, hi| mover.move_pass(out, books, lo, hi));
+        }
+        let mut e = StepEnergies::default();
+        for book in self.node_books.iter().chain(&self.bond_books) {
+            e.add(&book.e);
+            for (s, d) in self.dissipated_split.iter_mut().zip(book.split) {
+                *s += d;
+            }
+        }
+        st.time_s += self.dt;
+        e
+    }
+}
+
+/// Pass 1: each node's trace tr ε_p = (1/A_p) Σ ±(f/2) n·(u_q − u_p) over its bonds, its softening
+/// (the largest damage of its bonds, in tension only), its pressure π_p and stored energy.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn trace_pass(
+    m: &VolumetricModel,
+    ux: &[f64],
+    uy: &[f64],
+    damage: &[f32],
+    node_damage: Out<f32>,
+    pressure: Out<f64>,
+    books: Out<Book>,
+    lo: usize,
+    hi: usize,
+) {
+    for blk in (lo..hi).step_by(BLOCK) {
+        let mut book = Book::default();
+        for p in blk..(blk + BLOCK).min(hi) {
+            let (s0, s1) = (m.adj_start[p] as usize, m.adj_start[p + 1] as usize);
+            let (upx, upy) = (ux[p], uy[p]);
+            let mut sum = 0.0;
+            // SAFETY: p in this part's range.
+            let d_old = unsafe { node_damage.read(p) };
+            let mut dmax = d_old;
+            for &entry in &m.adj[s0..s1] {
+                let b = (entry >> 1) as usize;
+                let (q, h) = if entry & 1 == 0 {
+                    (m.b[b] as usize, m.half_facet[b])
+                } else {
+                    (m.a[b] as usize, -m.half_facet[b])
+                };
+                let n = m.n[b];
+                sum += h * (n[0] * (ux[q] - upx) + n[1] * (uy[q] - upy));
+                if damage[b] > dmax {
+                    dmax = damage[b];
+                }
+            }
+            let tr = sum * m.inv_area[p];
+            let lam = m.lam[p];
+            let keep = if tr > 0.0 { 1.0 - dmax as f64 } else { 1.0 };
+            if dmax > d_old {
+                if tr > 0.0 {
+                    let d = 0.5 * (dmax - d_old) as f64 * lam * tr * tr;
+                    book.e.dissipated += d;
+                    book.split[2] += d;
+                }
+                unsafe { node_damage.write(p, dmax) };
+            }
+            book.e.strain += 0.5 * keep * lam * tr * tr;
+            unsafe { pressure.write(p, keep * lam * tr * m.inv_area[p]) };
+        }
+        // SAFETY: the block is this part's.
+        unsafe { books.write(blk / BLOCK, book) };
+    }
+}
+
+/// Pass 2: each bond's law, damage and pair force on a (the spring and both ends' node terms),
+/// its stored energy and the dissipation of its damage growth.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn bond_pass(
+    m: &VolumetricModel,
+    ux: &[f64],
+    uy: &[f64],
+    pressure: &[f64],
+    damage: Out<f32>,
+    f: Out<[f64; 2]>,
+    books: Out<Book>,
+    lo: usize,
+    hi: usize,
+) {
+    for blk in (lo..hi).step_by(BLOCK) {
+        let mut book = Book::default();
+        for b in blk..(blk + BLOCK).min(hi) {
             let (i, j) = (m.a[b] as usize, m.b[b] as usize);
-            let du = [st.ux[j] - st.ux[i], st.uy[j] - st.uy[i]];
+            let du = [ux[j] - ux[i], uy[j] - uy[i]];
             let n = m.n[b];
             let un = du[0] * n[0] + du[1] * n[1];
             let ut = [du[0] - un * n[0], du[1] - un * n[1]];
             let ut2 = ut[0] * ut[0] + ut[1] * ut[1];
             let c = m.class(b);
-            let d_old = st.damage[b];
+            // SAFETY: b in this part's range.
+            let d_old = unsafe { damage.read(b) };
             // The law reads the spring's opening √(⟨u_n⟩² + α |u_t|²), α = ⟨u_n⟩ / u_n* up to 1:
             // where a crack opens it is the whole relative motion, so its fracture energy is the
             // envelope's whatever the mode (on u_n alone, the tangential part's release as D grew
@@ -315,46 +453,74 @@ impl VolumetricStepper {
                 let half = 0.5 * (d - d_old) as f64 * m.k[b];
                 let dn = if kn_keep == keep { half * un * un } else { 0.0 };
                 let dtn = if kt_keep == keep { half * ut2 } else { 0.0 };
-                e.dissipated += dn + dtn;
-                self.dissipated_split[0] += dn;
-                self.dissipated_split[1] += dtn;
-                st.damage[b] = d;
+                book.e.dissipated += dn + dtn;
+                book.split[0] += dn;
+                book.split[1] += dtn;
+                unsafe { damage.write(b, d) };
             }
-            e.strain += 0.5 * m.k[b] * (kn_keep * un * un + kt_keep * ut2);
+            book.e.strain += 0.5 * m.k[b] * (kn_keep * un * un + kt_keep * ut2);
             let k = m.k[b];
-            let (pa, pb) = (self.p[i], self.p[j]);
-            let (ga, gb) = (m.g_ab[b], m.g_ba[b]);
-            self.f[b] = [
-                k * (kn_keep * un * n[0] + kt_keep * ut[0]) + pa * ga[0] - pb * gb[0],
-                k * (kn_keep * un * n[1] + kt_keep * ut[1]) + pa * ga[1] - pb * gb[1],
-            ];
+            // a's node term pulls a along +(f/2) n per unit pressure, b's along the same line.
+            let hp = m.half_facet[b] * (pressure[i] + pressure[j]);
+            unsafe {
+                f.write(
+                    b,
+                    [
+                        k * (kn_keep * un * n[0] + kt_keep * ut[0]) + hp * n[0],
+                        k * (kn_keep * un * n[1] + kt_keep * ut[1]) + hp * n[1],
+                    ],
+                )
+            };
         }
-        // 3. Gather, boundary conditions, damping, move.
-        let (dt, alpha) = (self.dt, self.damping);
-        for p in 0..m.nodes() {
-            let f = self.node_force(p);
-            let mass = self.model.mass[p];
-            let rule = self.bc[p];
-            for (d, &fd) in f.iter().enumerate() {
-                let dof = if rule == FREE {
-                    Dof::Free
-                } else if d == 0 {
-                    self.rules[rule as usize].x
-                } else {
-                    self.rules[rule as usize].y
-                };
-                let (v, u) = if d == 0 {
-                    (&mut st.vx[p], &mut st.ux[p])
-                } else {
-                    (&mut st.vy[p], &mut st.uy[p])
-                };
-                let v_new = dof_velocity(dof, fd, *v, mass, dt, alpha, rate, &mut e);
-                *v = v_new;
-                *u += v_new * dt;
-                e.kinetic += 0.5 * mass * v_new * v_new;
+        unsafe { books.write(blk / BLOCK, book) };
+    }
+}
+
+/// Pass 3's inputs: the forces, the boundary conditions and the step's constants.
+struct Mover<'a> {
+    m: &'a VolumetricModel,
+    f: &'a [[f64; 2]],
+    bc: &'a [u32],
+    rules: &'a [BcRule],
+    dt: f64,
+    damping: f64,
+    rate: f64,
+}
+
+impl Mover<'_> {
+    /// Pass 3: each node's force gathered in its adjacency's order, its boundary condition, local
+    /// damping and the move; kinetic energy, damping and external work per block (added to the
+    /// block's sums of pass 1).
+    #[inline(never)]
+    fn move_pass(&self, out: [Out<f64>; 4], books: Out<Book>, lo: usize, hi: usize) {
+        let m = self.m;
+        for blk in (lo..hi).step_by(BLOCK) {
+            // SAFETY: the block is this part's.
+            let mut book = unsafe { books.read(blk / BLOCK) };
+            let e = &mut book.e;
+            for p in blk..(blk + BLOCK).min(hi) {
+                let f = gather_adjacency(&m.adj_start, &m.adj, self.f, p);
+                let mass = m.mass[p];
+                let rule = self.bc[p];
+                for (d, &fd) in f.iter().enumerate() {
+                    let dof = if rule == FREE {
+                        Dof::Free
+                    } else if d == 0 {
+                        self.rules[rule as usize].x
+                    } else {
+                        self.rules[rule as usize].y
+                    };
+                    // SAFETY: p in this part's range; u and v are distinct arrays.
+                    let v = unsafe { out[2 + d].read(p) };
+                    let v_new = dof_velocity(dof, fd, v, mass, self.dt, self.damping, self.rate, e);
+                    unsafe {
+                        out[2 + d].write(p, v_new);
+                        out[d].write(p, out[d].read(p) + v_new * self.dt);
+                    }
+                    e.kinetic += 0.5 * mass * v_new * v_new;
+                }
             }
+            unsafe { books.write(blk / BLOCK, book) };
         }
-        st.time_s += dt;
-        e
     }
 }
