@@ -43,7 +43,7 @@ pub struct VolumetricOptions {
     pub friction: f64,
 }
 
-/// The model: nodes and bonds as structures of arrays. Per bond 84 bytes with its scratch (ends,
+/// The model: nodes and bonds as structures of arrays. Per bond 92 bytes with its scratch (ends,
 /// normal, ½ facet, stiffness, envelope, damage, pair force, two adjacency entries); per node the
 /// node term's Λ_p and 1/A_p besides position, mass and state.
 #[derive(Clone, Debug)]
@@ -432,19 +432,38 @@ fn bond_pass(
             let un = du[0] * n[0] + du[1] * n[1];
             let ut = [du[0] - un * n[0], du[1] - un * n[1]];
             let ut2 = ut[0] * ut[0] + ut[1] * ut[1];
-            let c = m.class(b);
             // SAFETY: b in this part's range.
             let d_old = unsafe { damage.read(b) };
+            let k = m.k[b];
+            let [uu, d1, _] = m.envelope[b];
+            let u_peak = d1 * uu;
+            let open = un.max(0.0);
+            let alpha = (open / u_peak).min(1.0);
+            let opening = (open * open + alpha * ut2).sqrt();
+            let hp = m.half_facet[b] * (pressure[i] + pressure[j]);
+            // An intact bond short of its peak, most of them: the law's answer without the law
+            // (`damage` is 0 below the peak, and nothing is kept less than whole).
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if d_old == 0.0 && !(opening >= u_peak) {
+                book.e.strain += 0.5 * k * (un * un + ut2);
+                unsafe {
+                    f.write(
+                        b,
+                        [
+                            k * (un * n[0] + ut[0]) + hp * n[0],
+                            k * (un * n[1] + ut[1]) + hp * n[1],
+                        ],
+                    )
+                };
+                continue;
+            }
+            let c = m.class(b);
             // The law reads the spring's opening √(⟨u_n⟩² + α |u_t|²), α = ⟨u_n⟩ / u_n* up to 1:
             // where a crack opens it is the whole relative motion, so its fracture energy is the
             // envelope's whatever the mode (on u_n alone, the tangential part's release as D grew
             // had added 0.7–1.2 G_F per crack area); where the bond is closed or barely open,
             // shear does not damage it (with α = 1 everywhere, the lining in rock's hoop
             // compression broke bonds at 45° to it from 9 MPa).
-            let u_peak = c.d1 * c.uu;
-            let open = un.max(0.0);
-            let alpha = (open / u_peak).min(1.0);
-            let opening = (open * open + alpha * ut2).sqrt();
             let d = grown_damage(&c, 1.0, d_old, opening, 0.0, false);
             let keep = 1.0 - d as f64;
             let (kn_keep, kt_keep) = closed_keeps(&c, keep, un, ut2).unwrap_or((keep, keep));
@@ -458,10 +477,8 @@ fn bond_pass(
                 book.split[1] += dtn;
                 unsafe { damage.write(b, d) };
             }
-            book.e.strain += 0.5 * m.k[b] * (kn_keep * un * un + kt_keep * ut2);
-            let k = m.k[b];
-            // a's node term pulls a along +(f/2) n per unit pressure, b's along the same line.
-            let hp = m.half_facet[b] * (pressure[i] + pressure[j]);
+            book.e.strain += 0.5 * k * (kn_keep * un * un + kt_keep * ut2);
+            // Both ends' node terms push along the bond: (f/2) n times their pressures.
             unsafe {
                 f.write(
                     b,
