@@ -11,9 +11,9 @@
 //! tension with the largest damage of its bonds (an open crack must not carry tension through it)
 //! and stays whole in compression.
 //!
-//! The step: three passes in a fixed order (node traces, bond forces, node gathers and moves) over
-//! fixed blocks, on any number of threads with the same bits. A measurement tool beside `step.rs`,
-//! not yet a run's kernel.
+//! The step: four passes in a fixed order (bond stretches, node traces, bond forces, node gathers
+//! and moves) over fixed blocks, on any number of threads with the same bits. A measurement tool
+//! beside `step.rs`, not yet a run's kernel.
 
 use super::mechanics::{adjacency, bond_envelope, node_masses, NodeMaterial};
 use super::passes::{Out, Passes, BLOCK};
@@ -43,8 +43,9 @@ pub struct VolumetricOptions {
     pub friction: f64,
 }
 
-/// The model: nodes and bonds as structures of arrays. Per bond 92 bytes with its scratch (ends,
-/// normal, ½ facet, stiffness, envelope, damage, pair force, two adjacency entries); per node the
+/// The model: nodes and bonds as structures of arrays. Per bond 100 bytes with the step's scratch
+/// (ends, normal, ½ facet, stiffness, envelope, damage, pair force, trace term, two adjacency
+/// entries); per node the
 /// node term's Λ_p and 1/A_p besides position, mass and state.
 #[derive(Clone, Debug)]
 pub struct VolumetricModel {
@@ -210,8 +211,8 @@ struct Book {
     split: [f64; 3],
 }
 
-/// The explicit step with local damping, as the irregular lattice's: three passes (node traces,
-/// bond forces, node gathers and moves) over fixed blocks, on `threads` threads with the same bits
+/// The explicit step with local damping, as the irregular lattice's: four passes (bond stretches,
+/// node traces, bond forces, node gathers and moves) over fixed blocks, on `threads` threads with the same bits
 /// as on one (src/irregular/passes.rs).
 pub struct VolumetricStepper {
     pub model: VolumetricModel,
@@ -227,6 +228,8 @@ pub struct VolumetricStepper {
     pressure: Vec<f64>,
     /// Per bond the pair force on a.
     f: Vec<[f64; 2]>,
+    /// Per bond (f/2) n·(u_b − u_a), its term in both ends' traces.
+    stretch: Vec<f64>,
     node_books: Vec<Book>,
     bond_books: Vec<Book>,
     passes: Passes,
@@ -263,6 +266,7 @@ impl VolumetricStepper {
             dissipated_split: [0.0; 3],
             pressure: vec![0.0; nn],
             f: vec![[0.0; 2]; nb],
+            stretch: vec![0.0; nb],
             node_books: vec![Book::default(); nn.div_ceil(BLOCK)],
             bond_books: vec![Book::default(); nb.div_ceil(BLOCK)],
             passes: Passes::new(1),
@@ -283,8 +287,8 @@ impl VolumetricStepper {
     /// Bytes the step keeps per bond, the nodes' arrays shared out over the bonds.
     pub fn bytes_per_bond(&self) -> f64 {
         let (nn, nb) = (self.model.nodes() as f64, self.model.bonds() as f64);
-        // a, b, n, ½ f, k, envelope, damage, f, two adjacency entries.
-        let per_bond = 8.0 + 16.0 + 8.0 + 8.0 + 24.0 + 4.0 + 16.0 + 8.0;
+        // a, b, n, ½ f, k, envelope, damage, f, the trace term, two adjacency entries.
+        let per_bond = 8.0 + 16.0 + 8.0 + 8.0 + 24.0 + 4.0 + 16.0 + 8.0 + 8.0;
         // x, y, mass, Λ, 1/A, adjacency start, bc, u, v, node damage, π, on_face.
         let per_node = 8.0 * 5.0 + 4.0 + 4.0 + 32.0 + 4.0 + 8.0 + 1.0;
         per_bond + per_node * nn / nb
@@ -299,14 +303,18 @@ impl VolumetricStepper {
     pub fn step(&mut self, st: &mut VolumetricState, rate: f64) -> StepEnergies {
         let (nn, nb) = (self.model.nodes(), self.model.bonds());
         let m = &self.model;
-        // 1. Node traces and their pressures.
+        // 1. Node traces and their pressures, from each bond's term in them.
         {
-            let (ux, uy, damage) = (&st.ux[..], &st.uy[..], &st.damage[..]);
+            let (ux, uy) = (&st.ux[..], &st.uy[..]);
+            let out = Out::of(&mut self.stretch);
+            self.passes
+                .run(nb, |lo, hi| stretch_pass(m, ux, uy, out, lo, hi));
+            let (stretch, damage) = (&self.stretch[..], &st.damage[..]);
             let node_damage = Out::of(&mut st.node_damage);
             let pressure = Out::of(&mut self.pressure);
             let books = Out::of(&mut self.node_books);
             self.passes.run(nn, |lo, hi| {
-                trace_pass(m, ux, uy, damage, node_damage, pressure, books, lo, hi)
+                trace_pass(m, stretch, damage, node_damage, pressure, books, lo, hi)
             });
         }
         // 2. Bond forces (on a; b takes the opposite), the law first.
@@ -352,14 +360,26 @@ impl VolumetricStepper {
     }
 }
 
-/// Pass 1: each node's trace tr ε_p = (1/A_p) Σ ±(f/2) n·(u_q − u_p) over its bonds, its softening
+/// Pass 0: each bond's (f/2) n·(u_b − u_a), its term in both ends' traces (a's weight is +(f/2) n /
+/// A_a on u_b − u_a, b's −(f/2) n / A_b on u_a − u_b: the same product).
+#[inline(never)]
+fn stretch_pass(m: &VolumetricModel, ux: &[f64], uy: &[f64], out: Out<f64>, lo: usize, hi: usize) {
+    for b in lo..hi {
+        let (i, j) = (m.a[b] as usize, m.b[b] as usize);
+        let n = m.n[b];
+        let un = (ux[j] - ux[i]) * n[0] + (uy[j] - uy[i]) * n[1];
+        // SAFETY: b in this part's range.
+        unsafe { out.write(b, m.half_facet[b] * un) };
+    }
+}
+
+/// Pass 1: each node's trace tr ε_p = (1/A_p) Σ (f/2) n·(u_b − u_a) over its bonds, its softening
 /// (the largest damage of its bonds, in tension only), its pressure π_p and stored energy.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn trace_pass(
     m: &VolumetricModel,
-    ux: &[f64],
-    uy: &[f64],
+    stretch: &[f64],
     damage: &[f32],
     node_damage: Out<f32>,
     pressure: Out<f64>,
@@ -371,20 +391,14 @@ fn trace_pass(
         let mut book = Book::default();
         for p in blk..(blk + BLOCK).min(hi) {
             let (s0, s1) = (m.adj_start[p] as usize, m.adj_start[p + 1] as usize);
-            let (upx, upy) = (ux[p], uy[p]);
             let mut sum = 0.0;
             // SAFETY: p in this part's range.
             let d_old = unsafe { node_damage.read(p) };
             let mut dmax = d_old;
             for &entry in &m.adj[s0..s1] {
                 let b = (entry >> 1) as usize;
-                let (q, h) = if entry & 1 == 0 {
-                    (m.b[b] as usize, m.half_facet[b])
-                } else {
-                    (m.a[b] as usize, -m.half_facet[b])
-                };
-                let n = m.n[b];
-                sum += h * (n[0] * (ux[q] - upx) + n[1] * (uy[q] - upy));
+                // Seen from either end the term is (f/2) n·(u_b − u_a): the stretch pass's.
+                sum += stretch[b];
                 if damage[b] > dmax {
                     dmax = damage[b];
                 }
@@ -519,6 +533,26 @@ impl Mover<'_> {
                 let f = gather_adjacency(&m.adj_start, &m.adj, self.f, p);
                 let mass = m.mass[p];
                 let rule = self.bc[p];
+                if rule == FREE {
+                    // Most nodes: `dof_velocity`'s free case inline, the same arithmetic.
+                    let dt_m = self.dt / mass;
+                    for (d, &fd) in f.iter().enumerate() {
+                        let ft = fd + 0.0;
+                        // SAFETY: p in this part's range; u and v are distinct arrays.
+                        let v = unsafe { out[2 + d].read(p) };
+                        // sgn(v) without a branch: a velocity's sign is a coin toss here.
+                        let sign = (v > 0.0) as u8 as f64 - (v < 0.0) as u8 as f64;
+                        let damp = self.damping * ft.abs() * sign;
+                        let v_new = v + (ft - damp) * dt_m;
+                        e.damping += damp * (0.5 * (v + v_new)) * self.dt;
+                        unsafe {
+                            out[2 + d].write(p, v_new);
+                            out[d].write(p, out[d].read(p) + v_new * self.dt);
+                        }
+                        e.kinetic += 0.5 * mass * v_new * v_new;
+                    }
+                    continue;
+                }
                 for (d, &fd) in f.iter().enumerate() {
                     let dof = if rule == FREE {
                         Dof::Free
