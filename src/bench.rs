@@ -164,6 +164,26 @@ fn strain_and_move(x: &[f64], y: &[f64], [ux, uy, vx, vy]: [&mut Vec<f64>; 4]) {
     }
 }
 
+/// Every displacement's, velocity's and damage's bits folded into one number (FNV-1a over them in
+/// order), with the count of damaged bonds (the first damage array's).
+fn state_fingerprint(motion: [&[f64]; 4], damage: &[&[f32]]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bits: u64| {
+        h ^= bits;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    };
+    for v in motion {
+        for x in v.iter() {
+            eat(x.to_bits());
+        }
+    }
+    for d in damage.iter().flat_map(|d| d.iter()) {
+        eat(d.to_bits() as u64);
+    }
+    let damaged = damage[0].iter().filter(|&&d| d > 0.0).count();
+    format!("{h:016x} {damaged}")
+}
+
 /// The irregular lattice's benchmark case with the candidate mechanics (vector springs and the
 /// Voronoi volumetric term, src/irregular/volumetric.rs): the same block and state as
 /// [`IrregularBenchCase`]'s.
@@ -200,10 +220,30 @@ impl VolumetricBenchCase {
         Ok(VolumetricBenchCase { stepper, state })
     }
 
+    /// The case stretched past its bonds' peak, as [`IrregularBenchCase::cracking`]: what the
+    /// determinism checks compare.
+    pub fn cracking(bonds: usize, threads: usize) -> Result<VolumetricBenchCase, String> {
+        let mut case = VolumetricBenchCase::new(bonds, threads)?;
+        let m = &case.stepper.model;
+        for p in 0..m.nodes() {
+            case.state.uy[p] = 4e-4 * m.y[p] + 2e-6 * libm::sin(m.x[p] * 400.0);
+        }
+        Ok(case)
+    }
+
     pub fn run(&mut self, steps: u64) {
         for _ in 0..steps {
             self.stepper.step(&mut self.state, 1.0);
         }
+    }
+
+    /// The state's bits (bond and node damage included) folded as [`IrregularBenchCase`]'s.
+    pub fn fingerprint(&self) -> String {
+        let st = &self.state;
+        state_fingerprint(
+            [&st.ux, &st.uy, &st.vx, &st.vy],
+            &[&st.damage, &st.node_damage],
+        )
     }
 
     pub fn bonds(&self) -> usize {
@@ -283,22 +323,8 @@ impl IrregularBenchCase {
     /// them in order), with the count of damaged bonds: two builds that print the same stepped
     /// the same.
     pub fn fingerprint(&self) -> String {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |bits: u64| {
-            h ^= bits;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        };
         let st = &self.state;
-        for v in [&st.ux, &st.uy, &st.vx, &st.vy] {
-            for x in v.iter() {
-                eat(x.to_bits());
-            }
-        }
-        for d in &st.damage {
-            eat(d.to_bits() as u64);
-        }
-        let damaged = st.damage.iter().filter(|&&d| d > 0.0).count();
-        format!("{h:016x} {damaged}")
+        state_fingerprint([&st.ux, &st.uy, &st.vx, &st.vy], &[&st.damage])
     }
 
     /// The model's arrays folded the same way, one hash per array (positions, masses, stiffness,

@@ -428,3 +428,29 @@ mod tests {
         assert_eq!(material_names(&sim), ["mortar", "aggregate", "rock"]);
     }
 }
+
+/// The irregular lattice's bench block with the candidate mechanics (vector springs and a Voronoi
+/// volumetric term), stretched past its peak (`VolumetricBenchCase::cracking`): `fingerprint`
+/// after the same steps must read as natively (wasm/tests/wasm_matches_native.rs).
+#[wasm_bindgen]
+pub struct VolumetricBench {
+    case: dlsm::bench::VolumetricBenchCase,
+}
+
+#[wasm_bindgen]
+impl VolumetricBench {
+    #[wasm_bindgen(constructor)]
+    pub fn new(bonds: u32) -> Result<VolumetricBench, JsValue> {
+        let case = dlsm::bench::VolumetricBenchCase::cracking(bonds as usize, 1)
+            .map_err(|e| JsValue::from(e.as_str()))?;
+        Ok(VolumetricBench { case })
+    }
+
+    pub fn run(&mut self, steps: u32) {
+        self.case.run(steps as u64);
+    }
+
+    pub fn fingerprint(&self) -> String {
+        self.case.fingerprint()
+    }
+}

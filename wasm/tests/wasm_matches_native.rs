@@ -86,6 +86,27 @@ fn a_cracking_irregular_block_agrees() {
     assert_eq!(wasm, native);
 }
 
+/// The candidate mechanics' step (vector springs, the Voronoi volumetric term, the law on the
+/// opening, crack closure): a cracking block stepped 200 times, bond and node damage included.
+#[test]
+fn a_cracking_volumetric_block_agrees() {
+    let Some(pkg) = wasm_pkg() else { return };
+    let (bonds, steps) = (20_000, 200);
+    let mut case = dlsm::bench::VolumetricBenchCase::cracking(bonds, 1).expect("block");
+    case.run(steps);
+    let native = case.fingerprint();
+    let out = node(
+        &pkg,
+        "test/irregular-node.mjs",
+        &[&bonds.to_string(), &steps.to_string(), "volumetric"],
+    );
+    let wasm = String::from_utf8_lossy(&out).trim().to_string();
+    eprintln!("native {native}, wasm {wasm}");
+    let damaged: usize = native.split(' ').nth(1).unwrap().parse().unwrap();
+    assert!(damaged > 100, "the block should crack: {native}");
+    assert_eq!(wasm, native);
+}
+
 /// Runs `script` (under web/) with the wasm package `pkg` under Node.js; its stdout.
 fn node(pkg: &std::path::Path, script: &str, args: &[&str]) -> Vec<u8> {
     let out = Command::new("node")
