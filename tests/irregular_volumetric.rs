@@ -167,3 +167,269 @@ fn a_cracking_volumetric_block_has_the_same_bits_on_one_two_and_three_threads() 
 fn m_bonds(s: &VolumetricStepper) -> usize {
     s.model.bonds()
 }
+
+/// The candidate's stiffness matrix assembled from its model's own arrays (per unit thickness),
+/// and a conjugate-gradient equilibrium with rollers along any direction.
+mod statics {
+    use dlsm::irregular::volumetric::VolumetricModel;
+    use std::collections::BTreeMap;
+
+    pub struct Stiffness {
+        rows: Vec<Vec<(usize, f64)>>,
+    }
+
+    impl Stiffness {
+        /// ½ k |Δu|² per bond and ½ Λ_p (tr ε_p)² per node, tr ε_p = (1/A_p) Σ (f/2) n·(u_b − u_a)
+        /// over p's bonds (docs/model.md), both divided by the thickness.
+        pub fn of(m: &VolumetricModel, thickness_m: f64) -> Stiffness {
+            let n = m.nodes();
+            let mut k: Vec<BTreeMap<usize, f64>> = vec![BTreeMap::new(); 2 * n];
+            let mut add = |r: usize, c: usize, v: f64| *k[r].entry(c).or_insert(0.0) += v;
+            for b in 0..m.bonds() {
+                let (i, j) = (m.a[b] as usize, m.b[b] as usize);
+                let kv = m.k[b] / thickness_m;
+                for a in 0..2 {
+                    add(2 * i + a, 2 * i + a, kv);
+                    add(2 * j + a, 2 * j + a, kv);
+                    add(2 * i + a, 2 * j + a, -kv);
+                    add(2 * j + a, 2 * i + a, -kv);
+                }
+            }
+            for p in 0..n {
+                let mut g: BTreeMap<usize, f64> = BTreeMap::new();
+                for &entry in &m.adj[m.adj_start[p] as usize..m.adj_start[p + 1] as usize] {
+                    let b = (entry >> 1) as usize;
+                    let (i, j) = (m.a[b] as usize, m.b[b] as usize);
+                    let w = m.half_facet[b] * m.inv_area[p];
+                    for a in 0..2 {
+                        *g.entry(2 * j + a).or_insert(0.0) += w * m.n[b][a];
+                        *g.entry(2 * i + a).or_insert(0.0) -= w * m.n[b][a];
+                    }
+                }
+                let c = m.lam[p] / thickness_m;
+                for (&r, &gr) in &g {
+                    for (&s, &gs) in &g {
+                        add(r, s, c * gr * gs);
+                    }
+                }
+            }
+            Stiffness {
+                rows: k.into_iter().map(|r| r.into_iter().collect()).collect(),
+            }
+        }
+
+        /// (K u)_d.
+        pub fn force(&self, u: &[f64], d: usize) -> f64 {
+            self.rows[d].iter().map(|&(c, v)| v * u[c]).sum()
+        }
+
+        /// Equilibrium from `u`, which holds the constrained values: the nodes of `rollers` keep
+        /// their displacement along their direction (unit) and are free across it, the dofs of
+        /// `fixed` keep theirs. Projected Jacobi CG.
+        pub fn solve(&self, rollers: &[(usize, [f64; 2])], fixed: &[usize], u: &mut [f64]) {
+            let nd = u.len();
+            let project = |v: &mut [f64]| {
+                for &(p, e) in rollers {
+                    let along = v[2 * p] * e[0] + v[2 * p + 1] * e[1];
+                    v[2 * p] -= along * e[0];
+                    v[2 * p + 1] -= along * e[1];
+                }
+                for &d in fixed {
+                    v[d] = 0.0;
+                }
+            };
+            let diag: Vec<f64> = (0..nd)
+                .map(|d| self.rows[d].iter().find(|&&(c, _)| c == d).unwrap().1)
+                .collect();
+            let mul = |x: &[f64], y: &mut [f64]| {
+                for (d, yd) in y.iter_mut().enumerate() {
+                    *yd = self.force(x, d);
+                }
+            };
+            let precondition = |r: &[f64]| {
+                let mut z: Vec<f64> = r.iter().zip(&diag).map(|(a, d)| a / d).collect();
+                project(&mut z);
+                z
+            };
+            let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+            let mut r = vec![0.0; nd];
+            mul(u, &mut r);
+            r.iter_mut().for_each(|v| *v = -*v);
+            project(&mut r);
+            let mut z = precondition(&r);
+            let mut p = z.clone();
+            let mut rz = dot(&r, &z);
+            let r0 = rz.abs().sqrt();
+            let mut q = vec![0.0; nd];
+            for _ in 0..20_000 {
+                mul(&p, &mut q);
+                project(&mut q);
+                let alpha = rz / dot(&p, &q);
+                for d in 0..nd {
+                    u[d] += alpha * p[d];
+                    r[d] -= alpha * q[d];
+                }
+                z = precondition(&r);
+                let rz1 = dot(&r, &z);
+                if rz1.abs().sqrt() < 1e-12 * r0 {
+                    return;
+                }
+                for d in 0..nd {
+                    p[d] = z[d] + rz1 / rz * p[d];
+                }
+                rz = rz1;
+            }
+            panic!("CG did not converge");
+        }
+    }
+}
+
+/// E and ν of a 200 mm C20 square (plane stress, D = 5 mm, ratio 0.8) on rollers, pulled along
+/// e = (−sin θ, cos θ) by a strain of 1e-4 with its other two faces free, the square turned by θ
+/// (its faces placed on the turned outline): the load over the section and the lateral faces'
+/// contraction.
+fn pulled_constants(theta_deg: f64, seed: u64) -> (f64, f64) {
+    use dlsm::geometry::{Geometry, Region, Shape};
+    use dlsm::irregular::{place_nodes, triangulate};
+    const SIDE_M: f64 = 0.2;
+    let (s, c) = theta_deg.to_radians().sin_cos();
+    let e = [-s, c];
+    let e_perp = [c, s];
+    let centre = [0.5 * SIDE_M, 0.5 * SIDE_M];
+    let corner = |a: f64, b: f64| {
+        [
+            centre[0] + 0.5 * SIDE_M * (a * e_perp[0] + b * e[0]),
+            centre[1] + 0.5 * SIDE_M * (a * e_perp[1] + b * e[1]),
+        ]
+    };
+    let points = vec![
+        corner(-1.0, -1.0),
+        corner(1.0, -1.0),
+        corner(1.0, 1.0),
+        corner(-1.0, 1.0),
+    ];
+    let reach = 0.5 * SIDE_M * 2f64.sqrt();
+    let bbox = [
+        centre[0] - reach,
+        centre[1] - reach,
+        centre[0] + reach,
+        centre[1] + reach,
+    ];
+    let geom = Geometry {
+        regions: vec![Region::solid(Shape::Polygon { points }, 0)],
+    };
+    let nodes = place_nodes(&geom, bbox, 5e-3, 0.8, seed).expect("nodes");
+    let bonds = triangulate(&nodes, &geom).expect("bonds");
+    let c20 = Grade::C20.properties();
+    let thickness_m = 0.1;
+    let model = VolumetricModel::new(
+        &nodes,
+        &bonds,
+        &[NodeMaterial {
+            macro_: c20,
+            law: None,
+        }],
+        VolumetricOptions {
+            plane: Plane::Stress,
+            thickness_m,
+            energy_regularised: false,
+            closure: true,
+            friction: 0.6,
+        },
+    );
+    let k = statics::Stiffness::of(&model, thickness_m);
+    let n = model.nodes();
+    // Coordinates in the square's own frame: along the pull and across it, from the centre.
+    let along = |p: usize| (model.x[p] - centre[0]) * e[0] + (model.y[p] - centre[1]) * e[1];
+    let across =
+        |p: usize| (model.x[p] - centre[0]) * e_perp[0] + (model.y[p] - centre[1]) * e_perp[1];
+    let tol = 1e-6 * SIDE_M;
+    let face =
+        |p: usize, f: &dyn Fn(usize) -> f64, at: f64| model.on_face[p] && (f(p) - at).abs() < tol;
+    let bottom: Vec<usize> = (0..n).filter(|&p| face(p, &along, -0.5 * SIDE_M)).collect();
+    let top: Vec<usize> = (0..n).filter(|&p| face(p, &along, 0.5 * SIDE_M)).collect();
+    assert!(
+        bottom.len() > 20 && top.len() > 20,
+        "faces: {} / {}",
+        bottom.len(),
+        top.len()
+    );
+    let strain = 1e-4;
+    let mut u = vec![0.0; 2 * n];
+    let mut rollers = Vec::new();
+    for &p in &bottom {
+        rollers.push((p, e));
+    }
+    for &p in &top {
+        rollers.push((p, e));
+        u[2 * p] = strain * SIDE_M * e[0];
+        u[2 * p + 1] = strain * SIDE_M * e[1];
+    }
+    // One bottom node held across the pull too (no rigid slide).
+    let anchor = *bottom
+        .iter()
+        .min_by(|&&a, &&b| across(a).total_cmp(&across(b)))
+        .unwrap();
+    k.solve(&rollers, &[2 * anchor, 2 * anchor + 1], &mut u);
+    let load: f64 = top
+        .iter()
+        .map(|&p| k.force(&u, 2 * p) * e[0] + k.force(&u, 2 * p + 1) * e[1])
+        .sum();
+    let e_measured = load / SIDE_M / strain;
+    let side_mean = |at: f64| {
+        let s: Vec<usize> = (0..n)
+            .filter(|&p| face(p, &across, at) && along(p).abs() < 0.25 * SIDE_M)
+            .collect();
+        assert!(s.len() > 5, "a lateral face has {} nodes", s.len());
+        s.iter()
+            .map(|&p| u[2 * p] * e_perp[0] + u[2 * p + 1] * e_perp[1])
+            .sum::<f64>()
+            / s.len() as f64
+    };
+    let nu_measured = -(side_mean(0.5 * SIDE_M) - side_mean(-0.5 * SIDE_M)) / SIDE_M / strain;
+    (
+        e_measured / c20.youngs_modulus_pa,
+        nu_measured / c20.poisson_ratio,
+    )
+}
+
+/// The candidate's affine fields are equilibria for any ν, so a block pulled with free sides has
+/// the material's E and ν without calibration, whichever way the square is turned against the
+/// placement's grid: over seeds 1–5, E and ν within 2% pulled along y, along x (θ = 90°) and at
+/// θ = 30°, and the three within 2% of each other. Measured (2026-12-21): E 1.0015–1.0017 and
+/// ν 0.993–0.994 of the material's for every seed and direction (the faces' cells are what
+/// departs from the affine field).
+#[test]
+fn a_candidate_block_has_the_materials_e_and_nu_along_x_along_y_and_turned_30_degrees() {
+    let mut means = Vec::new();
+    for theta in [0.0, 90.0, 30.0] {
+        let (mut e_sum, mut nu_sum) = (0.0, 0.0);
+        for seed in 1..=5 {
+            let (e, nu) = pulled_constants(theta, seed);
+            println!("θ {theta}°, seed {seed}: E {e:.4}, ν {nu:.4} of the material's");
+            e_sum += e;
+            nu_sum += nu;
+        }
+        let (e, nu) = (e_sum / 5.0, nu_sum / 5.0);
+        println!("θ {theta}°: mean E {e:.4}, ν {nu:.4} of the material's");
+        assert!(
+            (e - 1.0).abs() < 0.02,
+            "θ {theta}°: E {e:.4} of the material's"
+        );
+        assert!(
+            (nu - 1.0).abs() < 0.02,
+            "θ {theta}°: ν {nu:.4} of the material's"
+        );
+        means.push((e, nu));
+    }
+    for &(e, nu) in &means[1..] {
+        assert!(
+            (e / means[0].0 - 1.0).abs() < 0.02,
+            "E differs by direction: {means:?}"
+        );
+        assert!(
+            (nu / means[0].1 - 1.0).abs() < 0.02,
+            "ν differs by direction: {means:?}"
+        );
+    }
+}
