@@ -497,11 +497,12 @@ pub(super) fn gather_adjacency(
     let (e0, e1) = (adj_start[p] as usize, adj_start[p + 1] as usize);
     let (mut fx, mut fy) = (0.0, 0.0);
     for &entry in &adj[e0..e1] {
-        // +1 at the bond's a, −1 at its b: exact, so the same sum as adding or subtracting.
-        let sign = 1.0 - 2.0 * ((entry & 1) as f64);
+        // + at the bond's a, − at its b, by the sign bit: exact, so the same sum as adding or
+        // subtracting (and cheaper than multiplying by ±1.0 made from the bit).
+        let flip = u64::from(entry & 1) << 63;
         let fk = f[(entry >> 1) as usize];
-        fx += sign * fk[0];
-        fy += sign * fk[1];
+        fx += f64::from_bits(fk[0].to_bits() ^ flip);
+        fy += f64::from_bits(fk[1].to_bits() ^ flip);
     }
     [fx, fy]
 }
