@@ -23,7 +23,8 @@ pub enum Shape {
         r_in: f64,
         r_out: f64,
     },
-    /// Simple polygon, vertices in order.
+    /// Simple polygon, vertices in order; one of two points is a line (a line cut along any
+    /// direction, as a zero-width rectangle is one along x or y).
     Polygon {
         points: Vec<[f64; 2]>,
     },
@@ -57,6 +58,10 @@ impl Shape {
                 // the midpoint.
                 let m = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
                 self.contains(a[0], a[1]) || self.contains(b[0], b[1]) || self.contains(m[0], m[1])
+            }
+            // A line: touching it is crossing it, as for a zero-width rectangle.
+            Shape::Polygon { points } if points.len() == 2 => {
+                segments_touch(a, b, points[0], points[1])
             }
             Shape::Polygon { points } => {
                 if point_in_polygon(points, a[0], a[1]) || point_in_polygon(points, b[0], b[1]) {
@@ -149,6 +154,27 @@ fn segments_intersect(p1: [f64; 2], p2: [f64; 2], q1: [f64; 2], q2: [f64; 2]) ->
     let d4 = cross(p1, p2, q2);
     ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
         && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+}
+
+/// Do the closed segments p1–p2 and q1–q2 meet (a touch counts; collinear ones where they
+/// overlap)?
+fn segments_touch(p1: [f64; 2], p2: [f64; 2], q1: [f64; 2], q2: [f64; 2]) -> bool {
+    let d1 = cross(q1, q2, p1);
+    let d2 = cross(q1, q2, p2);
+    let d3 = cross(p1, p2, q1);
+    let d4 = cross(p1, p2, q2);
+    if d1 == 0.0 && d2 == 0.0 {
+        // On one line: do their extents along it overlap?
+        let axis = if (q2[0] - q1[0]).abs() >= (q2[1] - q1[1]).abs() {
+            0
+        } else {
+            1
+        };
+        let (plo, phi) = (p1[axis].min(p2[axis]), p1[axis].max(p2[axis]));
+        let (qlo, qhi) = (q1[axis].min(q2[axis]), q1[axis].max(q2[axis]));
+        return plo <= qhi && qlo <= phi;
+    }
+    d1 * d2 <= 0.0 && d3 * d4 <= 0.0
 }
 
 /// Liang–Barsky clipping of the segment against the closed rectangle; a touch of a degenerate

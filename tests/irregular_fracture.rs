@@ -412,3 +412,161 @@ fn fracture_energy_per_ligament_area() {
         }
     }
 }
+
+/// The candidate mechanics' C20 square (seed `seed`, D = 5 mm) turned by `theta_deg`, with two
+/// line notches from its lateral faces along the line across its middle (at θ to x), its ends
+/// clamped and one pulled along the turned axis e = (−sin θ, cos θ) until the load falls to 1% of
+/// its peak: the dissipated energy over G_F × ligament area, the last load over the peak, and the
+/// bonds broken more than 2 D from the notches' line.
+fn turned_pull(theta_deg: f64, seed: u64) -> (f64, f64, usize) {
+    let d_m = 5e-3;
+    let (s, c) = theta_deg.to_radians().sin_cos();
+    let (e, across) = ([-s, c], [c, s]);
+    let centre = [0.5 * SIDE_M, 0.5 * SIDE_M];
+    let at = |a: f64, b: f64| {
+        [
+            centre[0] + a * across[0] + b * e[0],
+            centre[1] + a * across[1] + b * e[1],
+        ]
+    };
+    let h = 0.5 * SIDE_M;
+    let reach = h * 2f64.sqrt() + d_m;
+    let geom = Geometry {
+        regions: vec![
+            Region::solid(
+                Shape::Polygon {
+                    points: vec![at(-h, -h), at(h, -h), at(h, h), at(-h, h)],
+                },
+                0,
+            ),
+            // Line notches (polygons of two points), from beyond each lateral face inward.
+            Region::cut(Shape::Polygon {
+                points: vec![at(-h - d_m, 0.0), at(-h + NOTCH_M, 0.0)],
+            }),
+            Region::cut(Shape::Polygon {
+                points: vec![at(h - NOTCH_M, 0.0), at(h + d_m, 0.0)],
+            }),
+        ],
+    };
+    let bbox = [
+        centre[0] - reach,
+        centre[1] - reach,
+        centre[0] + reach,
+        centre[1] + reach,
+    ];
+    let nodes = place_nodes(&geom, bbox, d_m, 0.8, seed).expect("nodes");
+    let bonds = triangulate(&nodes, &geom).expect("bonds");
+    let c20 = Grade::C20.properties();
+    let (gamma, theta, xi) = (0.8, 1.5, 0.5);
+    let st = theta * c20.tensile_strength_pa;
+    let g_f = c20.fracture_energy_n_m;
+    let law = [
+        gamma * st / c20.youngs_modulus_pa,
+        (8.0 - 2.4 / xi) * g_f / st,
+        0.6 * g_f / (xi * st),
+    ];
+    let model = VolumetricModel::new(
+        &nodes,
+        &bonds,
+        &[NodeMaterial {
+            macro_: c20,
+            law: Some(law),
+        }],
+        VolumetricOptions {
+            plane: Plane::Stress,
+            thickness_m: THICKNESS_M,
+            energy_regularised: true,
+            closure: true,
+            friction: 0.6,
+        },
+    );
+    let mut stepper = VolumetricStepper::new(model, 0.5);
+    let mut state = VolumetricState::new(&stepper.model);
+    let v = 0.01;
+    stepper.rules = vec![
+        BcRule {
+            x: Dof::Fixed,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Velocity(v * e[0]),
+            y: Dof::Velocity(v * e[1]),
+        },
+    ];
+    let along = |p: usize| (nodes.x[p] - centre[0]) * e[0] + (nodes.y[p] - centre[1]) * e[1];
+    let tol = 1e-6 * SIDE_M;
+    let mut pulled = Vec::new();
+    let mut held = 0;
+    for p in 0..nodes.len() {
+        if !nodes.on_face[p] {
+            continue;
+        }
+        if (along(p) + h).abs() < tol {
+            stepper.bc[p] = 0;
+            held += 1;
+        } else if (along(p) - h).abs() < tol {
+            stepper.bc[p] = 1;
+            pulled.push(p);
+        }
+    }
+    assert!(
+        held > 10 && pulled.len() > 10,
+        "faces: {held} / {}",
+        pulled.len()
+    );
+    let load = |s: &VolumetricStepper| {
+        -pulled
+            .iter()
+            .map(|&p| {
+                let f = s.node_force(p);
+                f[0] * e[0] + f[1] * e[1]
+            })
+            .sum::<f64>()
+    };
+    let (mut peak, mut dissipated, mut steps) = (0.0f64, 0.0, 0);
+    let last = loop {
+        steps += 1;
+        let rate = (steps as f64 / 2000.0).min(1.0);
+        dissipated += stepper.step(&mut state, rate).dissipated;
+        let now = load(&stepper);
+        peak = peak.max(now);
+        let travel = v * state.time_s;
+        if (peak > 0.0 && now < 0.01 * peak && travel > 2e-5) || travel > 4e-4 {
+            break now;
+        }
+    };
+    let far = (0..bonds.a.len())
+        .filter(|&k| {
+            let (i, j) = (bonds.a[k] as usize, bonds.b[k] as usize);
+            let mid = 0.5 * (along(i) + along(j));
+            state.damage[k] >= 0.999 && mid.abs() >= 2.0 * d_m
+        })
+        .count();
+    let ligament = SIDE_M - 2.0 * NOTCH_M;
+    (
+        dissipated / (ligament * THICKNESS_M) / g_f,
+        last / peak,
+        far,
+    )
+}
+
+/// The candidate's fracture energy with the crack at 0°, 30° and 90° to x (the notched square
+/// turned, its faces' and notches' nodes on the turned outline, the ends clamped), seeds 1–5:
+/// `cargo test --release --test irregular_fracture -- --ignored --nocapture turned`. Measured
+/// (2026-12-21): at 0° seed 3 separates to 1% of the peak with G = 1.017 G_F (the rollers' test
+/// above: 1.048 along y), but at 30° every seed stalls at 4.5–5.2% of its peak load however far
+/// it is pulled (0.4 and 1.2 mm alike), with G 1.056–1.107 G_F at the stop and no bond broken away
+/// from the notches' line: something keeps carrying load across the turned crack. Not understood
+/// yet (docs/model.md, the candidate's fracture energy).
+#[test]
+#[ignore]
+fn turned_volumetric_blocks_fracture_energy() {
+    for theta in [0.0, 30.0, 90.0] {
+        for seed in 1..=5 {
+            let (g, last, far) = turned_pull(theta, seed);
+            eprintln!(
+                "crack at {theta}° to x, seed {seed}: G {g:.3} G_F, last load {last:.3} of the peak, {far} bonds broken away from the line"
+            );
+        }
+    }
+}

@@ -331,6 +331,9 @@ pub(super) fn outline(
             push_circle(cx, cy, r_out, d_m, out);
             push_circle(cx, cy, r_in, d_m, out);
         }
+        Shape::Polygon { points } if cut && points.len() == 2 => {
+            thin_segment_outline(points[0], points[1], d_m, r_min, out);
+        }
         Shape::Polygon { points } => {
             let n = points.len();
             for k in 0..n {
@@ -347,9 +350,40 @@ pub(super) fn corners(shape: &Shape, cut: bool, r_min: f64, out: &mut Vec<[f64; 
         &Shape::Rect { x0, y0, x1, y1 } if !(cut && (x1 - x0).min(y1 - y0) < r_min) => {
             out.extend([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]);
         }
-        Shape::Polygon { points } => out.extend(points.iter().copied()),
+        Shape::Polygon { points } if !(cut && points.len() == 2) => {
+            out.extend(points.iter().copied())
+        }
         _ => {}
     }
+}
+
+/// A line notch along any direction (a cut-out polygon of two points, from `a` to `b`): nodes on
+/// both flanks, half the minimum distance from the line, and one beyond each end, as
+/// `thin_cut_outline`'s; those outside the solid are dropped where face points are kept.
+pub(super) fn thin_segment_outline(
+    a: [f64; 2],
+    b: [f64; 2],
+    d_m: f64,
+    r_min: f64,
+    out: &mut Vec<[f64; 2]>,
+) {
+    let len = libm::hypot(b[0] - a[0], b[1] - a[1]);
+    if !(len > 0.0) {
+        return;
+    }
+    let t = [(b[0] - a[0]) / len, (b[1] - a[1]) / len];
+    let nrm = [-t[1], t[0]];
+    let half = 0.5 * r_min * (1.0 + 1e-9);
+    let beyond = (r_min * r_min - 0.25 * r_min * r_min).sqrt() * (1.0 + 1e-9);
+    let at = |u: f64, v: f64| [a[0] + u * t[0] + v * nrm[0], a[1] + u * t[1] + v * nrm[1]];
+    let n = ((len / d_m).round() as usize).max(1);
+    for k in 0..=n {
+        let u = len * k as f64 / n as f64;
+        out.push(at(u, -half));
+        out.push(at(u, half));
+    }
+    out.push(at(len + beyond, 0.0));
+    out.push(at(-beyond, 0.0));
 }
 
 /// A notch thinner than the minimum distance: nodes on both flanks, half the minimum distance from

@@ -57,8 +57,13 @@ pub(super) fn closest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64;
     [a[0] + t * dx, a[1] + t * dy]
 }
 
+/// A line: a zero-width rectangle, or a polygon of two points (a line along any direction).
 pub(super) fn is_segment(shape: &Shape) -> bool {
-    matches!(shape, &Shape::Rect { x0, y0, x1, y1 } if x1 - x0 == 0.0 || y1 - y0 == 0.0)
+    match shape {
+        &Shape::Rect { x0, y0, x1, y1 } => x1 - x0 == 0.0 || y1 - y0 == 0.0,
+        Shape::Polygon { points } => points.len() == 2,
+        _ => false,
+    }
 }
 
 /// Material of a face node: on the closure of a solid (the last one wins, as in

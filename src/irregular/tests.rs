@@ -179,6 +179,52 @@ fn no_bond_crosses_a_line_notch_and_bonds_line_its_flanks_and_tip() {
     assert!(tip_bonds >= 3, "the tip node has {tip_bonds} bonds");
 }
 
+/// A line notch along any direction is a cut-out polygon of two points: along x it gives the very
+/// lattice of the zero-width rectangle (the same nodes, the same bonds: a bond through its tip is
+/// cut as the rectangle cuts it), and turned by 30° no bond crosses it and its flanks are lined
+/// with nodes.
+#[test]
+fn a_line_notch_along_any_direction_cuts_as_the_axis_aligned_one() {
+    let d = 5.0 * MM;
+    let (side, depth, mid) = (0.1, 0.015, 0.05);
+    let with_notch = |notch: Shape| Geometry {
+        regions: vec![
+            Region::solid(rect(0.0, 0.0, side, side), 0),
+            Region::cut(notch),
+        ],
+    };
+    let bbox = [0.0, 0.0, side, side];
+    let (rn, rb) = lattice(&with_notch(rect(-d, mid, depth, mid)), bbox, d, 3);
+    let line = Shape::Polygon {
+        points: vec![[-d, mid], [depth, mid]],
+    };
+    let (pn, pb) = lattice(&with_notch(line), bbox, d, 3);
+    assert_eq!(rn.len(), pn.len());
+    assert_eq!((&rb.a, &rb.b), (&pb.a, &pb.b), "the bonds differ");
+    // Turned by 30° about the block's centre, from beyond the left face to 15 mm in.
+    let (s, c) = (30f64.to_radians().sin(), 30f64.to_radians().cos());
+    let at = |u: f64| [mid + (u - mid) * c, mid + (u - mid) * s];
+    let turned = Shape::Polygon {
+        points: vec![at(-d), at(depth)],
+    };
+    let (nodes, bonds) = lattice(&with_notch(turned.clone()), bbox, d, 3);
+    let mut flank = 0;
+    for k in 0..bonds.len() {
+        let (i, j) = (bonds.a[k] as usize, bonds.b[k] as usize);
+        let (p, q) = ([nodes.x[i], nodes.y[i]], [nodes.x[j], nodes.y[j]]);
+        assert!(!turned.crosses(p, q), "bond {p:?}–{q:?} crosses the notch");
+    }
+    for i in 0..nodes.len() {
+        // Distance across the line and position along it.
+        let (dx, dy) = (nodes.x[i] - mid, nodes.y[i] - mid);
+        let (u, v) = (mid + dx * c + dy * s, -dx * s + dy * c);
+        if nodes.on_face[i] && (v.abs() - 0.4 * d).abs() < 1e-6 && u > 0.0 && u <= depth + 1e-9 {
+            flank += 1;
+        }
+    }
+    assert!(flank >= 6, "{flank} nodes on the turned notch's flanks");
+}
+
 #[test]
 fn no_bond_or_triangle_lies_in_a_circular_opening() {
     let d = 5.0 * MM;
