@@ -368,6 +368,8 @@ pub(super) fn thin_segment_outline(
     out: &mut Vec<[f64; 2]>,
 ) {
     let len = libm::hypot(b[0] - a[0], b[1] - a[1]);
+    // NaN too: nothing to line.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(len > 0.0) {
         return;
     }
