@@ -554,10 +554,13 @@ fn turned_pull(theta_deg: f64, seed: u64) -> (f64, f64, usize) {
 /// turned, its faces' and notches' nodes on the turned outline, the ends clamped), seeds 1–5:
 /// `cargo test --release --test irregular_fracture -- --ignored --nocapture turned`. Measured
 /// (2026-12-21): at 0° seed 3 separates to 1% of the peak with G = 1.017 G_F (the rollers' test
-/// above: 1.048 along y), but at 30° every seed stalls at 4.5–5.2% of its peak load however far
-/// it is pulled (0.4 and 1.2 mm alike), with G 1.056–1.107 G_F at the stop and no bond broken away
-/// from the notches' line: something keeps carrying load across the turned crack. Not understood
-/// yet (docs/model.md, the candidate's fracture energy).
+/// above: 1.048 along y), but at 30° every seed stalls at 4.2–4.6% of its peak load however far
+/// it is pulled (0.4 and 1.2 mm alike), with G 1.056–1.107 G_F at the stop. Not a bridge: the pair
+/// forces across the notches' line sum to 37 N against the 1 347 N reaction (seed 1). It is local
+/// damping's drag: the separated half drifts with the pulled face in both x and y, so neither
+/// velocity component changes sign, α |F| sgn(v) on each vibrating node points against the drift
+/// and adds up to a net force the pulled face must supply, and the vibration is not damped. At 0°
+/// and 90° one component has no drift and damps (docs/model.md, the candidate's fracture energy).
 #[test]
 #[ignore]
 fn turned_volumetric_blocks_fracture_energy() {
