@@ -137,19 +137,10 @@ fn bench_block(
     let nodes = crate::irregular::place_nodes(&geom, [0.0, 0.0, side, side], d, 0.8, 1)
         .map_err(|e| e.to_string())?;
     let tri = crate::irregular::triangulate(&nodes, &geom).map_err(|e| e.to_string())?;
-    let mat = crate::material::Grade::C40.properties();
-    let q = crate::params::QuasiBrittleFactors::default();
-    let s = q.theta * mat.tensile_strength_pa;
-    let g_f = mat.fracture_energy_n_m;
-    let law = [
-        q.gamma * s / mat.youngs_modulus_pa,
-        (8.0 - 2.4 / q.xi) * g_f / s,
-        0.6 * g_f / (q.xi * s),
-    ];
-    let materials = [crate::irregular::mechanics::NodeMaterial {
-        macro_: mat,
-        law: Some(law),
-    }];
+    let materials = [crate::irregular::mechanics::NodeMaterial::concrete(
+        crate::material::Grade::C40.properties(),
+        &crate::params::QuasiBrittleFactors::default(),
+    )];
     Ok((nodes, tri, materials))
 }
 

@@ -12,6 +12,7 @@ use dlsm::irregular::volumetric::{
 use dlsm::irregular::{place_nodes, triangulate};
 use dlsm::material::{Grade, Plane};
 use dlsm::model::{BcRule, Dof};
+use dlsm::params::QuasiBrittleFactors;
 
 const SIDE_M: f64 = 0.1;
 const NOTCH_M: f64 = 0.015;
@@ -167,18 +168,8 @@ fn pull(
     if let Some(nu) = variant.uncalibrated_nu {
         c20.poisson_ratio = nu;
     }
-    let (gamma, theta, xi) = (0.8, 1.5, 0.5);
-    let s = theta * c20.tensile_strength_pa;
-    let g_f = c20.fracture_energy_n_m;
-    let law = [
-        gamma * s / c20.youngs_modulus_pa,
-        (8.0 - 2.4 / xi) * g_f / s,
-        0.6 * g_f / (xi * s),
-    ];
-    let material = NodeMaterial {
-        macro_: c20,
-        law: Some(law),
-    };
+    // The paper's law with ϑ = 1.5, ξ = 0.5, γ = 0.8.
+    let material = NodeMaterial::concrete(c20, &QuasiBrittleFactors::default());
     let (xs, ys) = (nodes.x.clone(), nodes.y.clone());
     let mut run = if variant.volumetric {
         let model = VolumetricModel::new(
@@ -457,21 +448,11 @@ fn turned_pull(theta_deg: f64, seed: u64) -> (f64, f64, usize) {
     let nodes = place_nodes(&geom, bbox, d_m, 0.8, seed).expect("nodes");
     let bonds = triangulate(&nodes, &geom).expect("bonds");
     let c20 = Grade::C20.properties();
-    let (gamma, theta, xi) = (0.8, 1.5, 0.5);
-    let st = theta * c20.tensile_strength_pa;
     let g_f = c20.fracture_energy_n_m;
-    let law = [
-        gamma * st / c20.youngs_modulus_pa,
-        (8.0 - 2.4 / xi) * g_f / st,
-        0.6 * g_f / (xi * st),
-    ];
     let model = VolumetricModel::new(
         &nodes,
         &bonds,
-        &[NodeMaterial {
-            macro_: c20,
-            law: Some(law),
-        }],
+        &[NodeMaterial::concrete(c20, &QuasiBrittleFactors::default())],
         VolumetricOptions {
             plane: Plane::Stress,
             thickness_m: THICKNESS_M,

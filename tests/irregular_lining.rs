@@ -173,23 +173,12 @@ fn run(lambda: f64, d_m: f64, seed: u64, stop_mpa: f64) -> Cracking {
     let nodes = place_nodes(&geom, [-rb, -rb, rb, rb], d_m, 0.8, seed).expect("nodes");
     let bonds = triangulate(&nodes, &geom).expect("bonds");
     let (granite, c60) = (Grade::Granite.properties(), Grade::C60.properties());
-    let (gamma, theta, xi) = (0.8, 1.5, 0.5);
-    let s = theta * c60.tensile_strength_pa;
-    let g_f = c60.fracture_energy_n_m;
-    let law = [
-        gamma * s / c60.youngs_modulus_pa,
-        (8.0 - 2.4 / xi) * g_f / s,
-        0.6 * g_f / (xi * s),
-    ];
     let materials = [
         NodeMaterial {
             macro_: granite,
             law: None,
         },
-        NodeMaterial {
-            macro_: c60,
-            law: Some(law),
-        },
+        NodeMaterial::concrete(c60, &dlsm::params::QuasiBrittleFactors::default()),
     ];
     let mut lattice = if volumetric() {
         let model = VolumetricModel::new(

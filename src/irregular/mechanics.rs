@@ -40,6 +40,21 @@ pub struct NodeMaterial {
 }
 
 impl NodeMaterial {
+    /// Concrete with the quasi-brittle law's factors: s = ϑ σ_t, (γ s / E, (8 − 2.4/ξ) G_F / s,
+    /// 0.6 G_F / (ξ s)), the regular lattice's micro-parameters per unit length (src/params.rs).
+    pub fn concrete(macro_: MacroMaterial, f: &crate::params::QuasiBrittleFactors) -> NodeMaterial {
+        let s = f.theta * macro_.tensile_strength_pa;
+        let g_f = macro_.fracture_energy_n_m;
+        NodeMaterial {
+            macro_,
+            law: Some([
+                f.gamma * s / macro_.youngs_modulus_pa,
+                (8.0 - 2.4 / f.xi) * g_f / s,
+                0.6 * g_f / (f.xi * s),
+            ]),
+        }
+    }
+
     /// The bond law of a bond of length `l` in this material (docs/equations.md's micro-parameters
     /// with l for D).
     pub fn envelope(&self, l: f64) -> Envelope {
