@@ -36,6 +36,8 @@ use dlsm::irregular::mechanics::IrregularModel;
 use dlsm::irregular::step::IrregularStepper;
 use dlsm::material::{Grade, MacroMaterial, Plane};
 
+mod common;
+
 fn square(
     side_mm: f64,
     d_mm: f64,
@@ -316,39 +318,19 @@ mod green_volumetric {
         pub fn solve(&self, fixed: &[bool], u: &mut [f64]) {
             let nd = u.len();
             let mul = |x: &[f64], y: &mut [f64]| {
-                for d in 0..nd {
-                    y[d] = if fixed[d] { 0.0 } else { self.force(x, d) };
+                for (d, yd) in y.iter_mut().enumerate() {
+                    *yd = self.force(x, d);
                 }
             };
-            let mut r = vec![0.0; nd];
-            mul(u, &mut r);
-            r.iter_mut().for_each(|v| *v = -*v);
             let diag: Vec<f64> = (0..nd).map(|d| self.k[d][&d]).collect();
-            let precondition =
-                |r: &[f64]| -> Vec<f64> { r.iter().zip(&diag).map(|(a, d)| a / d).collect() };
-            let mut z = precondition(&r);
-            let mut p = z.clone();
-            let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-            let r0 = rz.abs().sqrt();
-            let mut q = vec![0.0; nd];
-            for _ in 0..20_000 {
-                mul(&p, &mut q);
-                let alpha = rz / p.iter().zip(&q).map(|(a, b)| a * b).sum::<f64>();
-                for d in 0..nd {
-                    u[d] += alpha * p[d];
-                    r[d] -= alpha * q[d];
+            let project = |v: &mut [f64]| {
+                for (vd, &f) in v.iter_mut().zip(fixed) {
+                    if f {
+                        *vd = 0.0;
+                    }
                 }
-                z = precondition(&r);
-                let rz1: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-                if rz1.abs().sqrt() < 1e-12 * r0 {
-                    return;
-                }
-                for d in 0..nd {
-                    p[d] = z[d] + rz1 / rz * p[d];
-                }
-                rz = rz1;
-            }
-            panic!("CG did not converge");
+            };
+            super::common::projected_cg(mul, &diag, project, u);
         }
     }
 }

@@ -8,6 +8,8 @@ use dlsm::irregular::volumetric::{
 };
 use dlsm::material::{Grade, Plane};
 
+mod common;
+
 /// A 100 mm C20 square at D = 5 mm, elastic (no law) or with the paper's law.
 fn block(cracking: bool, time_step_safety: f64) -> (VolumetricStepper, VolumetricState) {
     square(0.1, cracking, time_step_safety)
@@ -246,40 +248,7 @@ mod statics {
                     *yd = self.force(x, d);
                 }
             };
-            let precondition = |r: &[f64]| {
-                let mut z: Vec<f64> = r.iter().zip(&diag).map(|(a, d)| a / d).collect();
-                project(&mut z);
-                z
-            };
-            let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-            let mut r = vec![0.0; nd];
-            mul(u, &mut r);
-            r.iter_mut().for_each(|v| *v = -*v);
-            project(&mut r);
-            let mut z = precondition(&r);
-            let mut p = z.clone();
-            let mut rz = dot(&r, &z);
-            let r0 = rz.abs().sqrt();
-            let mut q = vec![0.0; nd];
-            for _ in 0..20_000 {
-                mul(&p, &mut q);
-                project(&mut q);
-                let alpha = rz / dot(&p, &q);
-                for d in 0..nd {
-                    u[d] += alpha * p[d];
-                    r[d] -= alpha * q[d];
-                }
-                z = precondition(&r);
-                let rz1 = dot(&r, &z);
-                if rz1.abs().sqrt() < 1e-12 * r0 {
-                    return;
-                }
-                for d in 0..nd {
-                    p[d] = z[d] + rz1 / rz * p[d];
-                }
-                rz = rz1;
-            }
-            panic!("CG did not converge");
+            super::common::projected_cg(mul, &diag, project, u);
         }
     }
 }

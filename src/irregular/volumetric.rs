@@ -45,8 +45,7 @@ pub struct VolumetricOptions {
 
 /// The model: nodes and bonds as structures of arrays. Per bond 100 bytes with the step's scratch
 /// (ends, normal, ½ facet, stiffness, envelope, damage, pair force, trace term, two adjacency
-/// entries); per node the
-/// node term's Λ_p and 1/A_p besides position, mass and state.
+/// entries); per node the node term's Λ_p and 1/A_p besides position, mass and state.
 #[derive(Clone, Debug)]
 pub struct VolumetricModel {
     pub x: Vec<f64>,
