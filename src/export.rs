@@ -1,19 +1,13 @@
 //! Exports: a ParaView series (`.vtp` per frame — particles with displacement, bonds with damage —
 //! and a `.pvd` index). Written to any `std::io::Write`, never from the hot loop.
 
+use crate::bond_graph::BondGraph;
 use crate::frame::Snapshot;
-use crate::lattice::Lattice;
 use std::io::{self, Write};
 
 /// One frame as VTK XML PolyData (ASCII): points in mm, `displacement_mm` per point, `damage` per
 /// bond (line cell).
-pub fn write_vtp(w: &mut impl Write, lat: &Lattice, snap: &Snapshot) -> io::Result<()> {
-    let parts: Vec<usize> = lat.particles().collect();
-    let mut index = vec![u32::MAX; lat.sites()];
-    for (k, &s) in parts.iter().enumerate() {
-        index[s] = k as u32;
-    }
-    let bonds = lat.bonds();
+pub fn write_vtp(w: &mut impl Write, g: &BondGraph, snap: &Snapshot) -> io::Result<()> {
     writeln!(w, r#"<?xml version="1.0"?>"#)?;
     writeln!(
         w,
@@ -23,17 +17,16 @@ pub fn write_vtp(w: &mut impl Write, lat: &Lattice, snap: &Snapshot) -> io::Resu
     writeln!(
         w,
         r#"<Piece NumberOfPoints="{}" NumberOfLines="{}">"#,
-        parts.len(),
-        bonds.len()
+        g.particles(),
+        g.bonds()
     )?;
     writeln!(w, "<Points>")?;
     writeln!(
         w,
         r#"<DataArray type="Float32" NumberOfComponents="3" format="ascii">"#
     )?;
-    for &s in &parts {
-        let p = lat.position(s);
-        writeln!(w, "{} {} 0", p[0] * 1e3, p[1] * 1e3)?;
+    for p in 0..g.particles() {
+        writeln!(w, "{} {} 0", g.x[p] * 1e3, g.y[p] * 1e3)?;
     }
     writeln!(w, "</DataArray>\n</Points>")?;
     if let Some(u) = &snap.displacement_mm {
@@ -62,15 +55,15 @@ pub fn write_vtp(w: &mut impl Write, lat: &Lattice, snap: &Snapshot) -> io::Resu
         w,
         r#"<DataArray type="Int32" Name="connectivity" format="ascii">"#
     )?;
-    for &(_, s, k) in &bonds {
-        writeln!(w, "{} {}", index[s], index[lat.neighbour(s, k)])?;
+    for e in 0..g.bonds() {
+        writeln!(w, "{} {}", g.a[e], g.b[e])?;
     }
     writeln!(w, "</DataArray>")?;
     writeln!(
         w,
         r#"<DataArray type="Int32" Name="offsets" format="ascii">"#
     )?;
-    for i in 0..bonds.len() {
+    for i in 0..g.bonds() {
         writeln!(w, "{}", 2 * (i + 1))?;
     }
     writeln!(

@@ -12,7 +12,7 @@
 //! - kind 3, **delta**: `step: u64, time_s: f64, base_step: u64, changes: u32`, then per change
 //!   `bond: u32, damage: u8` (5 bytes) relative to the frame at `base_step`; flag bit 0 as above.
 
-use crate::lattice::Lattice;
+use crate::bond_graph::BondGraph;
 
 pub const MAGIC: &[u8; 4] = b"DLSM";
 pub const VERSION: u8 = 1;
@@ -38,27 +38,21 @@ fn header(out: &mut Vec<u8>, kind: u8, flags: u8) {
 }
 
 /// The static lattice: particle positions and bond end points, in the canonical orders.
-pub fn encode_lattice(lat: &Lattice) -> Vec<u8> {
-    let parts: Vec<usize> = lat.particles().collect();
-    let mut index = vec![u32::MAX; lat.sites()];
-    for (k, &s) in parts.iter().enumerate() {
-        index[s] = k as u32;
-    }
-    let bonds = lat.bonds();
-    let mut out = Vec::with_capacity(20 + parts.len() * 9 + bonds.len() * 8);
+pub fn encode_lattice(g: &BondGraph) -> Vec<u8> {
+    let (np, nb) = (g.particles(), g.bonds());
+    let mut out = Vec::with_capacity(20 + np * 9 + nb * 8);
     header(&mut out, KIND_LATTICE, 0);
-    out.extend_from_slice(&(parts.len() as u32).to_le_bytes());
-    out.extend_from_slice(&(bonds.len() as u32).to_le_bytes());
-    out.extend_from_slice(&((lat.d * 1e3) as f32).to_le_bytes());
-    for &s in &parts {
-        let p = lat.position(s);
-        out.extend_from_slice(&((p[0] * 1e3) as f32).to_le_bytes());
-        out.extend_from_slice(&((p[1] * 1e3) as f32).to_le_bytes());
-        out.push(lat.site_material[s]);
+    out.extend_from_slice(&(np as u32).to_le_bytes());
+    out.extend_from_slice(&(nb as u32).to_le_bytes());
+    out.extend_from_slice(&((g.d_m * 1e3) as f32).to_le_bytes());
+    for p in 0..np {
+        out.extend_from_slice(&((g.x[p] * 1e3) as f32).to_le_bytes());
+        out.extend_from_slice(&((g.y[p] * 1e3) as f32).to_le_bytes());
+        out.push(g.material[p]);
     }
-    for &(_, s, k) in &bonds {
-        out.extend_from_slice(&index[s].to_le_bytes());
-        out.extend_from_slice(&index[lat.neighbour(s, k)].to_le_bytes());
+    for e in 0..nb {
+        out.extend_from_slice(&g.a[e].to_le_bytes());
+        out.extend_from_slice(&g.b[e].to_le_bytes());
     }
     out
 }

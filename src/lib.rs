@@ -20,6 +20,7 @@
 //! - [`calibrate`], [`bench`]: fitting ϑ and ξ to a target beam, the step's benchmark case.
 
 pub mod bench;
+pub mod bond_graph;
 pub mod calibrate;
 pub mod closed_form;
 pub mod cluster;

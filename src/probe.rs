@@ -2,7 +2,6 @@
 //! CMOD (Eq. 38), strain gauges, boundary stresses — and where the lining cracks.
 
 use crate::lattice::Lattice;
-use crate::model::{Model, State};
 
 /// A pair of particles whose relative displacement along `axis` over their distance is a strain
 /// (or, with `base_m` = 1, an opening such as the CMOD).
@@ -15,8 +14,9 @@ pub struct Pair {
 }
 
 impl Pair {
-    pub fn value(&self, st: &State) -> f64 {
-        let u = if self.axis == 0 { &st.ux } else { &st.uy };
+    /// From the particles' displacements (either lattice's, indexed as `a` and `b` are).
+    pub fn value(&self, ux: &[f64], uy: &[f64]) -> f64 {
+        let u = if self.axis == 0 { ux } else { uy };
         (u[self.b] - u[self.a]) / self.base_m
     }
 }
@@ -39,17 +39,14 @@ impl SlotSet {
         self.sign * f
     }
 
-    /// Mean displacement of the set's particles along its axis, times the sign.
-    pub fn displacement(&self, model: &Model, st: &State) -> f64 {
+    /// Mean displacement of the set's particles along its axis, times the sign; `particle`
+    /// gives a slot's particle.
+    pub fn displacement(&self, particle: impl Fn(usize) -> usize, ux: &[f64], uy: &[f64]) -> f64 {
         if self.slots.is_empty() {
             return 0.0;
         }
-        let u = if self.axis == 0 { &st.ux } else { &st.uy };
-        let sum: f64 = self
-            .slots
-            .iter()
-            .map(|&k| u[model.bc_sites[k].0 as usize])
-            .sum();
+        let u = if self.axis == 0 { ux } else { uy };
+        let sum: f64 = self.slots.iter().map(|&k| u[particle(k)]).sum();
         -self.sign * sum / self.slots.len() as f64
     }
 }

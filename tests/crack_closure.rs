@@ -20,7 +20,8 @@ fn block(mode: &str, cracked: bool, closure: bool) -> (f64, f64) {
     }));
     let mut sim = Simulation::new(&spec, &Limits::default(), 1).expect("valid spec");
     if cracked {
-        let model = &sim.built.model;
+        let run = sim.regular_mut().expect("the regular lattice");
+        let model = &run.model;
         let lat = &model.lattice;
         let mid = lat.ny / 2;
         let mut cut = 0;
@@ -28,15 +29,15 @@ fn block(mode: &str, cracked: bool, closure: bool) -> (f64, f64) {
             // NE and NW: the bonds from row `mid` to the row above.
             for k in 1..3 {
                 if lat.has_bond(s, k) {
-                    sim.state.damage[lat.bond_index(s, k)] = 1.0;
+                    run.state.damage[lat.bond_index(s, k)] = 1.0;
                     cut += 1;
                 }
             }
         }
         assert!(cut >= 18, "the crack cuts the whole width: {cut} bonds");
-        let (mask, custom) = model.clusters(&sim.state.damage);
-        sim.state.mask = mask;
-        sim.state.custom = custom;
+        let (mask, custom) = model.clusters(&run.state.damage);
+        run.state.mask = mask;
+        run.state.custom = custom;
     }
     sim.run();
     let s = sim.summary();

@@ -38,7 +38,9 @@ fn one_and_two_threads_give_bit_identical_curves_and_damage() {
     let c = run_with(2, 5);
     assert_eq!(b.threads_chunks(), 2);
     assert!(
-        a.state
+        a.regular()
+            .expect("the regular lattice")
+            .state
             .damage
             .iter()
             .filter(|&&d| d > 0.0 && d < 1.0)
@@ -47,7 +49,10 @@ fn one_and_two_threads_give_bit_identical_curves_and_damage() {
         "the test must damage the beam"
     );
     for other in [&b, &c] {
-        assert_eq!(a.state.step, other.state.step);
+        assert_eq!(
+            a.regular().expect("the regular lattice").state.step,
+            other.regular().expect("the regular lattice").state.step
+        );
         assert_eq!(a.curve().rows.len(), other.curve().rows.len());
         for (ra, rb) in a.curve().rows.iter().zip(&other.curve().rows) {
             for (x, y) in ra.iter().zip(rb) {
@@ -57,9 +62,16 @@ fn one_and_two_threads_give_bit_identical_curves_and_damage() {
                 );
             }
         }
-        assert!(a.state.damage == other.state.damage, "damage differs");
         assert!(
-            a.state.ux == other.state.ux && a.state.uy == other.state.uy,
+            a.regular().expect("the regular lattice").state.damage
+                == other.regular().expect("the regular lattice").state.damage,
+            "damage differs"
+        );
+        assert!(
+            a.regular().expect("the regular lattice").state.ux
+                == other.regular().expect("the regular lattice").state.ux
+                && a.regular().expect("the regular lattice").state.uy
+                    == other.regular().expect("the regular lattice").state.uy,
             "displacements differ"
         );
     }
@@ -90,8 +102,17 @@ fn static_loading_gives_bit_identical_results_on_one_and_two_threads() {
             .map(|x| x.to_bits())),
         "curves differ"
     );
-    assert!(a.state.damage == b.state.damage, "damage differs");
-    assert!(a.state.ux == b.state.ux && a.state.uy == b.state.uy);
+    assert!(
+        a.regular().expect("the regular lattice").state.damage
+            == b.regular().expect("the regular lattice").state.damage,
+        "damage differs"
+    );
+    assert!(
+        a.regular().expect("the regular lattice").state.ux
+            == b.regular().expect("the regular lattice").state.ux
+            && a.regular().expect("the regular lattice").state.uy
+                == b.regular().expect("the regular lattice").state.uy
+    );
 }
 
 #[test]
@@ -102,7 +123,10 @@ fn the_same_seed_repeats_and_another_seed_differs() {
     let mut other = beam();
     other["seed"] = json!(8);
     let c = common::run(other);
-    assert_ne!(a.state.damage, c.state.damage);
+    assert_ne!(
+        a.regular().expect("the regular lattice").state.damage,
+        c.regular().expect("the regular lattice").state.damage
+    );
 }
 
 /// Drive the fast kernel (each of its builds that this CPU runs: AVX-512, AVX2, portable) and the

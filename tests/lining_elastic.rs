@@ -47,8 +47,8 @@ struct Face {
 /// The chord strain between the two inner-layer particles nearest θ ± 0.1 rad, in the run and
 /// in the closed form scaled to the far field the boundary imposes.
 fn hoop_strain(sim: &Simulation, sol: &LinedSolution, theta: f64) -> (Face, f64) {
-    let lat = &sim.built.model.lattice;
-    let st = &sim.state;
+    let lat = &sim.regular().expect("the regular lattice").model.lattice;
+    let st = &sim.regular().expect("the regular lattice").state;
     let ys = lat
         .particles()
         .map(|s| lat.position(s)[1])

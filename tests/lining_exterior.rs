@@ -39,10 +39,10 @@ fn exterior_run(lambda: f64, d_mm: f64, elastic: bool, extra: serde_json::Value)
 /// is. The lattice's displacements and the closed form's at the same particles go through the
 /// same fit.
 fn hoop_strains(sim: &Simulation, lambda: f64, theta: f64) -> (f64, f64) {
-    let ring = sim.built.probes.ring.as_ref().expect("a ring watch");
+    let ring = sim.setup.probes.ring.as_ref().expect("a ring watch");
     let c = ring.centre;
-    let lat = &sim.built.model.lattice;
-    let st = &sim.state;
+    let lat = &sim.regular().expect("the regular lattice").model.lattice;
+    let st = &sim.regular().expect("the regular lattice").state;
     let sol = LinedOpening {
         inner_radius_m: RI,
         outer_radius_m: 3.0,
@@ -220,8 +220,16 @@ fn a_lining_in_exterior_rock_cracks_alike_on_one_thread_and_two() {
     assert!(a.first_crack_stress_MPa.is_some());
     assert_eq!(a.broken_bonds, b.broken_bonds);
     assert_eq!(a.steps, b.steps);
-    assert_eq!(one.state.ux, two.state.ux, "displacements differ");
-    assert_eq!(one.state.damage, two.state.damage, "damage differs");
+    assert_eq!(
+        one.regular().expect("the regular lattice").state.ux,
+        two.regular().expect("the regular lattice").state.ux,
+        "displacements differ"
+    );
+    assert_eq!(
+        one.regular().expect("the regular lattice").state.damage,
+        two.regular().expect("the regular lattice").state.damage,
+        "damage differs"
+    );
 }
 
 /// The elastic start (`loading.elastic_start`, on by default) begins the run at the lattice's own

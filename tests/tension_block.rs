@@ -17,10 +17,10 @@ fn block(notch_mm: f64) -> dlsm::Simulation {
 /// The damage-weighted mean height of the damaged bonds (mm) and the share of the damage within
 /// two rows of `y_mm`.
 fn damage_height(sim: &dlsm::Simulation, y_mm: f64) -> (f64, f64) {
-    let lat = &sim.built.model.lattice;
+    let lat = &sim.regular().expect("the regular lattice").model.lattice;
     let (mut sum, mut sum_y, mut near) = (0.0, 0.0, 0.0);
     for (b, s, k) in lat.bonds() {
-        let d = sim.state.damage[b] as f64;
+        let d = sim.regular().expect("the regular lattice").state.damage[b] as f64;
         let y = 0.5e3 * (lat.position(s)[1] + lat.position(lat.neighbour(s, k))[1]);
         sum += d;
         sum_y += d * y;

@@ -282,10 +282,9 @@ fn spec_run(a: &BenchArgs, path: &std::path::Path) -> Result<()> {
     }
     let secs = t0.elapsed().as_secs_f64();
     let s = sim.summary();
-    let lat = &sim.built.model.lattice;
     let out = serde_json::json!({
         "spec": path.display().to_string(), "threads": a.threads, "steps": steps,
-        "seconds": secs, "bonds": s.bonds, "particles": s.particles, "sites": lat.sites(),
+        "seconds": secs, "bonds": s.bonds, "particles": s.particles, "sites": sim.regular().map_or(s.particles, |r| r.model.lattice.sites()),
         "swept_sites": sim.swept_sites(),
         "bond_steps_per_s": s.bonds as f64 * steps as f64 / secs,
         "steps_per_s": steps as f64 / secs,

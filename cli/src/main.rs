@@ -243,6 +243,7 @@ fn run(spec_path: &Path, out: &Path, vtk: bool, threads: usize, quiet: bool) -> 
         serde_json::to_string_pretty(&sim.spec)?,
     )?;
     let vtk_dir = out.join("vtk");
+    let graph = vtk.then(|| sim.bond_graph());
     if vtk {
         fs::create_dir_all(&vtk_dir)?;
     }
@@ -254,7 +255,7 @@ fn run(spec_path: &Path, out: &Path, vtk: bool, threads: usize, quiet: bool) -> 
             for snap in sim.take_frames() {
                 let name = format!("frame_{:06}.vtp", vtk_frames.len());
                 let mut w = BufWriter::new(fs::File::create(vtk_dir.join(&name))?);
-                dlsm::export::write_vtp(&mut w, &sim.built.model.lattice, &snap)?;
+                dlsm::export::write_vtp(&mut w, graph.as_ref().expect("built with vtk"), &snap)?;
                 w.flush()?;
                 vtk_frames.push((snap.time_s, name));
             }
@@ -273,7 +274,7 @@ fn run(spec_path: &Path, out: &Path, vtk: bool, threads: usize, quiet: bool) -> 
         }
         if let Some(b) = &bar {
             b.set_position((sim.progress() * 1000.0) as u64);
-            b.set_message(format!("step {}", sim.state.step));
+            b.set_message(format!("step {}", sim.step()));
         }
     }
     if let Some(b) = bar {

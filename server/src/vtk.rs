@@ -7,9 +7,9 @@ use zip::write::SimpleFileOptions;
 pub fn write_zip(files: &JobFiles, spec_json: &str, frames: u64) -> io::Result<()> {
     let invalid = |e: String| io::Error::new(io::ErrorKind::InvalidData, e);
     let spec = dlsm::Spec::from_json(spec_json).map_err(|e| invalid(e.to_string()))?;
-    // The lattice is rebuilt from the spec (deterministic) rather than stored a second time.
-    let built = dlsm::scenario::build(&spec.filled()).map_err(|e| invalid(e.to_string()))?;
-    let lattice = &built.model.lattice;
+    // The lattice is rebuilt from the spec (deterministic, either lattice) rather than stored a
+    // second time.
+    let graph = dlsm::sim::bond_graph_of(&spec).map_err(|e| invalid(e.to_string()))?;
     let tmp = files.dir.join("vtk.zip.partial");
     let mut zip = zip::ZipWriter::new(BufWriter::new(std::fs::File::create(&tmp)?));
     let opts = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
@@ -20,7 +20,7 @@ pub fn write_zip(files: &JobFiles, spec_json: &str, frames: u64) -> io::Result<(
         let name = format!("vtk/frame_{n:06}.vtp");
         zip.start_file(name.as_str(), opts)
             .map_err(|e| invalid(e.to_string()))?;
-        dlsm::export::write_vtp(&mut zip, lattice, &snap)?;
+        dlsm::export::write_vtp(&mut zip, &graph, &snap)?;
         entries.push((snap.time_s, name));
     }
     zip.start_file("frames.pvd", opts)

@@ -14,9 +14,7 @@ use std::fmt;
 /// Most nodes `place_nodes` builds (the server's site limit is far below it); `place_nodes_limited`
 /// takes another.
 pub const MAX_NODES: usize = 4_000_000;
-/// `lattice.min_distance_ratio` must lie in (0.3, 0.95]: below, nodes may crowd to a third of D
-/// apart and bonds' lengths spread widely; above, random addition jams far below the target density.
-pub const MIN_DISTANCE_RATIO_RANGE: (f64, f64) = (0.3, 0.95);
+pub use crate::spec::MIN_DISTANCE_RATIO_RANGE;
 /// The random stream of node placement (the aggregates draw stream 2 of the same seed).
 const RNG_STREAM: u64 = 25;
 /// Failed candidates a grid cell may have before it is given up as covered.

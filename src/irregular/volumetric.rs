@@ -208,6 +208,8 @@ struct Book {
     e: StepEnergies,
     /// Dissipation by the bonds' normal parts, their tangential parts, the node terms (J).
     split: [f64; 3],
+    /// Bonds that broke (damage reached 1).
+    broke: u32,
 }
 
 /// The explicit step with local damping, as the irregular lattice's: four passes (bond stretches,
@@ -222,6 +224,8 @@ pub struct VolumetricStepper {
     /// Dissipation so far by where it went: bonds' normal parts, their tangential parts, the
     /// node terms (J).
     pub dissipated_split: [f64; 3],
+    /// Bonds broken so far (damage 1).
+    pub broken: usize,
     /// Per node π_p = (1 − D_p) Λ_p tr ε_p / A_p: the node term's force on a bond end is π_p times
     /// the bond's ½ f n.
     pressure: Vec<f64>,
@@ -263,6 +267,7 @@ impl VolumetricStepper {
             dt: time_step_safety * dt,
             damping: 0.6,
             dissipated_split: [0.0; 3],
+            broken: 0,
             pressure: vec![0.0; nn],
             f: vec![[0.0; 2]; nb],
             stretch: vec![0.0; nb],
@@ -353,6 +358,7 @@ impl VolumetricStepper {
             for (s, d) in self.dissipated_split.iter_mut().zip(book.split) {
                 *s += d;
             }
+            self.broken += book.broke as usize;
         }
         st.time_s += self.dt;
         e
@@ -488,6 +494,7 @@ fn bond_pass(
                 book.e.dissipated += dn + dtn;
                 book.split[0] += dn;
                 book.split[1] += dtn;
+                book.broke += (d >= 1.0 && d_old < 1.0) as u32;
                 unsafe { damage.write(b, d) };
             }
             book.e.strain += 0.5 * k * (kn_keep * un * un + kt_keep * ut2);

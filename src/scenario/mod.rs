@@ -7,10 +7,13 @@
 //! - `lining_in_rock`: a ring in an elastic rock block whose faces are driven inward with
 //!   σ_h / σ_v = λ (Fig. 14c).
 //!
+//! - `irregular`: the same specimens on the irregular lattice (the uniaxial block so far).
+//!
 //! Here what they share: the lattice's materials and bond classes (`assemble`), the probes,
 //! and finding particles and boundary slots.
 
 mod beam;
+pub mod irregular;
 mod lining_in_rock;
 mod lining_test;
 mod uniaxial;
@@ -78,6 +81,29 @@ pub struct Built {
     pub load_velocity_m_s: f64,
     /// Plane used.
     pub plane: Plane,
+}
+
+/// What a scenario puts around its lattice, whichever lattice: the probes (in its boundary slots
+/// and particles), the materials, the loading speed and the plane.
+pub struct Setup {
+    pub probes: Probes,
+    pub materials: Vec<LatticeMaterial>,
+    /// Reference loading speed (m/s) of the scenario, for the summary.
+    pub load_velocity_m_s: f64,
+    pub plane: Plane,
+}
+
+impl Built {
+    /// The regular lattice's model, and the rest.
+    pub fn into_parts(self) -> (Model, Setup) {
+        let setup = Setup {
+            probes: self.probes,
+            materials: self.materials,
+            load_velocity_m_s: self.load_velocity_m_s,
+            plane: self.plane,
+        };
+        (self.model, setup)
+    }
 }
 
 pub use crate::spec::default_stop;

@@ -47,12 +47,14 @@ impl Simulation {
         let load = self.load_kn();
         let applied = self.applied_kn();
         let (lpd, cmod, axial, separate_supports) = {
-            let st = &self.state;
-            let p = &self.built.probes;
+            let (ux, uy) = self.engine.displacements();
+            let p = &self.setup.probes;
             (
-                p.load_point.displacement(&self.built.model, st) * 1e3,
-                p.cmod.map(|q| q.value(st) * 1e3),
-                p.axial.map(|q| q.value(st).abs()),
+                p.load_point
+                    .displacement(|k| self.engine.slot_particle(k), ux, uy)
+                    * 1e3,
+                p.cmod.map(|q| q.value(ux, uy) * 1e3),
+                p.axial.map(|q| q.value(ux, uy).abs()),
                 p.applied.slots != p.reaction.slots,
             )
         };
@@ -66,7 +68,7 @@ impl Simulation {
             .recent
             .push_back((load, cmod.unwrap_or(lpd), self.energy.external));
         // Equilibria do not ring: the static solver's peak is the largest load itself.
-        if self.statics.is_some() && self.stopping.recent.len() > 1 {
+        if self.engine.statics().is_some() && self.stopping.recent.len() > 1 {
             self.stopping.recent.pop_front();
         }
         if self.stopping.recent.len() > PEAK_WINDOW_CHECKS {
@@ -119,7 +121,7 @@ impl Simulation {
             if self.stopping.peak.0 > 0.0
                 && load_median < f * self.stopping.peak.0
                 && self.cracking.broken > 0
-                && self.state.time_s >= self.stopping.settle_s
+                && self.time_s() >= self.stopping.settle_s
             {
                 return self.finish(format!("load fell below {f} of its peak"));
             }
@@ -154,8 +156,8 @@ impl Simulation {
             }
         }
         if let Some(n) = stop.max_steps {
-            prog = prog.max(self.state.step as f64 / n as f64);
-            if self.state.step >= n {
+            prog = prog.max(self.step() as f64 / n as f64);
+            if self.step() >= n {
                 return self.finish(format!("max_steps {n} reached"));
             }
         }
@@ -194,7 +196,7 @@ impl Simulation {
         // A filtered measure: single crack events spike the gap for a few checks, and a controller
         // that jumps at every spike makes impacts of its own.
         self.control.measure_filtered += 0.1 * (measure - self.control.measure_filtered);
-        if self.state.step < self.control.ramp_steps {
+        if self.step() < self.control.ramp_steps {
             return;
         }
         let m = self
@@ -218,18 +220,20 @@ impl Simulation {
 
     /// λ held as σ_h / σ_v: the minor faces' velocity from the measured stresses (every check).
     pub(super) fn hold_stress_ratio(&mut self) {
-        let (Some(ratio), Some((sv, sh))) = (self.built.probes.stress_ratio, self.in_situ_mpa())
+        let (Some(ratio), Some((sv, sh))) = (self.setup.probes.stress_ratio, self.in_situ_mpa())
         else {
             return;
         };
         // Until the ramp is over the faces' reactions are the start-up wave's, not stresses.
-        if self.state.step <= self.control.ramp_steps {
+        if self.step() <= self.control.ramp_steps {
             return;
         }
         let target = ratio.next_q(sv, sh);
         // Filtered: a reaction rings for a few transits after every crack.
         self.control.stress_ratio_q += 0.2 * (target - self.control.stress_ratio_q);
         let (vx, vy) = ratio.velocities(self.control.stress_ratio_q);
-        self.built.model.bc_rules = crate::scenario::in_situ_rules(vx, vy);
+        if let super::Engine::Regular(run) = &mut self.engine {
+            run.model.bc_rules = crate::scenario::in_situ_rules(vx, vy);
+        }
     }
 }

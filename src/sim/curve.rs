@@ -142,17 +142,20 @@ pub(super) fn columns_for(s: &ScenarioSpec) -> Vec<Column> {
 
 impl Simulation {
     pub(super) fn value(&self, c: Column) -> f64 {
-        let p = &self.built.probes;
-        let st = &self.state;
-        let m = &self.built.model;
+        let p = &self.setup.probes;
+        let (ux, uy) = self.engine.displacements();
         match c {
-            Column::Time => st.time_s,
-            Column::Step => st.step as f64,
-            Column::LoadPoint => p.load_point.displacement(m, st) * 1e3,
+            Column::Time => self.time_s(),
+            Column::Step => self.step() as f64,
+            Column::LoadPoint => {
+                p.load_point
+                    .displacement(|k| self.engine.slot_particle(k), ux, uy)
+                    * 1e3
+            }
             Column::Load => self.load_kn(),
             Column::AppliedLoad => self.applied_kn(),
-            Column::Cmod => p.cmod.map(|q| q.value(st) * 1e3).unwrap_or(f64::NAN),
-            Column::Gauge => p.gauge.map(|q| q.value(st)).unwrap_or(f64::NAN),
+            Column::Cmod => p.cmod.map(|q| q.value(ux, uy) * 1e3).unwrap_or(f64::NAN),
+            Column::Gauge => p.gauge.map(|q| q.value(ux, uy)).unwrap_or(f64::NAN),
             Column::BrokenBonds => self.cracking.broken as f64,
             Column::KineticEnergy => self.energy.kinetic,
             Column::StrainEnergy => self.energy.strain,
@@ -165,16 +168,16 @@ impl Simulation {
             Column::Stress => self.stress_mpa(),
             Column::SigmaV => self.in_situ_mpa().map_or(f64::NAN, |s| s.0),
             Column::SigmaH => self.in_situ_mpa().map_or(f64::NAN, |s| s.1),
-            Column::AxialStrain => p.axial.map(|q| q.value(st)).unwrap_or(f64::NAN),
-            Column::LateralStrain => p.lateral.map(|q| q.value(st)).unwrap_or(f64::NAN),
+            Column::AxialStrain => p.axial.map(|q| q.value(ux, uy)).unwrap_or(f64::NAN),
+            Column::LateralStrain => p.lateral.map(|q| q.value(ux, uy)).unwrap_or(f64::NAN),
         }
     }
 
     pub(super) fn record_point(&mut self) {
-        if self.record.last_point_step == Some(self.state.step) {
+        if self.record.last_point_step == Some(self.step()) {
             return;
         }
-        self.record.last_point_step = Some(self.state.step);
+        self.record.last_point_step = Some(self.step());
         let row: Vec<f64> = self.record.columns.iter().map(|&c| self.value(c)).collect();
         self.record.curve.rows.push(row);
         self.record.points += 1;
@@ -185,7 +188,7 @@ impl Simulation {
             // the half-step offsets of the first wave front (2% at step 100, 0.05% at step 2000
             // on the D = 5 mm beam): judge the balance after it.
             if e.external > 0.05 * self.peak_work_scale()
-                && (self.state.step > self.control.ramp_steps || self.statics.is_some())
+                && (self.step() > self.control.ramp_steps || self.engine.statics().is_some())
             {
                 self.energy.balance_max = self.energy.balance_max.max(err);
             }

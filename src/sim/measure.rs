@@ -19,17 +19,17 @@ pub(super) struct EnergyBook {
 
 impl Simulation {
     pub(super) fn load_kn(&self) -> f64 {
-        self.built.probes.reaction.force(&self.report.bc_force) / 1e3
+        self.setup.probes.reaction.force(&self.report.bc_force) / 1e3
     }
 
     pub(super) fn applied_kn(&self) -> f64 {
-        self.built.probes.applied.force(&self.report.bc_force) / 1e3
+        self.setup.probes.applied.force(&self.report.bc_force) / 1e3
     }
 
     /// Scenario stress (MPa): axial stress of the block, pad stress of the lining test, the major
     /// in-situ stress of the lining in rock.
     pub(super) fn stress_mpa(&self) -> f64 {
-        let p = &self.built.probes;
+        let p = &self.setup.probes;
         match &self.spec.scenario {
             ScenarioSpec::Uniaxial(_) => {
                 p.reaction.force(&self.report.bc_force) / p.section_m2 / 1e6
@@ -46,7 +46,7 @@ impl Simulation {
     /// positive, from the reactions on the top and right faces over the faces' areas; with the
     /// far-field boundary, the far field those reactions carry (`Probes::far_field`).
     pub(super) fn in_situ_mpa(&self) -> Option<(f64, f64)> {
-        let p = &self.built.probes;
+        let p = &self.setup.probes;
         if let Some(ext) = &p.exterior {
             let p_v = ext.pa_per_s * self.control.loaded_s / 1e6;
             return Some((p_v, ext.lambda * p_v));

@@ -6,18 +6,22 @@
 //! `control` (the peak, the adaptive control, λ held, the stop criteria and progress),
 //! `measure` (what the probes read), `curve` (the columns and rows) and `summary`.
 
-use crate::frame::{quantise, Snapshot};
+use crate::bond_graph::BondGraph;
+use crate::frame::Snapshot;
 use crate::kernel::{StepParams, StepReport, Stepper};
-use crate::model::State;
-use crate::scenario::{build, Built};
+use crate::model::{Model, State};
+use crate::scenario::{build, Built, Setup};
 use crate::spec::{Limits, LoadingControl, ScenarioSpec, Spec, SpecError};
 use crate::statics::{StaticSolver, StaticStats};
 use std::collections::VecDeque;
 
 mod control;
 mod curve;
+mod engine;
 mod measure;
 mod summary;
+
+pub use engine::{Engine, Irregular, Regular};
 
 use control::{LoadControl, Stopping};
 use curve::{columns_for, Record};
@@ -33,13 +37,11 @@ const PEAK_WINDOW_CHECKS: usize = 51;
 /// (`measure`), the cracks, the recorded curve and frames (`curve`).
 pub struct Simulation {
     pub spec: Spec,
-    pub built: Built,
-    pub state: State,
-    stepper: Stepper,
+    /// The scenario's probes, materials and loading speed, whichever lattice.
+    pub setup: Setup,
+    engine: Engine,
     report: StepReport,
     pub dt: f64,
-    /// The quasi-static solver of `loading.control = "static"` (None: explicit steps).
-    statics: Option<Box<StaticSolver>>,
     control: LoadControl,
     stopping: Stopping,
     energy: EnergyBook,
@@ -80,7 +82,8 @@ impl Simulation {
     }
 
     /// As [`Simulation::new`], splitting the rows into `chunks` pieces instead of choosing by size
-    /// (tests use it to show that neither threads nor chunks change the result).
+    /// (on the irregular lattice: its passes on `chunks` threads); tests use it to show that
+    /// neither threads nor chunks change the result.
     pub fn with_chunks(
         spec: &Spec,
         limits: &Limits,
@@ -90,43 +93,64 @@ impl Simulation {
         spec.validate(limits)?;
         let defaulted = spec.loading.control.is_none();
         let mut spec = spec.filled();
-        let built = build(&spec)?;
-        let model = &built.model;
-        let dt = spec
-            .solver
-            .time_step_s
-            .unwrap_or_else(|| spec.solver.time_step_safety * critical_time_step(&built));
-        let state = State::new(model);
-        let stepper = match chunks {
-            Some(n) => Stepper::with_chunks(model, n, threads),
-            None => Stepper::new(model, threads),
-        };
         let columns = columns_for(&spec.scenario);
         let stop = spec.stop.clone();
-        let settle_s = {
+        let (engine, setup, dt, settle_s) = if spec.lattice.is_irregular() {
+            let built = crate::scenario::irregular::build(&spec, limits.max_sites as usize)?;
+            let (run, setup) = Irregular::new(built, threads, chunks);
+            let dt = spec
+                .solver
+                .time_step_s
+                .unwrap_or_else(|| spec.solver.time_step_safety * run.critical_time_step());
+            let (w, h) = spec.extent_mm();
             let mat = spec.material.resolve();
-            let lat = &model.lattice;
-            let box_m = (lat.nx as f64).max(lat.ny as f64 * 3f64.sqrt() / 2.0) * lat.d;
-            10.0 * box_m / (mat.youngs_modulus_pa / mat.density_kg_m3).sqrt()
-        };
-        let n_bc = model.bc_sites.len();
-        let built_q = built.probes.stress_ratio.map_or(1.0, |r| r.feed_forward);
-        let statics = if spec.loading_control() == LoadingControl::Static {
-            // The boundary displacement is the control, as the explicit run's velocity is: a
-            // curve that snaps back in it is followed by neither.
-            match StaticSolver::new(model, MAX_PROFILE_ENTRIES) {
-                Ok(solver) => Some(Box::new(solver.with_threads(threads))),
-                // A lattice too large to factor runs explicitly when the spec did not ask for
-                // the static path; the saved spec says so.
-                Err(_) if defaulted => {
-                    spec.loading.control = Some(LoadingControl::Adaptive);
-                    None
-                }
-                Err(e) => return Err(SpecError::single("loading.control", e)),
-            }
+            let settle_s =
+                10.0 * w.max(h) * 1e-3 / (mat.youngs_modulus_pa / mat.density_kg_m3).sqrt();
+            (Engine::Irregular(Box::new(run)), setup, dt, settle_s)
         } else {
-            None
+            let built = build(&spec)?;
+            let dt = spec
+                .solver
+                .time_step_s
+                .unwrap_or_else(|| spec.solver.time_step_safety * critical_time_step(&built));
+            let (model, setup) = built.into_parts();
+            let state = State::new(&model);
+            let stepper = match chunks {
+                Some(n) => Stepper::with_chunks(&model, n, threads),
+                None => Stepper::new(&model, threads),
+            };
+            let settle_s = {
+                let mat = spec.material.resolve();
+                let lat = &model.lattice;
+                let box_m = (lat.nx as f64).max(lat.ny as f64 * 3f64.sqrt() / 2.0) * lat.d;
+                10.0 * box_m / (mat.youngs_modulus_pa / mat.density_kg_m3).sqrt()
+            };
+            let statics = if spec.loading_control() == LoadingControl::Static {
+                // The boundary displacement is the control, as the explicit run's velocity is: a
+                // curve that snaps back in it is followed by neither.
+                match StaticSolver::new(&model, MAX_PROFILE_ENTRIES) {
+                    Ok(solver) => Some(Box::new(solver.with_threads(threads))),
+                    // A lattice too large to factor runs explicitly when the spec did not ask
+                    // for the static path; the saved spec says so.
+                    Err(_) if defaulted => {
+                        spec.loading.control = Some(LoadingControl::Adaptive);
+                        None
+                    }
+                    Err(e) => return Err(SpecError::single("loading.control", e)),
+                }
+            } else {
+                None
+            };
+            let run = Regular {
+                model,
+                state,
+                stepper,
+                statics,
+            };
+            (Engine::Regular(Box::new(run)), setup, dt, settle_s)
         };
+        let n_bc = engine.boundary_slots();
+        let built_q = setup.probes.stress_ratio.map_or(1.0, |r| r.feed_forward);
         let ramp_steps = spec.loading.ramp_steps;
         let sim = Simulation {
             record: Record {
@@ -142,15 +166,13 @@ impl Simulation {
                 last_snapshot_step: None,
             },
             spec,
-            built,
-            state,
-            stepper,
+            setup,
+            engine,
             report: StepReport {
                 bc_force: vec![[0.0; 2]; n_bc],
                 ..StepReport::default()
             },
             dt,
-            statics,
             control: LoadControl {
                 speedup: 1.0,
                 measure_filtered: 0.0,
@@ -183,13 +205,17 @@ impl Simulation {
     /// Part of the run (its first `advance`), not of building it: a spec is checked and built
     /// without the solve.
     fn start_elastic(&mut self) -> Result<(), String> {
-        let Some(ext) = &self.built.probes.exterior else {
+        let Some(ext) = &self.setup.probes.exterior else {
             return Ok(());
         };
-        if !self.spec.loading.elastic_start || self.statics.is_some() {
+        let Engine::Regular(run) = &mut self.engine else {
+            return Ok(());
+        };
+        let run = &mut **run;
+        if !self.spec.loading.elastic_start || run.statics.is_some() {
             return Ok(());
         }
-        let start = StaticSolver::exterior_elastic_start(&self.built.model, ext)
+        let start = StaticSolver::exterior_elastic_start(&run.model, ext)
             .map_err(|e| format!("loading.elastic_start: {e}; set it false to load from zero"))?;
         let stop_pa = self.stopping.criteria.stress_MPa.unwrap_or(f64::INFINITY) * 1e6;
         // σ_v stops the run where it is the larger stress; a λ > 1 stops on σ_h = λ σ_v.
@@ -203,17 +229,17 @@ impl Simulation {
             .rows
             .push(vec![0.0; self.record.columns.len()]);
         for &(site, u) in &start.u_per_pa {
-            self.state.ux[site] = p0 * u[0];
-            self.state.uy[site] = p0 * u[1];
+            run.state.ux[site] = p0 * u[0];
+            run.state.uy[site] = p0 * u[1];
         }
         self.control.loaded_s = p0 / ext.pa_per_s;
-        self.state.time_s = self.control.loaded_s;
+        run.state.time_s = self.control.loaded_s;
         // At an equilibrium both are the lattice's strain energy.
         self.energy.external = start.work_per_pa2 * p0 * p0;
         self.energy.strain = self.energy.external;
         self.control.elastic_start_pa = Some(p0);
-        let lat = &self.built.model.lattice;
-        let mass = |site: usize| self.built.model.mass[lat.site_material[site] as usize];
+        let lat = &run.model.lattice;
+        let mass = |site: usize| run.model.mass[lat.site_material[site] as usize];
         let m_u2: f64 = start
             .u_per_pa
             .iter()
@@ -234,8 +260,8 @@ impl Simulation {
         // kinetic energy is work put in, booked as such.
         let p_dot = ext.pa_per_s * self.control.speedup;
         for &(site, u) in &start.u_per_pa {
-            self.state.vx[site] = p_dot * u[0];
-            self.state.vy[site] = p_dot * u[1];
+            run.state.vx[site] = p_dot * u[0];
+            run.state.vy[site] = p_dot * u[1];
         }
         let kinetic = 0.5 * p_dot * p_dot * m_u2;
         self.energy.external += kinetic;
@@ -256,13 +282,66 @@ impl Simulation {
     pub fn status(&self) -> &Status {
         &self.status
     }
+    /// The regular lattice's step splits its rows into this many chunks; the irregular one's
+    /// passes run on this many threads.
     pub fn threads_chunks(&self) -> usize {
-        self.stepper.chunks()
+        match &self.engine {
+            Engine::Regular(r) => r.stepper.chunks(),
+            Engine::Irregular(i) => i.stepper.threads(),
+        }
     }
 
-    /// How many lattice sites a step sweeps (the rows' occupied windows).
+    /// How many lattice sites a step sweeps (the rows' occupied windows; the irregular lattice's
+    /// nodes).
     pub fn swept_sites(&self) -> usize {
-        self.stepper.swept_sites()
+        match &self.engine {
+            Engine::Regular(r) => r.stepper.swept_sites(),
+            Engine::Irregular(i) => i.stepper.model.nodes(),
+        }
+    }
+
+    /// Steps (or static increments) taken.
+    pub fn step(&self) -> u64 {
+        self.engine.step_count()
+    }
+
+    /// Simulated time (s).
+    pub fn time_s(&self) -> f64 {
+        self.engine.time_s()
+    }
+
+    /// What steps the run: the regular or the irregular lattice.
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+
+    /// The regular lattice's model and state (None on the irregular lattice).
+    pub fn regular(&self) -> Option<&Regular> {
+        match &self.engine {
+            Engine::Regular(r) => Some(r),
+            Engine::Irregular(_) => None,
+        }
+    }
+
+    /// The regular lattice's model and state to change before the run (a test's pre-cut crack).
+    pub fn regular_mut(&mut self) -> Option<&mut Regular> {
+        match &mut self.engine {
+            Engine::Regular(r) => Some(r),
+            Engine::Irregular(_) => None,
+        }
+    }
+
+    /// The lattice as frames and exports draw it.
+    pub fn bond_graph(&self) -> BondGraph {
+        self.engine.graph()
+    }
+
+    /// Particles and bonds of the lattice.
+    pub fn particles(&self) -> usize {
+        self.engine.particles()
+    }
+    pub fn bonds(&self) -> usize {
+        self.engine.bonds()
     }
     /// Fraction of the way to the nearest stop criterion, 0–1.
     pub fn progress(&self) -> f64 {
@@ -280,34 +359,22 @@ impl Simulation {
 
     /// The current damage (and displacement) snapshot.
     pub fn snapshot(&self) -> Snapshot {
-        let lat = &self.built.model.lattice;
-        let damage = lat
-            .bonds()
-            .iter()
-            .map(|&(b, _, _)| quantise(self.state.damage[b]))
-            .collect();
-        let displacement_mm = self.spec.output.frame_displacements.then(|| {
-            lat.particles()
-                .map(|s| {
-                    [
-                        (self.state.ux[s] * 1e3) as f32,
-                        (self.state.uy[s] * 1e3) as f32,
-                    ]
-                })
-                .collect()
-        });
         Snapshot {
-            step: self.state.step,
-            time_s: self.state.time_s,
-            damage,
-            displacement_mm,
+            step: self.step(),
+            time_s: self.time_s(),
+            damage: self.engine.damage_bytes(),
+            displacement_mm: self
+                .spec
+                .output
+                .frame_displacements
+                .then(|| self.engine.displacement_mm()),
         }
     }
 
     /// Step until the run ends or `max_steps` more steps have been taken; returns steps taken.
     pub fn advance(&mut self, max_steps: u64) -> u64 {
         let mut taken = 0;
-        if self.state.step == 0 && self.record.last_point_step.is_none() {
+        if self.step() == 0 && self.record.last_point_step.is_none() {
             if let Err(e) = self.start_elastic() {
                 self.fail(e);
                 return 0;
@@ -315,7 +382,7 @@ impl Simulation {
             self.record_point();
             self.push_snapshot();
         }
-        let quasi_static = self.statics.is_some();
+        let quasi_static = self.engine.statics().is_some();
         while taken < max_steps && self.status == Status::Running {
             if quasi_static {
                 self.one_increment();
@@ -326,7 +393,7 @@ impl Simulation {
             if self.status != Status::Running {
                 break;
             }
-            let step = self.state.step;
+            let step = self.step();
             // An increment is an equilibrium: every one is checked and recorded.
             if quasi_static || step.is_multiple_of(CHECK_EVERY) {
                 self.check();
@@ -356,28 +423,37 @@ impl Simulation {
 
     fn one_step(&mut self) {
         let ramp = self.control.ramp_steps.max(1);
-        let t = ((self.state.step + 1) as f64 / ramp as f64).min(1.0);
+        let t = ((self.step() + 1) as f64 / ramp as f64).min(1.0);
         // Smooth start: a sudden velocity is an impact.
         // libm, not the platform's cos: the WASM build must take the same steps bit for bit.
         let ramp_f = 0.5 * (1.0 - libm::cos(std::f64::consts::PI * t));
         self.control.rate = ramp_f * self.control.speedup;
         // The strain and kinetic energies are read only where this step is checked or recorded
         // (`advance`), and the run-away tests below need no more: a blown-up state stays so.
-        let state_energies = sums_state_energies(self.state.step + 1, self.record.curve_every);
+        let state_energies = sums_state_energies(self.step() + 1, self.record.curve_every);
         let p = StepParams {
             dt: self.dt,
             rate: self.control.rate,
             alpha: self.spec.solver.damping,
             state_energies,
         };
-        // The exterior rock's forces at the step's start, as the bonds' are.
-        if let Some(ext) = &self.built.probes.exterior {
-            let p_v = ext.pa_per_s * self.control.loaded_s;
-            let (u, rules) = (&self.state, &mut self.built.model.bc_rules);
-            ext.apply(p_v, &u.ux, &u.uy, rules);
+        match &mut self.engine {
+            Engine::Regular(run) => {
+                let run = &mut **run;
+                // The exterior rock's forces at the step's start, as the bonds' are.
+                if let Some(ext) = &self.setup.probes.exterior {
+                    let p_v = ext.pa_per_s * self.control.loaded_s;
+                    let (u, rules) = (&run.state, &mut run.model.bc_rules);
+                    ext.apply(p_v, &u.ux, &u.uy, rules);
+                }
+                run.stepper
+                    .step(&run.model, &mut run.state, p, &mut self.report);
+            }
+            Engine::Irregular(run) => {
+                run.step(p.dt, p.alpha, p.rate, &mut self.report);
+                self.cracking.broken = run.stepper.broken;
+            }
         }
-        self.stepper
-            .step(&self.built.model, &mut self.state, p, &mut self.report);
         self.control.loaded_s += self.control.rate * self.dt;
         let s = &self.report.sums;
         self.energy.external += s.external_work;
@@ -393,17 +469,17 @@ impl Simulation {
         if !s.kinetic.is_finite() || !s.strain.is_finite() {
             self.fail(format!(
                 "the run became unstable at step {} (kinetic energy {}): the time step {:.3e} s is too large for this lattice; leave solver.time_step_s unset or lower solver.time_step_safety",
-                self.state.step, s.kinetic, self.dt
+                self.step(), s.kinetic, self.dt
             ));
             return;
         }
         // Energy can only come in through the boundaries: much more motion than work done means
         // the explicit integration is running away.
         let budget = self.energy.external.abs() + self.energy.strain;
-        if s.kinetic > 10.0 * budget + 1e-9 && self.state.step > 100 {
+        if s.kinetic > 10.0 * budget + 1e-9 && self.step() > 100 {
             self.fail(format!(
                 "the run blew up at step {}: kinetic energy {:.3e} J exceeds ten times the work put in ({:.3e} J); reduce solver.time_step_s (now {:.3e} s) or the loading rate",
-                self.state.step, s.kinetic, budget, self.dt
+                self.step(), s.kinetic, budget, self.dt
             ));
             return;
         }
@@ -413,13 +489,16 @@ impl Simulation {
     /// Broken bonds of the last step or increment: counts, and the lining's crack record.
     fn book_events(&mut self) {
         let mut broke_ring = false;
+        let step = self.step();
         for e in &self.report.events {
             if !e.broke {
                 continue;
             }
             self.cracking.broken += 1;
-            if let Some(ring) = self.built.probes.ring.as_mut() {
-                let lat = &self.built.model.lattice;
+            if let (Some(ring), Engine::Regular(run)) =
+                (self.setup.probes.ring.as_mut(), &self.engine)
+            {
+                let lat = &run.model.lattice;
                 let ns = lat.sites();
                 let (k, s) = (e.bond as usize / ns, e.bond as usize % ns);
                 let t = lat.neighbour(s, k);
@@ -429,7 +508,7 @@ impl Simulation {
                         stress_MPa: 0.0,
                         sigma_v_MPa: None,
                         sigma_h_MPa: None,
-                        step: self.state.step,
+                        step,
                     });
                 }
                 broke_ring = true;
@@ -438,18 +517,13 @@ impl Simulation {
         if broke_ring {
             let stress = self.stress_mpa();
             let in_situ = self.in_situ_mpa();
-            for c in self
-                .cracking
-                .cracks
-                .iter_mut()
-                .filter(|c| c.step == self.state.step)
-            {
+            for c in self.cracking.cracks.iter_mut().filter(|c| c.step == step) {
                 c.stress_MPa = stress;
                 c.sigma_v_MPa = in_situ.map(|s| s.0);
                 c.sigma_h_MPa = in_situ.map(|s| s.1);
             }
             // Through-cracks change only when a ring bond breaks: counted here, read every check.
-            let Some(ring) = &self.built.probes.ring else {
+            let Some(ring) = &self.setup.probes.ring else {
                 return;
             };
             self.cracking.hinges = ring.hinges();
@@ -468,20 +542,24 @@ impl Simulation {
 
     /// One load increment of the static solver, in place of a step.
     fn one_increment(&mut self) {
-        let Some(solver) = self.statics.as_mut() else {
+        let Engine::Regular(run) = &mut self.engine else {
+            return;
+        };
+        let run = &mut **run;
+        let Some(solver) = run.statics.as_mut() else {
             return;
         };
         self.report.events.clear();
         let res = solver.increment(
-            &mut self.state,
+            &mut run.state,
             &mut self.report.bc_force,
             &mut self.report.events,
         );
         if let Err(e) = res {
             return self.fail(e);
         }
-        self.state.step += 1;
-        self.state.time_s = solver.s;
+        run.state.step += 1;
+        run.state.time_s = solver.s;
         self.energy.external = solver.external_work;
         self.energy.damage = solver.damage_energy;
         self.energy.strain = solver.strain_energy();
@@ -492,7 +570,7 @@ impl Simulation {
 
     /// The static solver's work counters (None for an explicit run).
     pub fn static_stats(&self) -> Option<StaticStats> {
-        self.statics.as_ref().map(|s| s.stats)
+        self.engine.statics().map(|s| s.stats)
     }
 
     fn fail(&mut self, msg: String) {
@@ -511,10 +589,10 @@ impl Simulation {
     }
 
     fn push_snapshot(&mut self) {
-        if self.record.last_snapshot_step == Some(self.state.step) {
+        if self.record.last_snapshot_step == Some(self.step()) {
             return;
         }
-        self.record.last_snapshot_step = Some(self.state.step);
+        self.record.last_snapshot_step = Some(self.step());
         let snap = self.snapshot();
         self.record.frames.push_back(snap);
         // A caller that never drains frames keeps memory bounded.
@@ -524,10 +602,25 @@ impl Simulation {
     }
 }
 
+/// The lattice `spec` builds, as frames draw it, without a run (the server's VTK export rebuilds
+/// it so rather than store it twice).
+pub fn bond_graph_of(spec: &Spec) -> Result<BondGraph, SpecError> {
+    let spec = spec.filled();
+    if spec.lattice.is_irregular() {
+        let max_nodes = Limits::default().max_sites as usize;
+        Ok(crate::scenario::irregular::build(&spec, max_nodes)?.graph)
+    } else {
+        Ok(BondGraph::of_lattice(&build(&spec)?.model.lattice))
+    }
+}
+
 /// Critical time step 2/ω_max with ω_max² ≈ 6 (k_n + k_s) / m, the largest over bond classes and
 /// particle masses (a triangular lattice's highest mode has ω² = 6 k_n / m for the normal springs).
 pub fn critical_time_step(b: &Built) -> f64 {
-    let m = &b.model;
+    critical_time_step_of(&b.model)
+}
+
+fn critical_time_step_of(m: &Model) -> f64 {
     let kmax = m
         .classes
         .iter()

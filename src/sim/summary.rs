@@ -111,8 +111,6 @@ pub struct Summary {
 
 impl Simulation {
     pub fn summary(&self) -> Summary {
-        let m = &self.built.model;
-        let lat = &m.lattice;
         let is_beam = matches!(self.spec.scenario, ScenarioSpec::ThreePointBending(_));
         let is_lining = matches!(
             self.spec.scenario,
@@ -122,11 +120,11 @@ impl Simulation {
             scenario: self.spec.scenario.kind().into(),
             status: self.status.clone(),
             stop_reason: self.stop_reason.clone(),
-            particles: lat.count_particles(),
-            bonds: lat.count_bonds(),
-            steps: self.state.step,
+            particles: self.particles(),
+            bonds: self.bonds(),
+            steps: self.step(),
             time_step_s: self.dt,
-            simulated_time_s: self.state.time_s,
+            simulated_time_s: self.time_s(),
             wall_seconds: 0.0,
             peak_load_kN: self.stopping.peak.0,
             cmod_at_peak_mm: if is_beam { Some(self.stopping.peak.1) } else { None },
@@ -143,7 +141,7 @@ impl Simulation {
             load_gap_max: self.load_gap_max(),
             dissipated_energy_per_ligament_area_N_m: None,
             lattice_ligament_mm: self
-                .built
+                .setup
                 .probes
                 .lattice_ligament
                 .map(|g| g.depth_m() * 1e3),
@@ -232,7 +230,7 @@ impl Simulation {
     /// The gap is judged against the run's final peak: judged online, against the peak so far, the
     /// first points after the ramp count with loads a few per cent of the peak and noisy gaps.
     pub(super) fn load_gap_max(&self) -> f64 {
-        let p = &self.built.probes;
+        let p = &self.setup.probes;
         let (Some(load), Some(applied), Some(step)) = (
             self.record.curve.column(Column::Load),
             self.record.curve.column(Column::AppliedLoad),

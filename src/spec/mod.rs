@@ -17,6 +17,7 @@ pub mod scenario;
 pub mod solver;
 
 pub use crate::error::{FieldError, SpecError};
+
 pub use law::{BrittleSpec, LawSpec, QuasiBrittleSpec, DEFAULT_FRICTION};
 pub use loading::{default_stop, LoadingControl, LoadingSpec, StopSpec, ELASTIC_START_SHARE};
 pub use material::{AggregateSpec, HeterogeneitySpec, MaterialSpec};
@@ -61,15 +62,52 @@ pub struct Spec {
     pub lattice: LatticeSpec,
 }
 
-/// The lattice against the specimen.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// The lattice: which one, and how it lies against the specimen.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LatticeSpec {
+    /// The regular triangular lattice (the paper's), or nodes at random with a minimum distance,
+    /// bonded by a Delaunay triangulation (`crate::irregular`).
+    pub kind: LatticeKind,
+    /// Irregular: no two nodes closer than this × D, in (0.3, 0.95].
+    pub min_distance_ratio: f64,
+    /// Irregular: the node placement's seed (default: the spec's `seed`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
     /// The lattice's rows turned by this angle (degrees, [0, 60)) against the specimen's x axis.
     /// The lining in rock with the far-field boundary only: there the far field, the crack
     /// sectors and the in-situ stresses turn instead of the lattice (same thing, other frame).
     pub orientation_deg: f64,
 }
+
+impl Default for LatticeSpec {
+    fn default() -> Self {
+        LatticeSpec {
+            kind: LatticeKind::Regular,
+            min_distance_ratio: 0.8,
+            seed: None,
+            orientation_deg: 0.0,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LatticeKind {
+    #[default]
+    Regular,
+    Irregular,
+}
+
+impl LatticeSpec {
+    pub fn is_irregular(&self) -> bool {
+        self.kind == LatticeKind::Irregular
+    }
+}
+
+/// `lattice.min_distance_ratio` must lie in (0.3, 0.95]: below, nodes may crowd to a third of D
+/// apart and bonds' lengths spread widely; above, random addition jams far below the target density.
+pub const MIN_DISTANCE_RATIO_RANGE: (f64, f64) = (0.3, 0.95);
 
 fn default_particle_size() -> f64 {
     5.0
@@ -213,6 +251,60 @@ impl Spec {
         s
     }
 
+    /// What the irregular lattice runs so far: the uniaxial block with the quasi-brittle law on
+    /// explicit steps (its mechanics: docs/model.md, "The irregular lattice's mechanics"). The rest
+    /// is refused by name rather than run on a model that has not been checked for it.
+    fn check_irregular(&self, c: &mut Checker) {
+        let (lo, hi) = MIN_DISTANCE_RATIO_RANGE;
+        let r = self.lattice.min_distance_ratio;
+        if !(r.is_finite() && r > lo && r <= hi) {
+            c.err(
+                "lattice.min_distance_ratio",
+                format!("must lie in ({lo}, {hi}]; got {}", shown(r)),
+            );
+        }
+        if !matches!(self.scenario, ScenarioSpec::Uniaxial(_)) {
+            c.err(
+                "lattice.kind",
+                format!(
+                    "the irregular lattice runs the uniaxial block (scenario.kind \"uniaxial\") so far, not \"{}\"; use \"regular\" for it",
+                    self.scenario.kind()
+                ),
+            );
+        }
+        if !matches!(self.law, LawSpec::QuasiBrittle(_)) {
+            c.err(
+                "law.kind",
+                "the irregular lattice takes the quasi-brittle law (law.kind \"quasi_brittle\"), its envelope per bond from the bond's own length".to_string(),
+            );
+        } else if let LawSpec::QuasiBrittle(q) = &self.law {
+            if q.shear_damage {
+                c.err(
+                    "law.shear_damage",
+                    "the irregular lattice's law reads each bond's whole opening (normal and tangential together); a separate shear damage does not apply: leave it false".to_string(),
+                );
+            }
+        }
+        if self.heterogeneity.weibull_m.is_some() || self.heterogeneity.aggregates.is_some() {
+            c.err(
+                "heterogeneity",
+                "the irregular lattice takes a homogeneous material so far (no weibull_m, no aggregates); its nodes' randomness is lattice.seed's".to_string(),
+            );
+        }
+        if self.loading.control == Some(LoadingControl::Static) {
+            c.err(
+                "loading.control",
+                "\"static\" is the regular lattice's equilibrium solver; the irregular lattice runs \"constant\" or \"adaptive\" explicit steps".to_string(),
+            );
+        }
+        if self.lattice.orientation_deg != 0.0 {
+            c.err(
+                "lattice.orientation_deg",
+                "an irregular lattice has no rows to turn; leave it 0".to_string(),
+            );
+        }
+    }
+
     /// Check every field; all problems are reported at once.
     pub fn validate(&self, limits: &Limits) -> Result<(), SpecError> {
         let mut c = Checker { errors: Vec::new() };
@@ -250,6 +342,9 @@ impl Spec {
                 "lattice.orientation_deg",
                 "a turned lattice is for the lining in rock with the far-field or exterior boundary (scenario.kind \"lining_in_rock\", boundary \"far_field\" or \"exterior\"), where the far field turns instead; the other specimens' faces lie along the lattice rows".to_string(),
             );
+        }
+        if self.lattice.is_irregular() {
+            self.check_irregular(&mut c);
         }
         if self.stop.past_failure_share.is_some()
             && !matches!(&self.scenario, ScenarioSpec::LiningInRock(_))

@@ -120,17 +120,17 @@ impl Lab {
 
     /// Steps taken so far.
     pub fn steps(&self) -> f64 {
-        self.sim.state.step as f64
+        self.sim.step() as f64
     }
 
     /// Bonds in the lattice (for throughput figures).
     pub fn bonds(&self) -> u32 {
-        self.sim.built.model.lattice.count_bonds() as u32
+        self.sim.bonds() as u32
     }
 
     /// The static lattice (kind-1 message: particle positions in mm, bond end points).
     pub fn lattice(&self) -> Vec<u8> {
-        encode_lattice(&self.sim.built.model.lattice)
+        encode_lattice(&self.sim.bond_graph())
     }
 
     /// The current state as a keyframe (kind 2: damage per bond, displacements in mm).
@@ -186,7 +186,7 @@ impl Lab {
 /// The scenario's material names in index order ("concrete" or "mortar" first, then
 /// "aggregate", "bearing", "rock" where the scenario has them): what the view tints by.
 pub fn material_names(sim: &Simulation) -> Vec<String> {
-    sim.built.materials.iter().map(|m| m.name.clone()).collect()
+    sim.setup.materials.iter().map(|m| m.name.clone()).collect()
 }
 
 /// Where a marker is drawn: a particle (index in the lattice message's order) and its position.
@@ -212,24 +212,19 @@ pub struct Markers {
 
 /// Boundary conditions and probes of a run, in the lattice message's particle order.
 pub fn markers(sim: &Simulation) -> Markers {
-    let model = &sim.built.model;
-    let lat = &model.lattice;
-    let mut index = vec![u32::MAX; lat.sites()];
-    for (k, s) in lat.particles().enumerate() {
-        index[s] = k as u32;
-    }
+    let engine = sim.engine();
+    let index = engine.frame_index();
+    let graph = sim.bond_graph();
     let at = |s: usize| {
-        let p = lat.position(s);
+        let k = index[s];
         Marker {
-            particle: index[s],
-            x_mm: p[0] * 1e3,
-            y_mm: p[1] * 1e3,
+            particle: k,
+            x_mm: graph.x[k as usize] * 1e3,
+            y_mm: graph.y[k as usize] * 1e3,
         }
     };
     let mut m = Markers::default();
-    for &(s, r) in &model.bc_sites {
-        let s = s as usize;
-        let rule = model.bc_rules[r as usize];
+    for (s, rule) in engine.boundary() {
         let v = |d: Dof| match d {
             Dof::Velocity(v) => v,
             _ => 0.0,
@@ -248,7 +243,7 @@ pub fn markers(sim: &Simulation) -> Markers {
             (false, false) => {}
         }
     }
-    let p = &sim.built.probes;
+    let p = &sim.setup.probes;
     for (name, pair) in [
         ("CMOD", p.cmod),
         ("strain gauge", p.gauge),
@@ -411,9 +406,7 @@ mod tests {
                 .unwrap();
         let names = material_names(&sim);
         assert_eq!(names, ["concrete", "rock"]);
-        let lat = &sim.built.model.lattice;
-        let used: std::collections::BTreeSet<u8> =
-            lat.particles().map(|s| lat.site_material[s]).collect();
+        let used: std::collections::BTreeSet<u8> = sim.bond_graph().material.into_iter().collect();
         assert_eq!(used.into_iter().collect::<Vec<_>>(), [0, 1]);
     }
 

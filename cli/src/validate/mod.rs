@@ -156,21 +156,20 @@ fn load_cases(dir: &Path) -> Result<Cases> {
 }
 
 fn damage_picture(sim: &Simulation, name: &str) -> plot::Damage {
-    let lat = &sim.built.model.lattice;
+    let g = sim.bond_graph();
     let snap: Snapshot = sim.snapshot();
-    let mm = |p: [f64; 2]| (p[0] * 1e3, p[1] * 1e3);
+    let mm = |p: usize| (g.x[p] * 1e3, g.y[p] * 1e3);
     // The lining is material 0 in both lining scenarios; the rock (if any) is not drawn.
-    let outline: Vec<(f64, f64)> = lat
-        .particles()
-        .filter(|&s| lat.site_material[s] == 0)
-        .map(|s| mm(lat.position(s)))
+    let outline: Vec<(f64, f64)> = (0..g.particles())
+        .filter(|&p| g.material[p] == 0)
+        .map(mm)
         .collect();
     let mut bonds = Vec::new();
-    for (i, &(_, s, k)) in lat.bonds().iter().enumerate() {
-        let q = snap.damage.get(i).copied().unwrap_or(0);
+    for e in 0..g.bonds() {
+        let q = snap.damage.get(e).copied().unwrap_or(0);
         if q >= 128 {
-            let t = lat.neighbour(s, k);
-            bonds.push((mm(lat.position(s)), mm(lat.position(t)), q as f64 / 255.0));
+            let (a, b) = (g.a[e] as usize, g.b[e] as usize);
+            bonds.push((mm(a), mm(b), q as f64 / 255.0));
         }
     }
     plot::Damage {

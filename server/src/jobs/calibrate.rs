@@ -48,12 +48,12 @@ pub(crate) fn run(lease: &Lease) -> Result<Outcome, String> {
                 break;
             }
             let h = Heartbeat {
-                step: sim.state.step,
+                step: sim.step(),
                 progress: ((done + sim.progress()) / max_trials as f64).min(0.999),
                 ..Heartbeat::default()
             };
             hb.set(h);
-            let step = sim.state.step;
+            let step = sim.step();
             let why = lease.between(h, |elapsed| {
                 if step >= cfg.limits.max_steps {
                     Some(format!(

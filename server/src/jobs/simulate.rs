@@ -25,7 +25,7 @@ pub(crate) fn run(lease: &Lease) -> Result<Outcome, String> {
     files.reset().map_err(io)?;
     std::fs::write(
         files.lattice(),
-        dlsm::frame::encode_lattice(&sim.built.model.lattice),
+        dlsm::frame::encode_lattice(&sim.bond_graph()),
     )
     .map_err(io)?;
     let mut frames = FrameWriter::create(&files).map_err(io)?;
@@ -64,7 +64,7 @@ pub(crate) fn run(lease: &Lease) -> Result<Outcome, String> {
         let elapsed = lease.elapsed_s();
         let progress = sim.progress();
         hb = Heartbeat {
-            step: sim.state.step,
+            step: sim.step(),
             progress,
             eta_s: (progress > 1e-6).then(|| elapsed * (1.0 - progress) / progress),
             frames: frames.count,
@@ -73,7 +73,7 @@ pub(crate) fn run(lease: &Lease) -> Result<Outcome, String> {
         if !sim.is_running() {
             break;
         }
-        let step = sim.state.step;
+        let step = sim.step();
         interrupted = lease.between(hb, |elapsed| {
             let limits = &cfg.limits;
             if step >= limits.max_steps {
@@ -102,7 +102,7 @@ pub(crate) fn run(lease: &Lease) -> Result<Outcome, String> {
         return Ok(i.into_outcome(hb));
     }
     // The final state is always the last frame.
-    if frames.last_step() != Some(sim.state.step) {
+    if frames.last_step() != Some(sim.step()) {
         frames.append(sim.snapshot()).map_err(io)?;
         frames.sync().map_err(io)?;
         hb.frames = frames.count;

@@ -1,0 +1,248 @@
+//! The scenarios on the irregular lattice (`lattice.kind: "irregular"`): the same specimen as
+//! the regular lattice's, its nodes placed on the faces and the notches' flanks, bonded by a
+//! Delaunay triangulation, with the vector-spring and volumetric mechanics
+//! (`crate::irregular::volumetric`, docs/model.md). The probes are the regular scenario's, read
+//! from nodes: boundary slots in node order, gauges between the nodes nearest to their points.
+//!
+//! The uniaxial block so far; the others are refused by `Spec::validate` with the field named.
+
+use super::{concrete_materials, Probes, Setup};
+use crate::bond_graph::BondGraph;
+use crate::geometry::{Geometry, Region, Shape};
+use crate::irregular::step::FREE;
+use crate::irregular::volumetric::{VolumetricModel, VolumetricOptions};
+use crate::irregular::{mechanics::NodeMaterial, place_nodes_limited, triangulate};
+use crate::model::{BcRule, Dof};
+use crate::params::QuasiBrittleFactors;
+use crate::probe::{Pair, SlotSet};
+use crate::spec::{LawSpec, ScenarioSpec, Spec, SpecError, UniaxialMode};
+
+/// An irregular lattice ready to step: the model, each node's boundary rule (or `FREE`), the
+/// rules, and the nodes of the boundary slots in node order.
+pub struct IrregularBuilt {
+    pub model: VolumetricModel,
+    pub bc: Vec<u32>,
+    pub rules: Vec<BcRule>,
+    pub bc_nodes: Vec<u32>,
+    /// The lattice as frames and exports draw it.
+    pub graph: BondGraph,
+    pub setup: Setup,
+}
+
+/// Build `spec` (validated) on the irregular lattice; `max_nodes` is the run's site limit.
+pub fn build(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> {
+    match &spec.scenario {
+        ScenarioSpec::Uniaxial(_) => uniaxial(spec, max_nodes),
+        other => Err(SpecError::single(
+            "lattice.kind",
+            format!(
+                "the irregular lattice runs the uniaxial block so far, not \"{}\"",
+                other.kind()
+            ),
+        )),
+    }
+}
+
+/// The uniaxial block: the bottom face on rollers (one node fixed at mid-width), the top face
+/// driven along y; with notches, two line notches at mid-height whose flanks carry nodes, so the
+/// ligament is the drawn one (w − 2a), not a row's.
+fn uniaxial(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> {
+    let ScenarioSpec::Uniaxial(u) = &spec.scenario else {
+        unreachable!()
+    };
+    let LawSpec::QuasiBrittle(q) = &spec.law else {
+        return Err(SpecError::single(
+            "law.kind",
+            "the irregular lattice takes the quasi-brittle law",
+        ));
+    };
+    let (w, h) = (u.width_mm * 1e-3, u.height_mm * 1e-3);
+    let d = spec.particle_size_mm * 1e-3;
+    let t = spec.thickness_m();
+    let bbox = [0.0, 0.0, w, h];
+    let block = Shape::Rect {
+        x0: 0.0,
+        y0: 0.0,
+        x1: w,
+        y1: h,
+    };
+    let a = u.notch_depth_mm * 1e-3;
+    let notches: Vec<Shape> = if a > 0.0 {
+        let y = 0.5 * h;
+        vec![
+            Shape::Rect {
+                x0: -d,
+                y0: y,
+                x1: a,
+                y1: y,
+            },
+            Shape::Rect {
+                x0: w - a,
+                y0: y,
+                x1: w + d,
+                y1: y,
+            },
+        ]
+    } else {
+        Vec::new()
+    };
+    // The names and envelopes the run reports (the summary, the page's legend); the irregular
+    // bonds take their own envelopes from their lengths below.
+    let (materials, _) = concrete_materials(spec, &block, bbox, w * h, &notches);
+    let mut geom = Geometry {
+        regions: vec![Region::solid(block, 0)],
+    };
+    geom.regions.extend(notches.into_iter().map(Region::cut));
+    let seed = spec.lattice.seed.unwrap_or(spec.seed);
+    let nodes = place_nodes_limited(
+        &geom,
+        bbox,
+        d,
+        spec.lattice.min_distance_ratio,
+        seed,
+        max_nodes,
+    )?;
+    let bonds = triangulate(&nodes, &geom)?;
+    let factors = QuasiBrittleFactors {
+        gamma: q.gamma,
+        theta: q.theta,
+        xi: q.xi,
+    };
+    let node_materials: Vec<NodeMaterial> = materials
+        .iter()
+        .map(|m| NodeMaterial::concrete(m.macro_, &factors))
+        .collect();
+    let (closure, friction) = spec.law.contact();
+    let model = VolumetricModel::new(
+        &nodes,
+        &bonds,
+        &node_materials,
+        VolumetricOptions {
+            plane: spec.plane(),
+            thickness_m: t,
+            energy_regularised: q.energy_regularised,
+            closure,
+            friction,
+        },
+    );
+    let tension = u.mode == UniaxialMode::Tension;
+    let sign = if tension { 1.0 } else { -1.0 };
+    let v = u.load_velocity_mm_s * 1e-3 * sign;
+    let rules = vec![
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Fixed,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: if u.clamped { Dof::Fixed } else { Dof::Free },
+            y: Dof::Velocity(v),
+        },
+    ];
+    // Face nodes sit on the faces to rounding; a hair's tolerance of D finds them.
+    let eps = 1e-9 * d.max(1e-3);
+    let nn = nodes.len();
+    let on_bottom = |p: usize| nodes.y[p] <= eps;
+    let on_top = |p: usize| nodes.y[p] >= h - eps;
+    let anchor = (0..nn)
+        .filter(|&p| on_bottom(p))
+        .min_by(|&i, &j| {
+            (nodes.x[i] - 0.5 * w)
+                .abs()
+                .total_cmp(&(nodes.x[j] - 0.5 * w).abs())
+                .then(i.cmp(&j))
+        })
+        .ok_or_else(|| SpecError::single("particle_size_mm", "no node on the bottom face"))?;
+    let mut bc = vec![FREE; nn];
+    let mut bc_nodes = Vec::new();
+    let (mut top, mut bottom) = (Vec::new(), Vec::new());
+    for (p, bc_p) in bc.iter_mut().enumerate() {
+        let rule = if p == anchor {
+            1
+        } else if on_bottom(p) {
+            0
+        } else if on_top(p) {
+            2
+        } else {
+            continue;
+        };
+        *bc_p = rule;
+        if rule == 2 {
+            top.push(bc_nodes.len());
+        } else {
+            bottom.push(bc_nodes.len());
+        }
+        bc_nodes.push(p as u32);
+    }
+    if top.is_empty() {
+        return Err(SpecError::single(
+            "particle_size_mm",
+            "no node on the top face",
+        ));
+    }
+    let nearest = |x: f64, y: f64| -> usize {
+        (0..nn)
+            .min_by(|&i, &j| {
+                let di = (nodes.x[i] - x).powi(2) + (nodes.y[i] - y).powi(2);
+                let dj = (nodes.x[j] - x).powi(2) + (nodes.y[j] - y).powi(2);
+                di.total_cmp(&dj).then(i.cmp(&j))
+            })
+            .expect("nodes")
+    };
+    let pair = |p: [f64; 2], q: [f64; 2], axis: usize| -> Pair {
+        let (a, b) = (nearest(p[0], p[1]), nearest(q[0], q[1]));
+        let coord = |k: usize| if axis == 0 { nodes.x[k] } else { nodes.y[k] };
+        Pair {
+            a,
+            b,
+            axis,
+            base_m: coord(b) - coord(a),
+        }
+    };
+    let probes = Probes {
+        applied: SlotSet {
+            slots: top.clone(),
+            axis: 1,
+            sign: -sign,
+        },
+        reaction: SlotSet {
+            slots: bottom,
+            axis: 1,
+            sign,
+        },
+        load_point: SlotSet {
+            slots: top,
+            axis: 1,
+            sign: -sign,
+        },
+        axial: Some(pair([w / 2.0, 0.25 * h], [w / 2.0, 0.75 * h], 1)),
+        lateral: Some(pair([0.25 * w, h / 2.0], [0.75 * w, h / 2.0], 0)),
+        // The faces are straight and the notches' flanks carry nodes: the section is the drawn one.
+        section_m2: (w - 2.0 * a.max(0.0)) * t,
+        ..Default::default()
+    };
+    let graph = BondGraph {
+        x: nodes.x.clone(),
+        y: nodes.y.clone(),
+        material: nodes.material.clone(),
+        a: bonds.a.clone(),
+        b: bonds.b.clone(),
+        d_m: d,
+    };
+    Ok(IrregularBuilt {
+        model,
+        bc,
+        rules,
+        bc_nodes,
+        graph,
+        setup: Setup {
+            probes,
+            materials,
+            load_velocity_m_s: v.abs(),
+            plane: spec.plane(),
+        },
+    })
+}

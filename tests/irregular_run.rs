@@ -1,0 +1,208 @@
+//! A run on the irregular lattice (`lattice.kind: "irregular"`): the uniaxial block built from
+//! nodes on its faces and the notches' flanks, stepped by the vector-spring and volumetric
+//! mechanics, measured, stopped, framed and exported by the same run as the regular lattice's.
+
+use dlsm::frame::encode_lattice;
+use dlsm::{Limits, Simulation, Spec};
+use serde_json::json;
+
+fn spec(v: serde_json::Value) -> Spec {
+    Spec::from_json(&v.to_string()).expect("a valid spec")
+}
+
+/// The page's uniaxial test (C20, 100 × 200 mm, two 10 mm notches at mid-height) on the
+/// irregular lattice.
+fn notched_block(d_mm: f64, seed: u64) -> Spec {
+    spec(json!({
+        "scenario": {"kind": "uniaxial", "notch_depth_mm": 10},
+        "particle_size_mm": d_mm,
+        "lattice": {"kind": "irregular", "seed": seed},
+    }))
+}
+
+/// The share of the bonds' damage within two D of the notches' line, and the bonds past half.
+fn damage_near_notch_line(sim: &Simulation, half_height_m: f64, d_m: f64) -> (f64, usize) {
+    let g = sim.bond_graph();
+    let snap = sim.snapshot();
+    let (mut near, mut all, mut open) = (0.0, 0.0, 0);
+    for e in 0..g.bonds() {
+        let q = snap.damage[e] as f64 / 255.0;
+        let y = 0.5 * (g.y[g.a[e] as usize] + g.y[g.b[e] as usize]);
+        all += q;
+        if (y - half_height_m).abs() < 2.0 * d_m {
+            near += q;
+        }
+        open += (q > 0.5) as usize;
+    }
+    (near / all.max(1e-30), open)
+}
+
+/// The notched block on the irregular lattice cracks across its ligament, at the bond law's
+/// strength, with the energy balanced. Measured (D = 5 mm, seeds 1–3): strength 3.98 / 4.05 /
+/// 4.04 MPa over the drawn ligament, 0.87–0.89 ϑσ_t (the regular lattice's 4.55 MPa is 0.99: its
+/// notch is cut between rows, the irregular one's is a line with a node at its tip), balance
+/// error under 0.1 %.
+#[test]
+fn an_irregular_notched_block_cracks_across_its_ligament_with_the_energy_balanced() {
+    let theta_sigma_t = 1.5 * dlsm::material::Grade::C20.properties().tensile_strength_pa / 1e6;
+    for seed in [1, 2] {
+        let mut sim = Simulation::new(&notched_block(5.0, seed), &Limits::default(), 1).unwrap();
+        sim.run();
+        let s = sim.summary();
+        assert!(s.error.is_none(), "{:?}", s.error);
+        let strength = s.tensile_strength_MPa.expect("a strength past the peak");
+        eprintln!(
+            "seed {seed}: {} nodes, {} bonds, {} steps, strength {strength:.3} MPa ({:.3} ϑσt), \
+             balance {:.2e}, {:.1} N/m per ligament area",
+            s.particles,
+            s.bonds,
+            s.steps,
+            strength / theta_sigma_t,
+            s.energy_balance_error_max,
+            s.dissipated_energy_per_ligament_area_N_m
+                .unwrap_or(f64::NAN)
+        );
+        assert!(
+            (0.8..1.05).contains(&(strength / theta_sigma_t)),
+            "strength {strength} MPa against ϑσt {theta_sigma_t}"
+        );
+        assert!(s.energy_balance_error_max < 0.02);
+        let (near, open) = damage_near_notch_line(&sim, 0.1, 5e-3);
+        assert!(open > 10, "the crack opened {open} bonds past half damage");
+        assert!(near > 0.9, "{near} of the damage near the notches' line");
+        // The load fell from its peak: the ligament cracked through.
+        let last = sim.curve().rows.last().unwrap();
+        let col = |name: &str| sim.curve().columns.iter().position(|c| c == name).unwrap();
+        assert!(last[col("load_kN")] < 0.35 * s.peak_load_kN);
+    }
+}
+
+/// The passes split over threads give the same bits as on one (the run's own thread cap
+/// bypassed with `with_chunks`, which sets the irregular lattice's threads).
+#[test]
+fn an_irregular_run_has_the_same_bits_on_one_two_and_three_threads() {
+    let spec = notched_block(5.0, 3);
+    let run = |threads: usize| {
+        let mut sim = Simulation::with_chunks(&spec, &Limits::default(), threads, Some(threads))
+            .expect("valid");
+        assert_eq!(sim.threads_chunks(), threads);
+        sim.advance(7_000);
+        sim
+    };
+    let one = run(1);
+    let bits = |sim: &Simulation| {
+        let rows: Vec<u64> = sim
+            .curve()
+            .rows
+            .iter()
+            .flatten()
+            .map(|x| x.to_bits())
+            .collect();
+        (rows, sim.snapshot().damage, sim.summary().broken_bonds)
+    };
+    let reference = bits(&one);
+    assert!(
+        reference.1.iter().any(|&q| q > 0),
+        "the block must be damaged"
+    );
+    for t in [2, 3] {
+        assert!(bits(&run(t)) == reference, "{t} threads differ from one");
+    }
+}
+
+/// The same spec and seed give the same lattice and run; another `lattice.seed` other nodes.
+#[test]
+fn the_lattice_seed_picks_the_nodes_and_repeats() {
+    let graph = |seed| {
+        Simulation::new(&notched_block(10.0, seed), &Limits::default(), 1)
+            .unwrap()
+            .bond_graph()
+    };
+    assert_eq!(graph(4), graph(4));
+    assert_ne!(graph(4).x, graph(5).x);
+}
+
+/// The frames carry the irregular lattice's own nodes and bonds: the notches' flanks and the
+/// faces have nodes on them, the damage is one byte a bond, and the lattice message is the
+/// regular one's format with these counts.
+#[test]
+fn an_irregular_run_draws_its_own_nodes_and_bonds() {
+    let sim = Simulation::new(&notched_block(5.0, 1), &Limits::default(), 1).unwrap();
+    let g = sim.bond_graph();
+    let s = sim.summary();
+    assert_eq!((g.particles(), g.bonds()), (s.particles, s.bonds));
+    let msg = encode_lattice(&g);
+    assert_eq!(msg.len(), 20 + 9 * g.particles() + 8 * g.bonds());
+    assert_eq!(sim.snapshot().damage.len(), g.bonds());
+    let on = |p: usize, y: f64| (g.y[p] - y).abs() < 1e-9;
+    // A line notch's nodes stand on its two flanks, half the minimum distance (0.8 D) off it.
+    let flank = (0..g.particles())
+        .filter(|&p| {
+            (on(p, 0.1 - 2e-3) || on(p, 0.1 + 2e-3))
+                && (g.x[p] <= 0.01 + 1e-12 || g.x[p] >= 0.09 - 1e-12)
+        })
+        .count();
+    assert!(flank >= 4, "{flank} nodes on the notches' flanks");
+    let top = (0..g.particles()).filter(|&p| on(p, 0.2)).count();
+    assert!(
+        top >= 15,
+        "{top} nodes on the top face (100 mm at D = 5 mm)"
+    );
+    // No bond crosses a notch: none joins a node above the line to one below it within it.
+    for e in 0..g.bonds() {
+        let (a, b) = (g.a[e] as usize, g.b[e] as usize);
+        let (lo, hi) = (g.y[a].min(g.y[b]), g.y[a].max(g.y[b]));
+        if lo < 0.1 - 1e-12 && hi > 0.1 + 1e-12 {
+            let t = (0.1 - g.y[a]) / (g.y[b] - g.y[a]);
+            let x = g.x[a] + t * (g.x[b] - g.x[a]);
+            assert!(
+                (0.01 + 1e-9..0.09 - 1e-9).contains(&x),
+                "bond {e} crosses the notch at x = {x}"
+            );
+        }
+    }
+}
+
+/// What the irregular lattice does not run yet is refused by name, with what to do instead.
+#[test]
+fn bad_irregular_specs_name_their_field() {
+    let refused = |v: serde_json::Value, field: &str| {
+        let spec = spec(v);
+        let e = spec.validate(&Limits::default()).expect_err("refused");
+        assert!(
+            e.errors.iter().any(|f| f.field == field),
+            "{field} not named in {e}"
+        );
+    };
+    let irregular = |extra: serde_json::Value| {
+        let mut v = json!({
+            "scenario": {"kind": "uniaxial"},
+            "lattice": {"kind": "irregular"},
+        });
+        for (k, x) in extra.as_object().unwrap() {
+            v[k] = x.clone();
+        }
+        v
+    };
+    for r in [0.3, 0.96, -1.0] {
+        let mut v = irregular(json!({}));
+        v["lattice"]["min_distance_ratio"] = json!(r);
+        refused(v, "lattice.min_distance_ratio");
+    }
+    refused(
+        irregular(json!({"scenario": {"kind": "three_point_bending"}})),
+        "lattice.kind",
+    );
+    refused(
+        irregular(json!({"loading": {"control": "static"}})),
+        "loading.control",
+    );
+    refused(irregular(json!({"law": {"kind": "brittle"}})), "law.kind");
+    refused(
+        irregular(json!({"heterogeneity": {"weibull_m": 6}})),
+        "heterogeneity",
+    );
+    let unknown = json!({"scenario": {"kind": "uniaxial"}, "lattice": {"kind": "hexagonal"}});
+    let e = Spec::from_json(&unknown.to_string()).expect_err("an unknown lattice");
+    assert!(e.to_string().contains("lattice"), "{e}");
+}
