@@ -34,6 +34,12 @@ const SPEC_LINING: &str = r#"{"scenario":{"kind":"lining_in_rock","boundary":"fa
 const SPEC_EXTERIOR: &str = r#"{"scenario":{"kind":"lining_in_rock","lambda":0.5},
     "material":{"grade":"C60"},"particle_size_mm":100,"stop":{"stress_MPa":14}}"#;
 
+/// The notched block on the irregular lattice past its peak: node placement (ChaCha8, the
+/// Morton sort), the triangulation, the model and the four passes in the same order on both
+/// targets.
+const SPEC_IRREGULAR: &str = r#"{"scenario":{"kind":"uniaxial","notch_depth_mm":10},
+    "particle_size_mm":10,"lattice":{"kind":"irregular","seed":3},"stop":{"strain":0.001}}"#;
+
 fn web_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../web")
 }
@@ -63,6 +69,11 @@ fn a_cracking_lining_in_rock_with_crack_closure_agrees() {
 #[test]
 fn a_cracking_lining_in_exterior_rock_agrees() {
     compare(SPEC_EXTERIOR);
+}
+
+#[test]
+fn a_cracking_block_on_the_irregular_lattice_agrees() {
+    compare(SPEC_IRREGULAR);
 }
 
 /// The irregular lattice's bond-list step: nodes, triangulation, calibrated springs and a cracking

@@ -9,7 +9,7 @@ import { hudLines, headline } from './readouts.js';
 import { estimateRun, formatSeconds, modelSteps, runCost } from './estimate.js';
 import { watchedJobId, linkSpec, fetchWatchedJob, showWatch, wireWatch } from './watch.js';
 import { Lessons } from './lessons.js';
-import { GRADES, SCN, ui, buildSpec as specOf, specToUi, round, staticAllowed, dToSlider, sliderToD, scenarioBase } from './spec-form.js';
+import { GRADES, SCN, ui, buildSpec as specOf, specToUi, round, staticAllowed, irregularAllowed, irregularOn, dToSlider, sliderToD, scenarioBase } from './spec-form.js';
 
 const $ = (id) => document.getElementById(id);
 const esc = (t) => String(t).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`);
@@ -105,6 +105,7 @@ function syncControls() {
   $('lambda').value = ui.lambda;
   $('rate').value = Math.log10(ui.rate / SCN[ui.kind].rate);
   for (const r of document.querySelectorAll('input[name=where]')) r.checked = r.value === ui.where;
+  for (const r of document.querySelectorAll('input[name=lattice]')) r.checked = r.value === ui.lattice;
   showValues();
 }
 
@@ -127,6 +128,15 @@ function showValues() {
   $('lambda-info').textContent = rock
     ? `σh/σv = ${ui.lambda.toFixed(2)}: the block's faces move as infinite rock under that far field would (top face at ${fmt(ui.rate)} mm/s)`
     : 'only for the lining in rock';
+  const canIrregular = irregularAllowed();
+  for (const r of document.querySelectorAll('input[name=lattice]')) r.disabled = r.value === 'irregular' && !canIrregular;
+  $('s-lattice').classList.toggle('disabled', !canIrregular);
+  $('lattice-info').textContent = !canIrregular
+    ? 'irregular: the uniaxial test with the quasi-brittle law so far'
+    : irregularOn()
+      ? 'nodes at random, 0.8 D apart at least, on the faces and the notches\' flanks; bonds from a Delaunay triangulation (the seed places them)'
+      : 'the paper\'s triangular lattice';
+  $('weibull').disabled = irregularOn();
   $('statics').disabled = !staticAllowed();
   $('s-statics').classList.toggle('disabled', !staticAllowed());
   $('mag-out').textContent = `×${magValue()}`;
@@ -674,6 +684,7 @@ function wire() {
   $('rate').addEventListener('input', () => { ui.rate = round(SCN[ui.kind].rate * 10 ** Number($('rate').value), 3); changed(); });
   for (const r of document.querySelectorAll('input[name=law]')) r.onchange = () => { ui.law = r.value; changed(); };
   $('statics').onchange = () => { ui.statics = $('statics').checked; changed(); };
+  for (const r of document.querySelectorAll('input[name=lattice]')) r.onchange = () => { ui.lattice = r.value; changed(); };
   for (const r of document.querySelectorAll('input[name=where]')) r.onchange = () => { ui.where = r.value; showValues(); writeUrl(); forceReload(); };
   $('dice').onclick = () => { ui.seed = Math.floor(Math.random() * 1e6); syncControls(); changed(); };
   $('play').onclick = () => (lab.playing ? pause() : play());

@@ -130,9 +130,17 @@ export function estimateParticles(spec) {
   }
 }
 
+/** Explicit steps on the irregular lattice over the regular one's for the same specimen: its
+ *  stable time step is smaller (its shortest bonds and lightest nodes). The notched C20 prism at
+ *  D = 5 mm to the strain stop: 10 880–11 090 steps on seeds 1–3 against 8 620 (`dlsm run`,
+ *  2026-12-21). A step costs about what the regular lattice's does at these sizes (natively,
+ *  one thread, 2 600 bonds: 2.4–3.5 against 1.9–2.4 × 10⁷ bond-steps/s, the machine shared). */
+const IRREGULAR_STEPS = 1.28;
+
 /** The explicit steps `spec` takes by the count model (without what this browser learnt). */
 export function modelSteps(spec) {
-  return logLog(COST[spec.scenario.kind].steps, spec.particle_size_mm, -1);
+  const irregular = spec.lattice && spec.lattice.kind === 'irregular' ? IRREGULAR_STEPS : 1;
+  return irregular * logLog(COST[spec.scenario.kind].steps, spec.particle_size_mm, -1);
 }
 
 /** What a run of `spec` under `control` costs (bond-steps of the calibration run): `steps` the

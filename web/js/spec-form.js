@@ -37,6 +37,8 @@ export const ui = {
   /** The user moved the grade slider: a scenario switch keeps the grade. */
   gradeChosen: false,
   seed: 1,
+  /** 'regular' (the paper's triangular lattice) or 'irregular' (random nodes, Delaunay bonds). */
+  lattice: 'regular',
   lambda: 1,
   rate: 1,
   where: 'browser',
@@ -61,6 +63,17 @@ export function buildSpec(base) {
   if (ui.weibull > 0) s.heterogeneity.weibull_m = ui.weibull; else delete s.heterogeneity.weibull_m;
   if (!Object.keys(s.heterogeneity).length) delete s.heterogeneity;
   s.seed = ui.seed;
+  // The irregular lattice where the core runs it (the uniaxial test, the quasi-brittle law, a
+  // homogeneous material); elsewhere the regular one, whatever the radio says.
+  if (ui.lattice === 'irregular' && irregularAllowed()) {
+    s.lattice = { ...(s.lattice || {}), kind: 'irregular' };
+    if (s.heterogeneity) delete s.heterogeneity.weibull_m;
+    if (s.heterogeneity && !Object.keys(s.heterogeneity).length) delete s.heterogeneity;
+  } else if (s.lattice) {
+    delete s.lattice.kind;
+    delete s.lattice.min_distance_ratio;
+    if (!Object.keys(s.lattice).length) delete s.lattice;
+  }
   // Static loading (no time steps, each increment solved to equilibrium). Left out, the core picks
   // the scenario's fastest control (static for the beams, the tension block and the lining test
   // with the quasi-brittle law): the checkbox shows what the run gets.
@@ -93,6 +106,7 @@ export function specToUi(s) {
   ui.d = s.particle_size_mm || c.dDefault;
   ui.weibull = (s.heterogeneity && s.heterogeneity.weibull_m) || 0;
   ui.seed = s.seed ?? 1;
+  ui.lattice = s.lattice && s.lattice.kind === 'irregular' ? 'irregular' : 'regular';
   ui.lambda = (s.scenario && s.scenario.lambda) || 1;
   ui.rate = (s.scenario && s.scenario.load_velocity_mm_s) || c.rate;
   const ctl = s.loading && s.loading.control;
@@ -101,7 +115,12 @@ export function specToUi(s) {
 
 /** The page offers static increments where they are the fast path; the lining in rock's whole
  * block is iterated at every increment (minutes), so it stays explicit here. */
-export const staticAllowed = () => ui.kind !== 'lining_in_rock';
+export const staticAllowed = () => ui.kind !== 'lining_in_rock' && !irregularOn();
+
+/** What the core runs on the irregular lattice so far (src/spec/mod.rs, `check_irregular`). */
+export const irregularAllowed = () => ui.kind === 'uniaxial' && ui.law === 'quasi_brittle';
+/** The run is on the irregular lattice. */
+export const irregularOn = () => ui.lattice === 'irregular' && irregularAllowed();
 
 /** The particle-size slider (0–1000) on a log scale over the scenario's range. */
 export const dToSlider = (d) => { const [a, b] = SCN[ui.kind].d; return Math.round(1000 * Math.log(d / a) / Math.log(b / a)); };

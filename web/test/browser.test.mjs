@@ -440,6 +440,27 @@ try {
       `estimate ${estimate} s, measured ${measured.toFixed(1)} s (estimate/measured ${ratio.toFixed(2)}); ${shown.control}, ${sm.steps} ${sm.static_solver ? 'increments' : 'steps'}, ` +
       `${shown.bonds} bonds, calibration ${(shown.rate / 1e6).toFixed(1)} × 10⁶ bond-steps/s`);
   }
+
+  // The irregular lattice for the uniaxial test: the page builds and draws its own nodes and
+  // bonds, runs it to its stop, and offers it only where the core runs it.
+  await pickScenario(pe, 'uniaxial', null);
+  const regularBonds = await pe.evaluate(() => window.dlsmLab.current.lattice.bonds);
+  await pe.click('label:has(input[name=lattice][value=irregular])');
+  await pe.waitForFunction((nb) => {
+    const r = window.dlsmLab.current;
+    return r && r.request.lattice && r.request.lattice.kind === 'irregular' && r.lattice && r.calibrated && r.lattice.bonds !== nb;
+  }, regularBonds, { timeout: 60000 });
+  await pe.click('#play');
+  await pe.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
+  const irr = await pe.evaluate(() => ({ s: window.dlsmLab.current.summary, bonds: window.dlsmLab.current.lattice.bonds,
+    particles: window.dlsmLab.current.lattice.particles, info: document.getElementById('lattice-info').textContent }));
+  await pe.click('button[data-kind="three_point_bending"]');
+  await pe.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.kind === 'three_point_bending' && window.dlsmLab.current.lattice, null, { timeout: 60000 });
+  const beam = await pe.evaluate(() => ({ disabled: document.querySelector('input[name=lattice][value=irregular]').disabled, lattice: window.dlsmLab.current.request.lattice || null }));
+  check('the uniaxial test runs on the irregular lattice in the page, its own nodes drawn; the beam stays regular',
+    irr.s.status === 'done' && irr.s.bonds === irr.bonds && irr.bonds !== regularBonds && irr.s.tensile_strength_MPa > 0 && /Delaunay/.test(irr.info) &&
+      beam.disabled && beam.lattice === null,
+    `${irr.particles} nodes, ${irr.bonds} bonds (regular ${regularBonds}), strength ${irr.s.tensile_strength_MPa} MPa, ${irr.s.steps} steps; beam: radio disabled ${beam.disabled}, lattice ${JSON.stringify(beam.lattice)}`);
   await pe.close();
 
   // A watch link to a job that is not there: a polite line on the page, the lab as usual.
