@@ -5,7 +5,8 @@
 //! `b"DLSM"`, version (u8 = 1), kind (u8), flags (u8), reserved (u8 = 0).
 //!
 //! - kind 1, **lattice**: `particles: u32, bonds: u32, particle_size_mm: f32`, then per particle
-//!   `x_mm: f32, y_mm: f32, material: u8` (9 bytes), then per bond `a: u32, b: u32` (particle indices).
+//!   `x_mm: f32, y_mm: f32, material: u8` (9 bytes), then per bond `a: u32, b: u32` (particle
+//!   indices), either lattice's (`BondGraph`).
 //! - kind 2, **keyframe**: `step: u64, time_s: f64, bonds: u32`, then per bond its damage as u8
 //!   (0 intact, 1..=254 softening with D ≈ q/254, 255 broken). With flag bit 0: `particles: u32`,
 //!   then per particle `ux_mm: f32, uy_mm: f32`.

@@ -14,8 +14,8 @@
 //!   (equilibrium) solver;
 //! - [`closed_form`], [`heterogeneity`], [`scenario`], [`probe`]: elastic solutions of the
 //!   linings, Weibull bonds and aggregates, the four tests, probes;
-//! - [`irregular`]: the irregular lattice's nodes, Delaunay bonds and Voronoi facets (not yet used
-//!   by any run);
+//! - [`irregular`]: the irregular lattice's nodes, Delaunay bonds, Voronoi facets and mechanics
+//!   (`lattice.kind: "irregular"`); [`bond_graph`]: either lattice as frames and exports draw it;
 //! - [`spec`], [`sim`], [`frame`], [`export`]: the JSON spec, a run, frames, CSV/VTK output;
 //! - [`calibrate`], [`bench`]: fitting ϑ and ξ to a target beam, the step's benchmark case.
 

@@ -2,7 +2,8 @@
 //! boundary nodes on the specimen's faces, and bonds from a Delaunay triangulation restricted to
 //! the solid, each with its Voronoi facet (`nodes`, `triangulate`, `shapes`); its springs, masses
 //! and strain clusters (`mechanics`); the bond-list step (`step`); and its elastic equilibrium
-//! (`elastic`). The spec's `lattice` section and the scenarios do not use it yet.
+//! (`elastic`); the vector-spring and volumetric mechanics (`volumetric`) that a run with
+//! `lattice.kind: "irregular"` steps (`crate::scenario::irregular`, `crate::sim::Engine`).
 //!
 //! Everything here is deterministic: the same geometry, D, ratio and seed give the same nodes and
 //! bonds bit for bit, natively and on WASM (ChaCha8 numbers, libm's trigonometry, no hash maps, no

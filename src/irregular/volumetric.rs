@@ -12,8 +12,9 @@
 //! and stays whole in compression.
 //!
 //! The step: four passes in a fixed order (bond stretches, node traces, bond forces, node gathers
-//! and moves) over fixed blocks, on any number of threads with the same bits. A measurement tool
-//! beside `step.rs`, not yet a run's kernel.
+//! and moves) over fixed blocks, on any number of threads with the same bits. The irregular
+//! lattice's run steps it (`crate::sim::Engine::Irregular`); `step.rs` is the bond-list DLSM step
+//! it was measured against.
 
 use super::mechanics::{adjacency, bond_envelope, node_masses, NodeMaterial};
 use super::passes::{Out, Passes, BLOCK};
