@@ -183,6 +183,8 @@ impl Spec {
             return LoadingControl::Constant;
         }
         if scenario_has_it
+            // The static solver is the regular lattice's.
+            && !self.lattice.is_irregular()
             && matches!(self.law, LawSpec::QuasiBrittle(_))
             && self.heterogeneity.weibull_m.is_none_or(|m| m >= 6.0)
             && self.heterogeneity.aggregates.is_none()
@@ -251,7 +253,8 @@ impl Spec {
         s
     }
 
-    /// What the irregular lattice runs so far: the uniaxial block with the quasi-brittle law on
+    /// What the irregular lattice runs so far: the uniaxial block and the beam with the
+    /// quasi-brittle law on
     /// explicit steps (its mechanics: docs/model.md, "The irregular lattice's mechanics"). The rest
     /// is refused by name rather than run on a model that has not been checked for it.
     fn check_irregular(&self, c: &mut Checker) {
@@ -263,11 +266,14 @@ impl Spec {
                 format!("must lie in ({lo}, {hi}]; got {}", shown(r)),
             );
         }
-        if !matches!(self.scenario, ScenarioSpec::Uniaxial(_)) {
+        if !matches!(
+            self.scenario,
+            ScenarioSpec::Uniaxial(_) | ScenarioSpec::ThreePointBending(_)
+        ) {
             c.err(
                 "lattice.kind",
                 format!(
-                    "the irregular lattice runs the uniaxial block (scenario.kind \"uniaxial\") so far, not \"{}\"; use \"regular\" for it",
+                    "the irregular lattice runs the uniaxial block and the notched beam (scenario.kind \"uniaxial\" or \"three_point_bending\") so far, not \"{}\"; use \"regular\" for it",
                     self.scenario.kind()
                 ),
             );
