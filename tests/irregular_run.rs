@@ -190,6 +190,10 @@ fn bad_irregular_specs_name_their_field() {
         refused(v, "lattice.min_distance_ratio");
     }
     refused(
+        irregular(json!({"scenario": {"kind": "three_point_bending"}})),
+        "lattice.kind",
+    );
+    refused(
         irregular(json!({"scenario": {"kind": "lining_test"}})),
         "lattice.kind",
     );
@@ -205,68 +209,4 @@ fn bad_irregular_specs_name_their_field() {
     let unknown = json!({"scenario": {"kind": "uniaxial"}, "lattice": {"kind": "hexagonal"}});
     let e = Spec::from_json(&unknown.to_string()).expect_err("an unknown lattice");
     assert!(e.to_string().contains("lattice"), "{e}");
-}
-#[test]
-#[ignore]
-fn tmp_beam_notch() {
-    let s = spec(
-        json!({"scenario": {"kind": "three_point_bending"}, "particle_size_mm": 10, "lattice": {"kind": "irregular"}, "loading": {"control": "constant"}, "stop": {"max_steps": 40000}}),
-    );
-    let mut sim = Simulation::new(&s, &Limits::default(), 1).unwrap();
-    sim.run();
-    let g = sim.bond_graph();
-    let Some(snap) = Some(sim.snapshot()) else {
-        return;
-    };
-    let _ = snap;
-    if let dlsm::sim::Engine::Irregular(run) = sim.engine() {
-        for p in 0..g.particles() {
-            if g.y[p] < 1e-9 || g.y[p] > 0.1 - 1e-9 {
-                eprintln!(
-                    "{:.4} {:.4} uy {:.3e} ux {:.3e} bc {}",
-                    g.x[p], g.y[p], run.state.uy[p], run.state.ux[p], run.stepper.bc[p]
-                );
-            }
-        }
-        let m = &run.stepper.model;
-        eprintln!("env0 {:?} k0 {:e}", m.envelope[0], m.k[0]);
-        let mut ls: Vec<(f64, usize)> = (0..m.bonds())
-            .map(|e| {
-                let (a, b) = (m.a[e] as usize, m.b[e] as usize);
-                (
-                    ((m.x[b] - m.x[a]).powi(2) + (m.y[b] - m.y[a]).powi(2)).sqrt(),
-                    e,
-                )
-            })
-            .collect();
-        ls.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for &(l, e) in ls.iter().rev().take(5) {
-            let (a, b) = (m.a[e] as usize, m.b[e] as usize);
-            eprintln!(
-                "long bond {l:.4} ({:.3},{:.3})-({:.3},{:.3}) k {:e} hf {:e} dmg {}",
-                m.x[a], m.y[a], m.x[b], m.y[b], m.k[e], m.half_facet[e], run.state.damage[e]
-            );
-        }
-        let mut ks: Vec<(f64, usize)> = (0..m.bonds()).map(|e| (m.k[e], e)).collect();
-        ks.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for &(k, e) in ks.iter().rev().take(5) {
-            let (a, b) = (m.a[e] as usize, m.b[e] as usize);
-            eprintln!(
-                "stiff bond k {k:e} ({:.3},{:.3})-({:.3},{:.3}) hf {:e}",
-                m.x[a], m.y[a], m.x[b], m.y[b], m.half_facet[e]
-            );
-        }
-        let mut big: Vec<(f64, usize)> = (0..m.nodes()).map(|p| (1.0 / m.inv_area[p], p)).collect();
-        big.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for &(a, p) in big.iter().rev().take(3) {
-            eprintln!(
-                "big cell {a:e} at ({:.3},{:.3}) lam {:e}",
-                m.x[p], m.y[p], m.lam[p]
-            );
-        }
-        let total: f64 = big.iter().map(|x| x.0).sum();
-        eprintln!("cells total {total:e} (beam 0.05 minus notch)");
-        let dmax = run.state.damage.iter().cloned().fold(0f32, f32::max);
-        eprintln!("dmax {dmax}");
-    }
 }

@@ -402,3 +402,38 @@ fn a_candidate_block_has_the_materials_e_and_nu_along_x_along_y_and_turned_30_de
         );
     }
 }
+
+/// The strain energy of the elastic square (100 mm, D = 5 mm) displaced by `field` (m), as the
+/// step reads it before it moves anything.
+fn strain_energy_of(field: impl Fn(f64, f64) -> [f64; 2]) -> f64 {
+    let (mut stepper, mut state) = block(false, 0.5);
+    for p in 0..stepper.model.nodes() {
+        let u = field(stepper.model.x[p], stepper.model.y[p]);
+        state.ux[p] = u[0];
+        state.uy[p] = u[1];
+    }
+    stepper.step(&mut state, 0.0).strain
+}
+
+/// A rigid rotation stores no energy in a solid; the candidate's vector springs
+/// ½ k |u_b − u_a|² store ½ k θ² l² each. Measured (2026-12-21): a rotation of 1e-4 rad stores
+/// 1.60 times the energy of a uniaxial strain of 1e-4 along x (0.249 against 0.156 J). So the mechanics resists rotation: an
+/// elastic notched beam on it (C20, D = 10 mm) is 16× stiffer than on the regular lattice
+/// (1.1e9 against 6.6e7 N/m; docs/model.md), its internal forces have a net torque, and any
+/// result where parts of the specimen turn (a bending beam, a ring under λ ≠ 1) is off. The
+/// uniaxial block turns little. The fix is the tangential part on the bond's rotation-free
+/// shear (its relative motion less the nodes' mean rotation), as the DLSM's multi-body shear
+/// spring is; until then this fails.
+#[test]
+#[ignore = "fails: the candidate's vector springs resist rigid rotation (docs/model.md, \"The irregular lattice as a run\")"]
+fn a_rigid_rotation_of_a_candidate_block_stores_no_energy() {
+    let (theta, eps) = (1e-4, 1e-4);
+    let turned = strain_energy_of(|x, y| [-theta * (y - 0.05), theta * (x - 0.05)]);
+    let stretched = strain_energy_of(|x, _| [eps * x, 0.0]);
+    eprintln!("rotation {theta} rad: {turned:.4e} J; uniaxial strain {eps}: {stretched:.4e} J");
+    assert!(
+        turned < 1e-9 * stretched,
+        "a rigid rotation stores {:.3} of a like strain's energy",
+        turned / stretched
+    );
+}
