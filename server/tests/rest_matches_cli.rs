@@ -9,13 +9,28 @@ use std::time::Duration;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn rest_job_equals_a_direct_run() {
+    rest_equals_direct(BEAM_SPEC).await;
+}
+
+/// The notched block on the irregular lattice (its VTK series rebuilt from the spec's nodes).
+const IRREGULAR_SPEC: &str = r#"{"scenario": {"kind": "uniaxial", "notch_depth_mm": 10},
+    "particle_size_mm": 10, "lattice": {"kind": "irregular", "seed": 2}, "stop": {"strain": 0.001}}"#;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_rest_job_on_the_irregular_lattice_equals_a_direct_run() {
+    rest_equals_direct(IRREGULAR_SPEC).await;
+}
+
+/// Submit `spec`, run it directly as `dlsm run` does, and compare the summaries, curves, frames;
+/// the job's VTK series is there.
+async fn rest_equals_direct(spec_json: &'static str) {
     let s = start(1, |_| {}).await;
     let a = s.addr;
-    let id = submit(a, BEAM_SPEC).await;
+    let id = submit(a, spec_json).await;
 
     // The same steps as `dlsm run` (cli/src/main.rs), on another thread count.
-    let direct = tokio::task::spawn_blocking(|| {
-        let spec = Spec::from_json(BEAM_SPEC).unwrap();
+    let direct = tokio::task::spawn_blocking(move || {
+        let spec = Spec::from_json(spec_json).unwrap();
         let mut sim = Simulation::new(&spec, &Limits::default(), 0).unwrap();
         while sim.is_running() {
             sim.advance(2_000);
