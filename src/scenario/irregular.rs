@@ -6,16 +6,17 @@
 //!
 //! The uniaxial block so far; the others are refused by `Spec::validate` with the field named.
 
+use super::uniaxial::{block_probes, block_rules};
 use super::LatticeMaterial;
-use super::{concrete_materials, Probes, Setup};
+use super::{concrete_materials, Setup};
 use crate::bond_graph::BondGraph;
 use crate::geometry::{Geometry, Region, Shape};
 use crate::irregular::step::FREE;
 use crate::irregular::volumetric::{VolumetricModel, VolumetricOptions};
 use crate::irregular::{mechanics::NodeMaterial, place_nodes_limited, triangulate, Bonds, Nodes};
-use crate::model::{BcRule, Dof};
+use crate::model::BcRule;
 use crate::params::QuasiBrittleFactors;
-use crate::probe::{Pair, SlotSet};
+use crate::probe::Pair;
 use crate::spec::{LawSpec, QuasiBrittleSpec, ScenarioSpec, Spec, SpecError, UniaxialMode};
 
 /// An irregular lattice ready to step: the model, each node's boundary rule (or `FREE`), the
@@ -108,20 +109,7 @@ fn uniaxial(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> 
     let tension = u.mode == UniaxialMode::Tension;
     let sign = if tension { 1.0 } else { -1.0 };
     let v = u.load_velocity_mm_s * 1e-3 * sign;
-    let rules = vec![
-        BcRule {
-            x: Dof::Free,
-            y: Dof::Fixed,
-        },
-        BcRule {
-            x: Dof::Fixed,
-            y: Dof::Fixed,
-        },
-        BcRule {
-            x: if u.clamped { Dof::Fixed } else { Dof::Free },
-            y: Dof::Velocity(v),
-        },
-    ];
+    let rules = block_rules(u, v);
     // Face nodes sit on the faces to rounding; a hair's tolerance of D finds them.
     let eps = 1e-9 * d.max(1e-3);
     let nn = nodes.len();
@@ -167,28 +155,9 @@ fn uniaxial(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> 
             base_m: coord(b) - coord(a),
         }
     };
-    let probes = Probes {
-        applied: SlotSet {
-            slots: top.clone(),
-            axis: 1,
-            sign: -sign,
-        },
-        reaction: SlotSet {
-            slots: bottom,
-            axis: 1,
-            sign,
-        },
-        load_point: SlotSet {
-            slots: top,
-            axis: 1,
-            sign: -sign,
-        },
-        axial: Some(pair([w / 2.0, 0.25 * h], [w / 2.0, 0.75 * h], 1)),
-        lateral: Some(pair([0.25 * w, h / 2.0], [0.75 * w, h / 2.0], 0)),
-        // The faces are straight and the notches' flanks carry nodes: the section is the drawn one.
-        section_m2: (w - 2.0 * a.max(0.0)) * t,
-        ..Default::default()
-    };
+    // The faces are straight and the notches' flanks carry nodes: the section is the drawn one.
+    let section_m2 = (w - 2.0 * a.max(0.0)) * t;
+    let probes = block_probes(top, bottom, sign, [w, h], pair, section_m2);
     let graph = graph_of(&nodes, &bonds);
     Ok(IrregularBuilt {
         model,

@@ -8,7 +8,60 @@ use super::{
 use crate::geometry::{Geometry, Region, Shape};
 use crate::model::{BcRule, Dof};
 use crate::probe::{Pair, SlotSet};
-use crate::spec::{ScenarioSpec, Spec, SpecError, UniaxialMode};
+use crate::spec::{ScenarioSpec, Spec, SpecError, UniaxialMode, UniaxialSpec};
+
+/// The block's boundary rules, either lattice's: 0 the bottom face on rollers, 1 its anchor
+/// fixed, 2 the top face driven at `v` (m/s) along y (clamped or free along x).
+pub(super) fn block_rules(u: &UniaxialSpec, v: f64) -> Vec<BcRule> {
+    vec![
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Fixed,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: if u.clamped { Dof::Fixed } else { Dof::Free },
+            y: Dof::Velocity(v),
+        },
+    ]
+}
+
+/// The block's probes, either lattice's: the load through the top face's slots and its reaction
+/// through the bottom's (`sign` 1 in tension), the axial and lateral gauges over the middle half
+/// (`pair` finds the particles nearest two points along an axis), the section (m²).
+pub(super) fn block_probes(
+    top: Vec<usize>,
+    bottom: Vec<usize>,
+    sign: f64,
+    [w, h]: [f64; 2],
+    pair: impl Fn([f64; 2], [f64; 2], usize) -> Pair,
+    section_m2: f64,
+) -> Probes {
+    Probes {
+        applied: SlotSet {
+            slots: top.clone(),
+            axis: 1,
+            sign: -sign,
+        },
+        reaction: SlotSet {
+            slots: bottom,
+            axis: 1,
+            sign,
+        },
+        load_point: SlotSet {
+            slots: top,
+            axis: 1,
+            sign: -sign,
+        },
+        axial: Some(pair([w / 2.0, 0.25 * h], [w / 2.0, 0.75 * h], 1)),
+        lateral: Some(pair([0.25 * w, h / 2.0], [0.75 * w, h / 2.0], 0)),
+        section_m2,
+        ..Default::default()
+    }
+}
 
 pub(super) fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
     let ScenarioSpec::Uniaxial(u) = &spec.scenario else {
@@ -69,20 +122,7 @@ pub(super) fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
             -1.0
         };
     let anchor = nearest_in(&lat, [w / 2.0, 0.0], |s| row_of(&lat, s) == jmin).unwrap();
-    let rules = vec![
-        BcRule {
-            x: Dof::Free,
-            y: Dof::Fixed,
-        },
-        BcRule {
-            x: Dof::Fixed,
-            y: Dof::Fixed,
-        },
-        BcRule {
-            x: if u.clamped { Dof::Fixed } else { Dof::Free },
-            y: Dof::Velocity(v),
-        },
-    ];
+    let rules = block_rules(u, v);
     model.set_bcs(rules, |s| {
         let j = row_of(&lat, s);
         if s == anchor {
@@ -131,27 +171,7 @@ pub(super) fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
             base_m: base,
         }
     };
-    let probes = Probes {
-        applied: SlotSet {
-            slots: top.clone(),
-            axis: 1,
-            sign: -sign,
-        },
-        reaction: SlotSet {
-            slots: bottom,
-            axis: 1,
-            sign,
-        },
-        load_point: SlotSet {
-            slots: top,
-            axis: 1,
-            sign: -sign,
-        },
-        axial: Some(pair([w / 2.0, 0.25 * h], [w / 2.0, 0.75 * h], 1)),
-        lateral: Some(pair([0.25 * w, h / 2.0], [0.75 * w, h / 2.0], 0)),
-        section_m2,
-        ..Default::default()
-    };
+    let probes = block_probes(top, bottom, sign, [w, h], pair, section_m2);
     Ok(Built {
         model,
         probes,
