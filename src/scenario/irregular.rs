@@ -6,7 +6,7 @@
 //!
 //! The uniaxial block so far; the others are refused by `Spec::validate` with the field named.
 
-use super::uniaxial::{block_probes, block_rules};
+use super::uniaxial::{block_probes, block_rules, side_notches};
 use super::LatticeMaterial;
 use super::{concrete_materials, Setup};
 use crate::bond_graph::BondGraph;
@@ -69,22 +69,8 @@ fn uniaxial(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> 
         y1: h,
     };
     let a = u.notch_depth_mm * 1e-3;
-    let notches: Vec<Shape> = if a > 0.0 {
-        let y = 0.5 * h;
-        vec![
-            Shape::Rect {
-                x0: -d,
-                y0: y,
-                x1: a,
-                y1: y,
-            },
-            Shape::Rect {
-                x0: w - a,
-                y0: y,
-                x1: w + d,
-                y1: y,
-            },
-        ]
+    let notches = if a > 0.0 {
+        side_notches(w, a, d, 0.5 * h)
     } else {
         Vec::new()
     };

@@ -10,6 +10,25 @@ use crate::model::{BcRule, Dof};
 use crate::probe::{Pair, SlotSet};
 use crate::spec::{ScenarioSpec, Spec, SpecError, UniaxialMode, UniaxialSpec};
 
+/// The block's two side notches, either lattice's: zero-width cuts `a` deep from each face of a
+/// block `w` wide at height `y`, each running D past its face.
+pub(super) fn side_notches(w: f64, a: f64, d: f64, y: f64) -> Vec<Shape> {
+    vec![
+        Shape::Rect {
+            x0: -d,
+            y0: y,
+            x1: a,
+            y1: y,
+        },
+        Shape::Rect {
+            x0: w - a,
+            y0: y,
+            x1: w + d,
+            y1: y,
+        },
+    ]
+}
+
 /// The block's boundary rules, either lattice's: 0 the bottom face on rollers, 1 its anchor
 /// fixed, 2 the top face driven at `v` (m/s) along y (clamped or free along x).
 pub(super) fn block_rules(u: &UniaxialSpec, v: f64) -> Vec<BcRule> {
@@ -85,24 +104,8 @@ pub(super) fn build_uniaxial(spec: &Spec) -> Result<Built, SpecError> {
         let j = ((h / 2.0 - first_y) / hl).floor();
         first_y + (j + 0.5) * hl
     });
-    let notches: Vec<Shape> = match notch_y {
-        Some(y) => {
-            let a = u.notch_depth_mm * 1e-3;
-            vec![
-                Shape::Rect {
-                    x0: -d,
-                    y0: y,
-                    x1: a,
-                    y1: y,
-                },
-                Shape::Rect {
-                    x0: w - a,
-                    y0: y,
-                    x1: w + d,
-                    y1: y,
-                },
-            ]
-        }
+    let notches = match notch_y {
+        Some(y) => side_notches(w, u.notch_depth_mm * 1e-3, d, y),
         None => Vec::new(),
     };
     let (mats, aggs) = concrete_materials(spec, &block, bbox, w * h, &notches);
