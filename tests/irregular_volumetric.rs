@@ -80,14 +80,15 @@ fn energy_wander(time_step_safety: f64) -> f64 {
 }
 
 /// Central differences conserve a shadow energy: the plain sum wobbles by O(Δt²) and a force that
-/// is not the energy's gradient would drift instead. Measured: 1.44 / 0.37 / 0.09% at time-step
-/// safety 0.5 / 0.25 / 0.125 (the node terms of the faces' small cells ring at the top of the
-/// spectrum, where the DLSM springs' step wobbles by 0.02%).
+/// is not the energy's gradient would drift instead. Measured (2026-12-22): 1.34 / 0.350 / 0.087
+/// / 0.017 / 0.005% at time-step safety 1 / 0.5 / 0.25 / 0.125 / 0.0625 (ratios 3.8, 4.0, 5.2,
+/// 3.1: Δt², the finest ones over too few periods of 1 450 steps to be clean, so the test takes
+/// 0.5 and 0.25). The node terms of the faces' small cells ring at the top of the spectrum.
 #[test]
 fn an_undamped_elastic_volumetric_block_keeps_a_shadow_energy() {
-    let (coarse, fine) = (energy_wander(0.25), energy_wander(0.125));
+    let (coarse, fine) = (energy_wander(0.5), energy_wander(0.25));
     println!(
-        "energy wandered {:.4}% / {:.4}% at safety 0.25 / 0.125",
+        "energy wandered {:.4}% / {:.4}% at safety 0.5 / 0.25",
         100.0 * coarse,
         100.0 * fine
     );
@@ -181,20 +182,71 @@ mod statics {
     }
 
     impl Stiffness {
-        /// ½ k |Δu|² per bond and ½ Λ_p (tr ε_p)² per node, tr ε_p = (1/A_p) Σ (f/2) n·(u_b − u_a)
-        /// over p's bonds (docs/model.md), both divided by the thickness.
+        /// ½ k (u_n² + r_t²) + k l² (ω_a − ω_b)² / 8 per bond, r_t = t̂·Δu − l (ω_a + ω_b)/2 with
+        /// ω_p = Σ k l t̂·Δu / Σ k l² over p's bonds, and ½ Λ_p (tr ε_p)² per node,
+        /// tr ε_p = (1/A_p) Σ (f/2) n·(u_b − u_a) over p's bonds (docs/model.md), both divided by
+        /// the thickness.
+        #[allow(clippy::needless_range_loop)]
         pub fn of(m: &VolumetricModel, thickness_m: f64) -> Stiffness {
             let n = m.nodes();
             let mut k: Vec<BTreeMap<usize, f64>> = vec![BTreeMap::new(); 2 * n];
             let mut add = |r: usize, c: usize, v: f64| *k[r].entry(c).or_insert(0.0) += v;
+            let tangent = |b: usize| [-m.n[b][1], m.n[b][0]];
+            let bonds_of = |p: usize| {
+                m.adj[m.adj_start[p] as usize..m.adj_start[p + 1] as usize]
+                    .iter()
+                    .map(|&entry| (entry >> 1) as usize)
+            };
             for b in 0..m.bonds() {
                 let (i, j) = (m.a[b] as usize, m.b[b] as usize);
                 let kv = m.k[b] / thickness_m;
+                let (nb, tb) = (m.n[b], tangent(b));
+                let mut gn: BTreeMap<usize, f64> = BTreeMap::new();
+                let mut gt: BTreeMap<usize, f64> = BTreeMap::new();
                 for a in 0..2 {
-                    add(2 * i + a, 2 * i + a, kv);
-                    add(2 * j + a, 2 * j + a, kv);
-                    add(2 * i + a, 2 * j + a, -kv);
-                    add(2 * j + a, 2 * i + a, -kv);
+                    *gn.entry(2 * j + a).or_insert(0.0) += nb[a];
+                    *gn.entry(2 * i + a).or_insert(0.0) -= nb[a];
+                    *gt.entry(2 * j + a).or_insert(0.0) += tb[a];
+                    *gt.entry(2 * i + a).or_insert(0.0) -= tb[a];
+                }
+                for p in [i, j] {
+                    let w = 0.5 * m.length[b] * m.inv_turn_area[p];
+                    for o in bonds_of(p) {
+                        let c = w * m.k[o] * m.length[o];
+                        let (oi, oj, to) = (m.a[o] as usize, m.b[o] as usize, tangent(o));
+                        for a in 0..2 {
+                            *gt.entry(2 * oj + a).or_insert(0.0) -= c * to[a];
+                            *gt.entry(2 * oi + a).or_insert(0.0) += c * to[a];
+                        }
+                    }
+                }
+                for g in [&gn, &gt] {
+                    for (&r, &gr) in g {
+                        for (&s, &gs) in g {
+                            add(r, s, kv * gr * gs);
+                        }
+                    }
+                }
+                {
+                    // k l² (ω_a − ω_b)² / 8: Hessian (k l²/4) g gᵀ, g = ∂(ω_a − ω_b)/∂u.
+                    let mut gw: BTreeMap<usize, f64> = BTreeMap::new();
+                    for (p, sign) in [(i, 1.0), (j, -1.0)] {
+                        let w = sign * m.inv_turn_area[p];
+                        for o in bonds_of(p) {
+                            let c = w * m.k[o] * m.length[o];
+                            let (oi, oj, to) = (m.a[o] as usize, m.b[o] as usize, tangent(o));
+                            for a in 0..2 {
+                                *gw.entry(2 * oj + a).or_insert(0.0) += c * to[a];
+                                *gw.entry(2 * oi + a).or_insert(0.0) -= c * to[a];
+                            }
+                        }
+                    }
+                    let c = 0.25 * kv * m.length[b] * m.length[b];
+                    for (&r, &gr) in &gw {
+                        for (&s, &gs) in &gw {
+                            add(r, s, c * gr * gs);
+                        }
+                    }
                 }
             }
             for p in 0..n {
@@ -356,18 +408,70 @@ fn pulled_constants(theta_deg: f64, seed: u64) -> (f64, f64) {
             / s.len() as f64
     };
     let nu_measured = -(side_mean(0.5 * SIDE_M) - side_mean(-0.5 * SIDE_M)) / SIDE_M / strain;
+    if std::env::var("DLSM_SCATTER").is_ok() {
+        let tangent = |b: usize| [-model.n[b][1], model.n[b][0]];
+        let mut omega = vec![0.0; n];
+        for b in 0..model.bonds() {
+            let (i, j) = (model.a[b] as usize, model.b[b] as usize);
+            let t = tangent(b);
+            let du = [u[2 * j] - u[2 * i], u[2 * j + 1] - u[2 * i + 1]];
+            let w = model.k[b] * model.length[b] * (t[0] * du[0] + t[1] * du[1]);
+            omega[i] += w * model.inv_turn_area[i];
+            omega[j] += w * model.inv_turn_area[j];
+        }
+        let (mut ratios, mut shears) = (Vec::new(), Vec::new());
+        for b in 0..model.bonds() {
+            let (i, j) = (model.a[b] as usize, model.b[b] as usize);
+            if model.on_face[i] || model.on_face[j] {
+                continue;
+            }
+            let nb = model.n[b];
+            let c = (nb[0] * e[0] + nb[1] * e[1]).abs();
+            if c < 26f64.to_radians().cos() {
+                continue;
+            }
+            let l = model.length[b];
+            let du = [u[2 * j] - u[2 * i], u[2 * j + 1] - u[2 * i + 1]];
+            let un = du[0] * nb[0] + du[1] * nb[1];
+            let t = tangent(b);
+            let rt = t[0] * du[0] + t[1] * du[1] - 0.5 * l * (omega[i] + omega[j]);
+            let affine = l * strain * (c * c - c20.poisson_ratio * (1.0 - c * c));
+            ratios.push(un / affine);
+            shears.push((rt / (l * strain)).abs());
+        }
+        let stats = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            let m = v.iter().sum::<f64>() / v.len() as f64;
+            let sd = (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt();
+            let q = |f: f64| v[((v.len() - 1) as f64 * f) as usize];
+            format!(
+                "mean {m:.3} sd {sd:.3} 5% {:.3} 95% {:.3} max {:.3}",
+                q(0.05),
+                q(0.95),
+                v[v.len() - 1]
+            )
+        };
+        eprintln!(
+            "θ {theta_deg} seed {seed}: stretch/affine {}; |r_t|/(l ε) {}",
+            stats(&mut ratios),
+            stats(&mut shears)
+        );
+    }
     (
         e_measured / c20.youngs_modulus_pa,
         nu_measured / c20.poisson_ratio,
     )
 }
 
-/// The candidate's affine fields are equilibria for any ν, so a block pulled with free sides has
-/// the material's E and ν without calibration, whichever way the square is turned against the
-/// placement's grid: over seeds 1–5, E and ν within 2% pulled along y, along x (θ = 90°) and at
-/// θ = 30°, and the three within 2% of each other. Measured (2026-12-21): E 1.0015–1.0017 and
-/// ν 0.993–0.994 of the material's for every seed and direction (the faces' cells are what
-/// departs from the affine field).
+/// The candidate's energy is the material's for any affine strain and ν, so a block pulled with
+/// free sides has the material's E and ν without calibration, whichever way the square is turned
+/// against the placement's grid: over seeds 1–5, E and ν within 2% pulled along y, along x
+/// (θ = 90°) and at θ = 30°, and the three within 2% of each other. Measured (2026-12-22): E
+/// 0.9978 and ν 1.008 of the material's (means of 5 seeds, the same to 4 digits in every
+/// direction). An affine field is not quite an equilibrium: a node's rotation ω_p by the Voronoi
+/// weights reads a small turn in a pure strain where its cell is not isotropic, and the
+/// relaxation scatters the stretch of bonds within 26° of the pull by a standard deviation of
+/// 1.1% (`DLSM_SCATTER=1` prints it; 0.5% before the shear was made rotation-free).
 #[test]
 fn a_candidate_block_has_the_materials_e_and_nu_along_x_along_y_and_turned_30_degrees() {
     let mut means = Vec::new();
@@ -415,17 +519,13 @@ fn strain_energy_of(field: impl Fn(f64, f64) -> [f64; 2]) -> f64 {
     stepper.step(&mut state, 0.0).strain
 }
 
-/// A rigid rotation stores no energy in a solid; the candidate's vector springs
-/// ½ k |u_b − u_a|² store ½ k θ² l² each. Measured (2026-12-21): a rotation of 1e-4 rad stores
-/// 1.60 times the energy of a uniaxial strain of 1e-4 along x (0.249 against 0.156 J). So the mechanics resists rotation: an
-/// elastic notched beam on it (C20, D = 10 mm) is 16× stiffer than on the regular lattice
-/// (1.1e9 against 6.6e7 N/m; docs/model.md), its internal forces have a net torque, and any
-/// result where parts of the specimen turn (a bending beam, a ring under λ ≠ 1) is off. The
-/// uniaxial block turns little. The fix is the tangential part on the bond's rotation-free
-/// shear (its relative motion less the nodes' mean rotation), as the DLSM's multi-body shear
-/// spring is; until then this fails.
+/// A rigid rotation stores no energy in a solid. Plain vector springs ½ k |u_b − u_a|² store
+/// ½ k θ² l² each: a turn of 1e-4 rad had stored 1.60 times the energy of a uniaxial strain of
+/// 1e-4 (0.249 against 0.156 J), and an elastic notched beam (C20, D = 10 mm) had been 16× too
+/// stiff. The shear is now the bond's relative motion less l times its ends' mean rotation, and
+/// each node's rotation ω_p = Σ k l t̂·Δu / Σ k l² is θ for a rigid turn by θ. Measured
+/// (2026-12-22): 1.0e-31 J against 0.156 J.
 #[test]
-#[ignore = "fails: the candidate's vector springs resist rigid rotation (docs/model.md, \"The irregular lattice as a run\")"]
 fn a_rigid_rotation_of_a_candidate_block_stores_no_energy() {
     let (theta, eps) = (1e-4, 1e-4);
     let turned = strain_energy_of(|x, y| [-theta * (y - 0.05), theta * (x - 0.05)]);

@@ -59,6 +59,8 @@ pub struct VolumetricModel {
     /// Half the bond's Voronoi facet, f/2 (m): its Green weight in a's trace is (f/2) n / A_a and
     /// in b's −(f/2) n / A_b.
     pub half_facet: Vec<f64>,
+    /// Bond length l (m): the tangential part's rotation is l ω̄.
+    pub length: Vec<f64>,
     /// Vector spring stiffness (N/m).
     pub k: Vec<f64>,
     /// (u′, δ1, δ2) of the normal stretch; u′ = ∞ for a bond that never fails.
@@ -67,6 +69,15 @@ pub struct VolumetricModel {
     pub lam: Vec<f64>,
     /// 1 / A_p, the node's Voronoi area (1/m²).
     pub inv_area: Vec<f64>,
+    /// 1 / Σ k l² over the node's bonds (1/(N·m)): the weight of its rotation
+    /// ω_p = Σ k l t̂·Δu / Σ k l², the turn that its bonds' halves of the shear, ¼ k |Δu − ω l t̂|²
+    /// each, store least energy at; θ for a rigid rotation by θ, and in one material the curl's
+    /// half by the Voronoi (Green) weights f/4 over Σ ¼ l f. The step weighs each bond by its
+    /// intactness 1 − D as well (a crack's far side does not turn the node); this is the intact
+    /// lattice's, for the stable time step.
+    pub inv_turn_area: Vec<f64>,
+    /// k l² per bond (N·m): its weight in both ends' rotations.
+    pub turn_weight: Vec<f64>,
     /// Node p's bonds: `adj[adj_start[p]..adj_start[p + 1]]`, each `bond << 1 | (p is b)`.
     pub adj_start: Vec<u32>,
     pub adj: Vec<u32>,
@@ -124,6 +135,20 @@ impl VolumetricModel {
         }
         let half_facet = bonds.facet_m.iter().map(|f| 0.5 * f).collect();
         let inv_area = bonds.node_area_m2.iter().map(|a| 1.0 / a).collect();
+        let turn_weight: Vec<f64> = (0..nb)
+            .map(|e| k[e] * bonds.length_m[e] * bonds.length_m[e])
+            .collect();
+        let mut turn_area = vec![0.0; nn];
+        for e in 0..nb {
+            turn_area[bonds.a[e] as usize] += turn_weight[e];
+            turn_area[bonds.b[e] as usize] += turn_weight[e];
+        }
+        // A node whose bonds have no facet (none in a triangulation of the solid) turns with
+        // nothing: weight 0 rather than ∞.
+        let inv_turn_area = turn_area
+            .iter()
+            .map(|&a| if a > 0.0 { 1.0 / a } else { 0.0 })
+            .collect();
         let lam = (0..nn)
             .map(|p| lame_of(p).1 * bonds.node_area_m2[p] * thickness_m)
             .collect();
@@ -138,10 +163,13 @@ impl VolumetricModel {
             b: bonds.b.clone(),
             n,
             half_facet,
+            length: bonds.length_m.clone(),
             k,
             envelope,
             lam,
             inv_area,
+            inv_turn_area,
+            turn_weight,
             adj_start,
             adj,
             closure,
@@ -234,6 +262,15 @@ pub struct VolumetricStepper {
     f: Vec<[f64; 2]>,
     /// Per bond (f/2) n·(u_b − u_a), its term in both ends' traces.
     stretch: Vec<f64>,
+    /// Per bond (f/4) t̂·(u_b − u_a), its term in both ends' rotations.
+    turn: Vec<f64>,
+    /// Per bond its intactness 1 − D at the step's start: its weight in both ends' rotations.
+    turn_keep: Vec<f64>,
+    /// Per node its rotation ω_p (rad).
+    omega: Vec<f64>,
+    /// Per node 1 / Σ (1 − D) ¼ l f over its bonds: its rotation's weight on a bond's
+    /// (1 − D)(f/4) t̂·Δu.
+    turn_weight: Vec<f64>,
     node_books: Vec<Book>,
     bond_books: Vec<Book>,
     passes: Passes,
@@ -246,6 +283,7 @@ impl VolumetricStepper {
     pub fn new(model: VolumetricModel, time_step_safety: f64) -> VolumetricStepper {
         let (nn, nb) = (model.nodes(), model.bonds());
         let mut kdiag = vec![0.0; nn];
+        let mut rows = Vec::new();
         for e in 0..nb {
             let (i, j) = (model.a[e] as usize, model.b[e] as usize);
             let h2 = model.half_facet[e] * model.half_facet[e];
@@ -253,10 +291,15 @@ impl VolumetricStepper {
                 h2 * model.inv_area[i] * model.inv_area[i],
                 h2 * model.inv_area[j] * model.inv_area[j],
             );
-            // The spring, and each end's node term through this bond (both ends' weights).
-            let s = 2.0 * model.k[e] + 2.0 * (model.lam[i] * ga2 + model.lam[j] * gb2);
+            // Each end's node term through this bond (both ends' weights).
+            let s = 2.0 * (model.lam[i] * ga2 + model.lam[j] * gb2);
             kdiag[i] += s;
             kdiag[j] += s;
+            // The spring: its rows' absolute sums over every node its rotation-free shear reads.
+            spring_rows(&model, e, &mut rows);
+            for &(q, row) in &rows {
+                kdiag[q as usize] += row;
+            }
         }
         let dt = (0..nn)
             .filter(|&p| kdiag[p] > 0.0)
@@ -272,6 +315,10 @@ impl VolumetricStepper {
             pressure: vec![0.0; nn],
             f: vec![[0.0; 2]; nb],
             stretch: vec![0.0; nb],
+            turn: vec![0.0; nb],
+            turn_keep: vec![0.0; nb],
+            omega: vec![0.0; nn],
+            turn_weight: vec![0.0; nn],
             node_books: vec![Book::default(); nn.div_ceil(BLOCK)],
             bond_books: vec![Book::default(); nb.div_ceil(BLOCK)],
             passes: Passes::new(1),
@@ -308,28 +355,44 @@ impl VolumetricStepper {
     pub fn step(&mut self, st: &mut VolumetricState, rate: f64) -> StepEnergies {
         let (nn, nb) = (self.model.nodes(), self.model.bonds());
         let m = &self.model;
-        // 1. Node traces and their pressures, from each bond's term in them.
+        // 1. Node traces, pressures and rotations, from each bond's terms in them.
         {
-            let (ux, uy) = (&st.ux[..], &st.uy[..]);
-            let out = Out::of(&mut self.stretch);
+            let (ux, uy, damage) = (&st.ux[..], &st.uy[..], &st.damage[..]);
+            let out = [
+                Out::of(&mut self.stretch),
+                Out::of(&mut self.turn),
+                Out::of(&mut self.turn_keep),
+            ];
             self.passes
-                .run(nb, |lo, hi| stretch_pass(m, ux, uy, out, lo, hi));
-            let (stretch, damage) = (&self.stretch[..], &st.damage[..]);
+                .run(nb, |lo, hi| stretch_pass(m, [ux, uy], damage, out, lo, hi));
+            let terms = [&self.stretch[..], &self.turn[..], &self.turn_keep[..]];
             let node_damage = Out::of(&mut st.node_damage);
             let pressure = Out::of(&mut self.pressure);
+            let omega = Out::of(&mut self.omega);
+            let turn_weight = Out::of(&mut self.turn_weight);
             let books = Out::of(&mut self.node_books);
             self.passes.run(nn, |lo, hi| {
-                trace_pass(m, stretch, damage, node_damage, pressure, books, lo, hi)
+                trace_pass(
+                    m,
+                    terms,
+                    damage,
+                    node_damage,
+                    [pressure, omega, turn_weight],
+                    books,
+                    lo,
+                    hi,
+                )
             });
         }
         // 2. Bond forces (on a; b takes the opposite), the law first.
         {
-            let (ux, uy, pressure) = (&st.ux[..], &st.uy[..], &self.pressure[..]);
+            let (ux, uy) = (&st.ux[..], &st.uy[..]);
+            let (pressure, omega) = (&self.pressure[..], &self.omega[..]);
             let damage = Out::of(&mut st.damage);
             let f = Out::of(&mut self.f);
             let books = Out::of(&mut self.bond_books);
             self.passes.run(nb, |lo, hi| {
-                bond_pass(m, ux, uy, pressure, damage, f, books, lo, hi)
+                bond_pass(m, [ux, uy], [pressure, omega], damage, f, books, lo, hi)
             });
         }
         // 3. Gather, boundary conditions, damping, move.
@@ -366,29 +429,102 @@ impl VolumetricStepper {
     }
 }
 
-/// Pass 0: each bond's (f/2) n·(u_b − u_a), its term in both ends' traces (a's weight is +(f/2) n /
-/// A_a on u_b − u_a, b's −(f/2) n / A_b on u_a − u_b: the same product).
-#[inline(never)]
-fn stretch_pass(m: &VolumetricModel, ux: &[f64], uy: &[f64], out: Out<f64>, lo: usize, hi: usize) {
-    for b in lo..hi {
-        let (i, j) = (m.a[b] as usize, m.b[b] as usize);
-        let n = m.n[b];
-        let un = (ux[j] - ux[i]) * n[0] + (uy[j] - uy[i]) * n[1];
-        // SAFETY: b in this part's range.
-        unsafe { out.write(b, m.half_facet[b] * un) };
+/// The tangential unit vector t̂ = (−n_y, n_x) of a bond's normal n.
+#[inline(always)]
+fn tangent(n: [f64; 2]) -> [f64; 2] {
+    [-n[1], n[0]]
+}
+
+/// The rows of bond e's spring ½ k (u_n² + r_t²) + k l² (ω_a − ω_b)² / 8, r_t = t̂·Δu − l ω̄:
+/// for every node q it reads, k Σ |g_q g_q′ᵀ| over the others q′ (the larger of q's two dofs),
+/// a bound of what the spring adds to the row sums of the stiffness and so to the stable time
+/// step's K.
+fn spring_rows(m: &VolumetricModel, e: usize, rows: &mut Vec<(u32, f64)>) {
+    // Per node the coefficients of u_n, of r_t and of (l/2)(ω_a − ω_b) on its displacement.
+    let mut g: Vec<(u32, [[f64; 2]; 3])> = Vec::with_capacity(16);
+    let mut add = |q: u32, part: usize, c: [f64; 2]| {
+        let at = match g.iter().position(|x| x.0 == q) {
+            Some(at) => at,
+            None => {
+                g.push((q, [[0.0; 2]; 3]));
+                g.len() - 1
+            }
+        };
+        for (gd, cd) in g[at].1[part].iter_mut().zip(c) {
+            *gd += cd;
+        }
+    };
+    let (n, t) = (m.n[e], tangent(m.n[e]));
+    add(m.a[e], 0, [-n[0], -n[1]]);
+    add(m.b[e], 0, n);
+    add(m.a[e], 1, [-t[0], -t[1]]);
+    add(m.b[e], 1, t);
+    for (p, sign) in [(m.a[e] as usize, 1.0), (m.b[e] as usize, -1.0)] {
+        let w = 0.5 * m.length[e] * m.inv_turn_area[p];
+        for &entry in &m.adj[m.adj_start[p] as usize..m.adj_start[p + 1] as usize] {
+            let o = (entry >> 1) as usize;
+            let c = w * m.k[o] * m.length[o];
+            let to = tangent(m.n[o]);
+            add(m.b[o], 1, [-c * to[0], -c * to[1]]);
+            add(m.a[o], 1, [c * to[0], c * to[1]]);
+            add(m.b[o], 2, [sign * c * to[0], sign * c * to[1]]);
+            add(m.a[o], 2, [-sign * c * to[0], -sign * c * to[1]]);
+        }
+    }
+    rows.clear();
+    for &(q, gq) in &g {
+        let mut row = [0.0f64; 2];
+        for &(_, h) in &g {
+            for (d, row_d) in row.iter_mut().enumerate() {
+                let entry = |dd: usize| (0..3).map(|part| gq[part][d] * h[part][dd]).sum::<f64>();
+                *row_d += entry(0).abs() + entry(1).abs();
+            }
+        }
+        rows.push((q, m.k[e] * row[0].max(row[1])));
     }
 }
 
-/// Pass 1: each node's trace tr ε_p = (1/A_p) Σ (f/2) n·(u_b − u_a) over its bonds, its softening
-/// (the largest damage of its bonds, in tension only), its pressure π_p and stored energy.
+/// Pass 0: each bond's (f/2) n·Δu and (1 − D)(f/4) t̂·Δu, Δu = u_b − u_a, its terms in both ends'
+/// traces and rotations (seen from b, n, t̂ and Δu all turn round: the same products), and its
+/// weight 1 − D in the rotations.
+#[inline(never)]
+#[allow(clippy::needless_range_loop)]
+fn stretch_pass(
+    m: &VolumetricModel,
+    [ux, uy]: [&[f64]; 2],
+    damage: &[f32],
+    out: [Out<f64>; 3],
+    lo: usize,
+    hi: usize,
+) {
+    for b in lo..hi {
+        let (i, j) = (m.a[b] as usize, m.b[b] as usize);
+        let n = m.n[b];
+        let du = [ux[j] - ux[i], uy[j] - uy[i]];
+        let un = du[0] * n[0] + du[1] * n[1];
+        let ut = du[1] * n[0] - du[0] * n[1];
+        let keep = 1.0 - damage[b] as f64;
+        // SAFETY: b in this part's range.
+        unsafe {
+            out[0].write(b, m.half_facet[b] * un);
+            out[1].write(b, keep * m.k[b] * m.length[b] * ut);
+            out[2].write(b, keep);
+        }
+    }
+}
+
+/// Pass 1: each node's trace tr ε_p = (1/A_p) Σ (f/2) n·Δu over its bonds, its softening (the
+/// largest damage of its bonds, in tension only), its pressure π_p and stored energy; and its
+/// rotation ω_p = Σ (1 − D)(f/4) t̂·Δu / Σ (1 − D) ¼ l f, the curl's half by the same Green
+/// weights over its intact bonds (θ for a rigid turn by θ; a crack's far side does not turn it).
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn trace_pass(
     m: &VolumetricModel,
-    stretch: &[f64],
+    [stretch, turn, turn_keep]: [&[f64]; 3],
     damage: &[f32],
     node_damage: Out<f32>,
-    pressure: Out<f64>,
+    [pressure, omega, turn_weight]: [Out<f64>; 3],
     books: Out<Book>,
     lo: usize,
     hi: usize,
@@ -397,14 +533,15 @@ fn trace_pass(
         let mut book = Book::default();
         for p in blk..(blk + BLOCK).min(hi) {
             let (s0, s1) = (m.adj_start[p] as usize, m.adj_start[p + 1] as usize);
-            let mut sum = 0.0;
+            let (mut sum, mut curl, mut area) = (0.0, 0.0, 0.0);
             // SAFETY: p in this part's range.
             let d_old = unsafe { node_damage.read(p) };
             let mut dmax = d_old;
             for &entry in &m.adj[s0..s1] {
                 let b = (entry >> 1) as usize;
-                // Seen from either end the term is (f/2) n·(u_b − u_a): the stretch pass's.
                 sum += stretch[b];
+                curl += turn[b];
+                area += turn_keep[b] * m.turn_weight[b];
                 if damage[b] > dmax {
                     dmax = damage[b];
                 }
@@ -421,22 +558,28 @@ fn trace_pass(
                 unsafe { node_damage.write(p, dmax) };
             }
             book.e.strain += 0.5 * keep * lam * tr * tr;
-            unsafe { pressure.write(p, keep * lam * tr * m.inv_area[p]) };
+            unsafe {
+                pressure.write(p, keep * lam * tr * m.inv_area[p]);
+                // A node whose bonds are all broken turns with nothing.
+                let w = if area > 0.0 { 1.0 / area } else { 0.0 };
+                omega.write(p, curl * w);
+                turn_weight.write(p, w);
+            }
         }
         // SAFETY: the block is this part's.
         unsafe { books.write(blk / BLOCK, book) };
     }
 }
 
-/// Pass 2: each bond's law, damage and pair force on a (the spring and both ends' node terms),
-/// its stored energy and the dissipation of its damage growth.
+/// Pass 2: each bond's law, damage and pair force on a (the spring on u_n and the rotation-free
+/// shear r_t = t̂·Δu − l ω̄, and both ends' node terms), its stored energy and the dissipation of
+/// its damage growth.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn bond_pass(
     m: &VolumetricModel,
-    ux: &[f64],
-    uy: &[f64],
-    pressure: &[f64],
+    [ux, uy]: [&[f64]; 2],
+    [pressure, omega]: [&[f64]; 2],
     damage: Out<f32>,
     f: Out<[f64; 2]>,
     books: Out<Book>,
@@ -450,8 +593,14 @@ fn bond_pass(
             let du = [ux[j] - ux[i], uy[j] - uy[i]];
             let n = m.n[b];
             let un = du[0] * n[0] + du[1] * n[1];
-            let ut = [du[0] - un * n[0], du[1] - un * n[1]];
-            let ut2 = ut[0] * ut[0] + ut[1] * ut[1];
+            // The shear less the ends' mean rotation: a rigid turn shears nothing.
+            let l = m.length[b];
+            let ut = (du[1] * n[0] - du[0] * n[1]) - 0.5 * l * (omega[i] + omega[j]);
+            let ut2 = ut * ut;
+            // Each end's half of the shear reads its own rotation: besides the mean's, the
+            // halves store k l² (ω_a − ω_b)² / 8.
+            let dw = omega[i] - omega[j];
+            let turn_energy = 0.125 * m.k[b] * l * l * dw * dw;
             // SAFETY: b in this part's range.
             let d_old = unsafe { damage.read(b) };
             let k = m.k[b];
@@ -464,51 +613,48 @@ fn bond_pass(
             // An intact bond short of its peak, most of them: the law's answer without the law
             // (`damage` is 0 below the peak, and nothing is kept less than whole).
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if d_old == 0.0 && !(opening >= u_peak) {
-                book.e.strain += 0.5 * k * (un * un + ut2);
-                unsafe {
-                    f.write(
-                        b,
-                        [
-                            k * (un * n[0] + ut[0]) + hp * n[0],
-                            k * (un * n[1] + ut[1]) + hp * n[1],
-                        ],
-                    )
-                };
-                continue;
-            }
-            let c = m.class(b);
-            // The law reads the spring's opening √(⟨u_n⟩² + α |u_t|²), α = ⟨u_n⟩ / u_n* up to 1:
-            // where a crack opens it is the whole relative motion, so its fracture energy is the
-            // envelope's whatever the mode (on u_n alone, the tangential part's release as D grew
-            // had added 0.7–1.2 G_F per crack area); where the bond is closed or barely open,
-            // shear does not damage it (with α = 1 everywhere, the lining in rock's hoop
-            // compression broke bonds at 45° to it from 9 MPa).
-            let d = grown_damage(&c, 1.0, d_old, opening, 0.0, false);
-            let keep = 1.0 - d as f64;
-            let (kn_keep, kt_keep) = closed_keeps(&c, keep, un, ut2).unwrap_or((keep, keep));
-            if d > d_old {
-                // The parts that soften with D give up half their energy per unit of ΔD.
-                let half = 0.5 * (d - d_old) as f64 * m.k[b];
-                let dn = if kn_keep == keep { half * un * un } else { 0.0 };
-                let dtn = if kt_keep == keep { half * ut2 } else { 0.0 };
-                book.e.dissipated += dn + dtn;
-                book.split[0] += dn;
-                book.split[1] += dtn;
-                book.broke += (d >= 1.0 && d_old < 1.0) as u32;
-                unsafe { damage.write(b, d) };
-            }
-            book.e.strain += 0.5 * k * (kn_keep * un * un + kt_keep * ut2);
+            let (fn_, ft) = if d_old == 0.0 && !(opening >= u_peak) {
+                book.e.strain += 0.5 * k * (un * un + ut2) + turn_energy;
+                (k * un, k * ut)
+            } else {
+                let c = m.class(b);
+                // The law reads the spring's opening √(⟨u_n⟩² + α r_t²), α = ⟨u_n⟩ / u_n* up to
+                // 1: where a crack opens it is the whole relative motion, so its fracture energy
+                // is the envelope's whatever the mode (on u_n alone, the tangential part's
+                // release as D grew had added 0.7–1.2 G_F per crack area); where the bond is
+                // closed or barely open, shear does not damage it (with α = 1 everywhere, the
+                // lining in rock's hoop compression broke bonds at 45° to it from 9 MPa).
+                let d = grown_damage(&c, 1.0, d_old, opening, 0.0, false);
+                let keep = 1.0 - d as f64;
+                let (kn_keep, kt_keep) = closed_keeps(&c, keep, un, ut2).unwrap_or((keep, keep));
+                if d > d_old {
+                    // The parts that soften with D give up half their energy per unit of ΔD (the
+                    // rotations' weights soften with 1 − D: their term goes with them).
+                    let grown = (d - d_old) as f64;
+                    let half = 0.5 * grown * m.k[b];
+                    let dn = if kn_keep == keep { half * un * un } else { 0.0 };
+                    let dtn = if kt_keep == keep { half * ut2 } else { 0.0 };
+                    let dtn = dtn + grown * turn_energy;
+                    book.e.dissipated += dn + dtn;
+                    book.split[0] += dn;
+                    book.split[1] += dtn;
+                    book.broke += (d >= 1.0 && d_old < 1.0) as u32;
+                    unsafe { damage.write(b, d) };
+                }
+                book.e.strain += 0.5 * k * (kn_keep * un * un + kt_keep * ut2) + keep * turn_energy;
+                (k * kn_keep * un, k * kt_keep * ut)
+            };
             // Both ends' node terms push along the bond: (f/2) n times their pressures.
+            let t = tangent(n);
             unsafe {
                 f.write(
                     b,
                     [
-                        k * (kn_keep * un * n[0] + kt_keep * ut[0]) + hp * n[0],
-                        k * (kn_keep * un * n[1] + kt_keep * ut[1]) + hp * n[1],
+                        fn_ * n[0] + ft * t[0] + hp * n[0],
+                        fn_ * n[1] + ft * t[1] + hp * n[1],
                     ],
-                )
-            };
+                );
+            }
         }
         unsafe { books.write(blk / BLOCK, book) };
     }

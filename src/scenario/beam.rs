@@ -3,7 +3,7 @@
 
 use super::{
     assemble, concrete_materials, nearest_in, row_of, row_range, slots_where, slots_with_rule,
-    Built, Probes,
+    Built, LatticeMaterial, Probes,
 };
 use crate::geometry::{Geometry, Region, Shape};
 use crate::lattice::Lattice;
@@ -102,12 +102,7 @@ pub(super) fn build_beam(spec: &Spec) -> Result<Built, SpecError> {
     let bearing = b.bearing_radius_mm.map(|r| r * mm).unwrap_or(1.5 * d);
     if bearing > 0.0 {
         let idx = mats.len() as u8;
-        let mut plate = mats[0].clone();
-        plate.name = "bearing".into();
-        plate.normal = Envelope::ELASTIC;
-        plate.shear = Envelope::ELASTIC;
-        plate.macro_.elastic = true;
-        mats.push(plate);
+        mats.push(bearing_material(&mats[0]));
         for x in [(l - span) / 2.0, (l + span) / 2.0] {
             geom.regions.push(Region::solid(
                 Shape::Circle {
@@ -129,20 +124,7 @@ pub(super) fn build_beam(spec: &Spec) -> Result<Built, SpecError> {
     let x_fixed = (l - span) / 2.0;
     let x_roller = (l + span) / 2.0;
     let v = b.load_velocity_mm_s * mm;
-    let rules = vec![
-        BcRule {
-            x: Dof::Fixed,
-            y: Dof::Fixed,
-        },
-        BcRule {
-            x: Dof::Free,
-            y: Dof::Fixed,
-        },
-        BcRule {
-            x: Dof::Free,
-            y: Dof::Velocity(-v),
-        },
-    ];
+    let rules = beam_rules(v);
     let near = |s: usize, x: f64| (lat.position(s)[0] - x).abs() <= pad;
     // The load pad gets at least its nearest particle.
     let nearest_row =
@@ -186,7 +168,64 @@ pub(super) fn build_beam(spec: &Spec) -> Result<Built, SpecError> {
     let jg = row_of(&lat, g_mid);
     let ga = nearest_in(&lat, [l / 2.0 - gl / 2.0, yg], |s| row_of(&lat, s) == jg).unwrap();
     let gb = nearest_in(&lat, [l / 2.0 + gl / 2.0, yg], |s| row_of(&lat, s) == jg).unwrap();
-    let probes = Probes {
+    let probes = beam_probes(
+        load,
+        supports,
+        [mouth_l, mouth_r],
+        [ga, gb],
+        lat.position(gb)[0] - lat.position(ga)[0],
+        lattice_ligament(&lat, l / 2.0),
+    );
+    Ok(Built {
+        model,
+        probes,
+        materials: mats,
+        load_velocity_m_s: v,
+        plane: spec.plane(),
+    })
+}
+
+/// The bearing plates' material: the concrete's stiffness, elastic (it never cracks).
+pub(super) fn bearing_material(concrete: &LatticeMaterial) -> LatticeMaterial {
+    let mut plate = concrete.clone();
+    plate.name = "bearing".into();
+    plate.normal = Envelope::ELASTIC;
+    plate.shear = Envelope::ELASTIC;
+    plate.macro_.elastic = true;
+    plate
+}
+
+/// The beam's boundary rules, on either lattice: 0 the fixed support, 1 the roller, 2 the load
+/// pad driven down at `v_m_s`.
+pub(super) fn beam_rules(v_m_s: f64) -> Vec<BcRule> {
+    vec![
+        BcRule {
+            x: Dof::Fixed,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Fixed,
+        },
+        BcRule {
+            x: Dof::Free,
+            y: Dof::Velocity(-v_m_s),
+        },
+    ]
+}
+
+/// The beam's probes, on either lattice: the pad's slots, the supports' slots, the CMOD between
+/// the particles either side of the notch's mouth, the gauge above the tip (its two particles and
+/// their distance), and the ligament the stress is over.
+pub(super) fn beam_probes(
+    load: Vec<usize>,
+    supports: Vec<usize>,
+    [mouth_l, mouth_r]: [usize; 2],
+    [ga, gb]: [usize; 2],
+    gauge_base_m: f64,
+    ligament: Option<LatticeLigament>,
+) -> Probes {
+    Probes {
         applied: SlotSet {
             slots: load.clone(),
             axis: 1,
@@ -212,16 +251,9 @@ pub(super) fn build_beam(spec: &Spec) -> Result<Built, SpecError> {
             a: ga,
             b: gb,
             axis: 0,
-            base_m: lat.position(gb)[0] - lat.position(ga)[0],
+            base_m: gauge_base_m,
         }),
-        lattice_ligament: lattice_ligament(&lat, l / 2.0),
+        lattice_ligament: ligament,
         ..Default::default()
-    };
-    Ok(Built {
-        model,
-        probes,
-        materials: mats,
-        load_velocity_m_s: v,
-        plane: spec.plane(),
-    })
+    }
 }

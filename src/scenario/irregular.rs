@@ -4,8 +4,10 @@
 //! (`crate::irregular::volumetric`, docs/model.md). The probes are the regular scenario's, read
 //! from nodes: boundary slots in node order, gauges between the nodes nearest to their points.
 //!
-//! The uniaxial block so far; the others are refused by `Spec::validate` with the field named.
+//! The uniaxial block and the notched beam so far; the linings are refused by `Spec::validate`
+//! with the field named.
 
+use super::beam::{beam_probes, beam_rules, bearing_material, LatticeLigament};
 use super::uniaxial::{block_probes, block_rules, side_notches};
 use super::LatticeMaterial;
 use super::{concrete_materials, Setup};
@@ -35,10 +37,11 @@ pub struct IrregularBuilt {
 pub fn build(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> {
     match &spec.scenario {
         ScenarioSpec::Uniaxial(_) => uniaxial(spec, max_nodes),
+        ScenarioSpec::ThreePointBending(_) => beam(spec, max_nodes),
         other => Err(SpecError::single(
             "lattice.kind",
             format!(
-                "the irregular lattice runs the uniaxial block so far, not \"{}\"",
+                "the irregular lattice runs the uniaxial block and the beam so far, not \"{}\"",
                 other.kind()
             ),
         )),
@@ -155,6 +158,149 @@ fn uniaxial(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> 
             probes,
             materials,
             load_velocity_m_s: v.abs(),
+            plane: spec.plane(),
+        },
+    })
+}
+
+/// Three-point bending: the regular beam's specimen with its notch drawn (nodes on its flanks and
+/// tip, no ligament scaling), one support node fixed, the other on a roller (the beam turns on
+/// them as on a lab's rollers), the top face's nodes within the pad's half-width of mid-span
+/// driven down; the nodes within the bearing radius of a support elastic, as the regular beam's
+/// bearing plates.
+fn beam(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> {
+    let ScenarioSpec::ThreePointBending(b) = &spec.scenario else {
+        unreachable!()
+    };
+    let LawSpec::QuasiBrittle(q) = &spec.law else {
+        return Err(SpecError::single(
+            "law.kind",
+            "the irregular lattice takes the quasi-brittle law",
+        ));
+    };
+    let mm = 1e-3;
+    let (l, dep, span) = (b.length_mm * mm, b.depth_mm * mm, b.span_mm * mm);
+    let (nd, nw) = (b.notch_depth_mm * mm, b.notch_width_mm * mm);
+    let d = spec.particle_size_mm * mm;
+    let bbox = [0.0, 0.0, l, dep];
+    let shape = Shape::Rect {
+        x0: 0.0,
+        y0: 0.0,
+        x1: l,
+        y1: dep,
+    };
+    let notch = Shape::Rect {
+        x0: l / 2.0 - nw / 2.0,
+        y0: -d,
+        x1: l / 2.0 + nw / 2.0,
+        y1: nd,
+    };
+    let (mut materials, _) =
+        concrete_materials(spec, &shape, bbox, l * dep, std::slice::from_ref(&notch));
+    let mut geom = Geometry {
+        regions: vec![Region::solid(shape, 0)],
+    };
+    if nd > 0.0 {
+        geom.regions.push(Region::cut(notch));
+    }
+    let seed = spec.lattice.seed.unwrap_or(spec.seed);
+    let mut nodes = place_nodes_limited(
+        &geom,
+        bbox,
+        d,
+        spec.lattice.min_distance_ratio,
+        seed,
+        max_nodes,
+    )?;
+    let (x_fixed, x_roller) = ((l - span) / 2.0, (l + span) / 2.0);
+    let bearing = b.bearing_radius_mm.map(|r| r * mm).unwrap_or(1.5 * d);
+    if bearing > 0.0 {
+        let idx = materials.len() as u8;
+        materials.push(bearing_material(&materials[0]));
+        for p in 0..nodes.len() {
+            let near = |x: f64| (nodes.x[p] - x).powi(2) + nodes.y[p].powi(2) <= bearing * bearing;
+            if near(x_fixed) || near(x_roller) {
+                nodes.material[p] = idx;
+            }
+        }
+    }
+    let bonds = triangulate(&nodes, &geom)?;
+    let model = model_of(spec, q, &nodes, &bonds, &materials);
+    let v = b.load_velocity_mm_s * mm;
+    let eps = 1e-9 * d.max(1e-3);
+    let on_bottom = |p: usize| nodes.y[p] <= eps;
+    let on_top = |p: usize| nodes.y[p] >= dep - eps;
+    let none = |what: &str| SpecError::single("particle_size_mm", format!("no node {what}"));
+    let fixed =
+        nearest_node(&nodes, x_fixed, 0.0, on_bottom).ok_or_else(|| none("on the bottom face"))?;
+    let roller =
+        nearest_node(&nodes, x_roller, 0.0, on_bottom).ok_or_else(|| none("on the bottom face"))?;
+    let pad = d.max(5.0 * mm);
+    let pad_centre =
+        nearest_node(&nodes, l / 2.0, dep, on_top).ok_or_else(|| none("on the top face"))?;
+    let mut bc = vec![FREE; nodes.len()];
+    let mut bc_nodes = Vec::new();
+    let (mut load, mut supports) = (Vec::new(), Vec::new());
+    for (p, bc_p) in bc.iter_mut().enumerate() {
+        let rule = if p == fixed {
+            0
+        } else if p == roller {
+            1
+        } else if on_top(p) && (p == pad_centre || (nodes.x[p] - l / 2.0).abs() <= pad) {
+            2
+        } else {
+            continue;
+        };
+        *bc_p = rule;
+        if rule == 2 {
+            load.push(bc_nodes.len());
+        } else {
+            supports.push(bc_nodes.len());
+        }
+        bc_nodes.push(p as u32);
+    }
+    // The CMOD between the bottom face's nodes nearest the notch's mouth, one either side.
+    let mouth = |left: bool| {
+        let x = l / 2.0 + if left { -0.5 } else { 0.5 } * nw;
+        nearest_node(&nodes, x, 0.0, |p| {
+            on_bottom(p) && (nodes.x[p] < l / 2.0) == left
+        })
+        .ok_or_else(|| SpecError::single("scenario.notch_width_mm", "no node beside the notch"))
+    };
+    let mouths = [mouth(true)?, mouth(false)?];
+    // The gauge: horizontal, centred above the notch's tip.
+    let yg = nd + b.gauge_offset_mm * mm;
+    let gl = b.gauge_length_mm * mm;
+    let gauge_end =
+        |x: f64| nearest_node(&nodes, x, yg, |_| true).ok_or_else(|| none("at the gauge"));
+    let gauge = [
+        gauge_end(l / 2.0 - gl / 2.0)?,
+        gauge_end(l / 2.0 + gl / 2.0)?,
+    ];
+    // The nodes sit on the notch's tip and the top face: the ligament is the drawn one.
+    let ligament = (nd > 0.0).then_some(LatticeLigament {
+        notch_tip_m: nd,
+        top_face_m: dep,
+    });
+    let probes = beam_probes(
+        load,
+        supports,
+        mouths,
+        gauge,
+        nodes.x[gauge[1]] - nodes.x[gauge[0]],
+        ligament,
+    );
+    let graph = graph_of(&nodes, &bonds);
+    Ok(IrregularBuilt {
+        model,
+        bc,
+        rules: beam_rules(v),
+        bc_nodes,
+        graph,
+        setup: Setup {
+            probes,
+            materials,
+            load_velocity_m_s: v,
             plane: spec.plane(),
         },
     })

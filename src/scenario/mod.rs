@@ -7,7 +7,7 @@
 //! - `lining_in_rock`: a ring in an elastic rock block whose faces are driven inward with
 //!   σ_h / σ_v = λ (Fig. 14c).
 //!
-//! - `irregular`: the same specimens on the irregular lattice (the uniaxial block so far).
+//! - `irregular`: the same specimens on the irregular lattice (the uniaxial block and the beam so far).
 //!
 //! Here what they share: the lattice's materials and bond classes (`assemble`), the probes,
 //! and finding particles and boundary slots.

@@ -253,7 +253,7 @@ impl Spec {
         s
     }
 
-    /// What the irregular lattice runs so far: the uniaxial block with the quasi-brittle law on
+    /// What the irregular lattice runs so far: the uniaxial block and the beam with the quasi-brittle law on
     /// explicit steps (its mechanics: docs/model.md, "The irregular lattice's mechanics"). The rest
     /// is refused by name rather than run on a model that has not been checked for it.
     fn check_irregular(&self, c: &mut Checker) {
@@ -265,18 +265,14 @@ impl Spec {
                 format!("must lie in ({lo}, {hi}]; got {}", shown(r)),
             );
         }
-        if matches!(self.scenario, ScenarioSpec::ThreePointBending(_)) {
-            // Measured on an elastic notched C20 beam at D = 10 mm: 1.1e9 N/m against the regular
-            // lattice's 6.6e7 (tests/irregular_volumetric.rs, docs/model.md).
-            c.err(
-                "lattice.kind",
-                "the irregular lattice's springs resist rigid rotation, so a bending beam on it is about 16 times too stiff; use \"regular\" for the beam until they do not (docs/model.md, \"The irregular lattice as a run\")".to_string(),
-            );
-        } else if !matches!(self.scenario, ScenarioSpec::Uniaxial(_)) {
+        if !matches!(
+            self.scenario,
+            ScenarioSpec::Uniaxial(_) | ScenarioSpec::ThreePointBending(_)
+        ) {
             c.err(
                 "lattice.kind",
                 format!(
-                    "the irregular lattice runs the uniaxial block (scenario.kind \"uniaxial\") so far, not \"{}\"; use \"regular\" for it",
+                    "the irregular lattice runs the uniaxial block and the beam (scenario.kind \"uniaxial\" or \"three_point_bending\") so far, not \"{}\"; use \"regular\" for it",
                     self.scenario.kind()
                 ),
             );

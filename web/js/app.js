@@ -132,7 +132,7 @@ function showValues() {
   for (const r of document.querySelectorAll('input[name=lattice]')) r.disabled = r.value === 'irregular' && !canIrregular;
   $('s-lattice').classList.toggle('disabled', !canIrregular);
   $('lattice-info').textContent = !canIrregular
-    ? 'irregular: the uniaxial test with the quasi-brittle law so far'
+    ? 'irregular: the uniaxial test and the beam, with the quasi-brittle law, so far'
     : irregularOn()
       ? 'nodes at random, 0.8 D apart at least, on the faces and the notches\' flanks; bonds from a Delaunay triangulation (the seed places them)'
       : 'the paper\'s triangular lattice';

@@ -63,7 +63,7 @@ export function buildSpec(base) {
   if (ui.weibull > 0) s.heterogeneity.weibull_m = ui.weibull; else delete s.heterogeneity.weibull_m;
   if (!Object.keys(s.heterogeneity).length) delete s.heterogeneity;
   s.seed = ui.seed;
-  // The irregular lattice where the core runs it (the uniaxial test, the quasi-brittle law, a
+  // The irregular lattice where the core runs it (the uniaxial test and the beam, the quasi-brittle law, a
   // homogeneous material); elsewhere the regular one, whatever the radio says.
   if (ui.lattice === 'irregular' && irregularAllowed()) {
     s.lattice = { ...(s.lattice || {}), kind: 'irregular' };
@@ -118,7 +118,7 @@ export function specToUi(s) {
 export const staticAllowed = () => ui.kind !== 'lining_in_rock' && !irregularOn();
 
 /** What the core runs on the irregular lattice so far (src/spec/mod.rs, `check_irregular`). */
-export const irregularAllowed = () => ui.kind === 'uniaxial' && ui.law === 'quasi_brittle';
+export const irregularAllowed = () => (ui.kind === 'uniaxial' || ui.kind === 'three_point_bending') && ui.law === 'quasi_brittle';
 /** The run is on the irregular lattice. */
 export const irregularOn = () => ui.lattice === 'irregular' && irregularAllowed();
 

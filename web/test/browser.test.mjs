@@ -454,13 +454,22 @@ try {
   await pe.waitForSelector('body[data-run-state="done"]', { timeout: 240000 });
   const irr = await pe.evaluate(() => ({ s: window.dlsmLab.current.summary, bonds: window.dlsmLab.current.lattice.bonds,
     particles: window.dlsmLab.current.lattice.particles, info: document.getElementById('lattice-info').textContent }));
+  // The beam keeps the choice and builds on its own nodes; the lining in rock does not offer it.
   await pe.click('button[data-kind="three_point_bending"]');
-  await pe.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.kind === 'three_point_bending' && window.dlsmLab.current.lattice, null, { timeout: 60000 });
-  const beam = await pe.evaluate(() => ({ disabled: document.querySelector('input[name=lattice][value=irregular]').disabled, lattice: window.dlsmLab.current.request.lattice || null }));
-  check('the uniaxial test runs on the irregular lattice in the page, its own nodes drawn; the beam stays regular',
+  await pe.waitForFunction(() => {
+    const r = window.dlsmLab.current;
+    return r && r.kind === 'three_point_bending' && r.lattice && r.request.lattice && r.request.lattice.kind === 'irregular';
+  }, null, { timeout: 60000 });
+  const beam = await pe.evaluate(() => ({ disabled: document.querySelector('input[name=lattice][value=irregular]').disabled,
+    lattice: window.dlsmLab.current.request.lattice, particles: window.dlsmLab.current.lattice.particles }));
+  await pe.click('button[data-kind="lining_in_rock"]');
+  await pe.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.kind === 'lining_in_rock' && window.dlsmLab.current.lattice, null, { timeout: 60000 });
+  const rock = await pe.evaluate(() => ({ disabled: document.querySelector('input[name=lattice][value=irregular]').disabled, lattice: window.dlsmLab.current.request.lattice || null }));
+  check('the uniaxial test runs on the irregular lattice in the page, its own nodes drawn; the beam builds on it too, the lining in rock stays regular',
     irr.s.status === 'done' && irr.s.bonds === irr.bonds && irr.bonds !== regularBonds && irr.s.tensile_strength_MPa > 0 && /Delaunay/.test(irr.info) &&
-      beam.disabled && beam.lattice === null,
-    `${irr.particles} nodes, ${irr.bonds} bonds (regular ${regularBonds}), strength ${irr.s.tensile_strength_MPa} MPa, ${irr.s.steps} steps; beam: radio disabled ${beam.disabled}, lattice ${JSON.stringify(beam.lattice)}`);
+      !beam.disabled && beam.lattice.kind === 'irregular' && beam.particles > 0 && rock.disabled && rock.lattice === null,
+    `${irr.particles} nodes, ${irr.bonds} bonds (regular ${regularBonds}), strength ${irr.s.tensile_strength_MPa} MPa, ${irr.s.steps} steps; ` +
+      `beam: radio disabled ${beam.disabled}, ${beam.particles} nodes; lining in rock: radio disabled ${rock.disabled}, lattice ${JSON.stringify(rock.lattice)}`);
   await pe.close();
 
   // A watch link to a job that is not there: a polite line on the page, the lab as usual.
