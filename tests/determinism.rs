@@ -8,6 +8,11 @@ use dlsm::scenario::build;
 use dlsm::{Limits, Simulation};
 use serde_json::json;
 
+/// The regular lattice's state of a run (every run here is on it).
+fn state(sim: &Simulation) -> &State {
+    &sim.regular().expect("the regular lattice").state
+}
+
 fn beam() -> serde_json::Value {
     json!({
         "scenario": {"kind": "three_point_bending", "load_velocity_mm_s": 20},
@@ -50,8 +55,8 @@ fn one_and_two_threads_give_bit_identical_curves_and_damage() {
     );
     for other in [&b, &c] {
         assert_eq!(
-            a.regular().expect("the regular lattice").state.step,
-            other.regular().expect("the regular lattice").state.step
+            state(&a).step,
+            state(&other).step
         );
         assert_eq!(a.curve().rows.len(), other.curve().rows.len());
         for (ra, rb) in a.curve().rows.iter().zip(&other.curve().rows) {
@@ -63,15 +68,15 @@ fn one_and_two_threads_give_bit_identical_curves_and_damage() {
             }
         }
         assert!(
-            a.regular().expect("the regular lattice").state.damage
-                == other.regular().expect("the regular lattice").state.damage,
+            state(&a).damage
+                == state(&other).damage,
             "damage differs"
         );
         assert!(
-            a.regular().expect("the regular lattice").state.ux
-                == other.regular().expect("the regular lattice").state.ux
-                && a.regular().expect("the regular lattice").state.uy
-                    == other.regular().expect("the regular lattice").state.uy,
+            state(&a).ux
+                == state(&other).ux
+                && state(&a).uy
+                    == state(&other).uy,
             "displacements differ"
         );
     }
@@ -103,15 +108,15 @@ fn static_loading_gives_bit_identical_results_on_one_and_two_threads() {
         "curves differ"
     );
     assert!(
-        a.regular().expect("the regular lattice").state.damage
-            == b.regular().expect("the regular lattice").state.damage,
+        state(&a).damage
+            == state(&b).damage,
         "damage differs"
     );
     assert!(
-        a.regular().expect("the regular lattice").state.ux
-            == b.regular().expect("the regular lattice").state.ux
-            && a.regular().expect("the regular lattice").state.uy
-                == b.regular().expect("the regular lattice").state.uy
+        state(&a).ux
+            == state(&b).ux
+            && state(&a).uy
+                == state(&b).uy
     );
 }
 
@@ -124,8 +129,8 @@ fn the_same_seed_repeats_and_another_seed_differs() {
     other["seed"] = json!(8);
     let c = common::run(other);
     assert_ne!(
-        a.regular().expect("the regular lattice").state.damage,
-        c.regular().expect("the regular lattice").state.damage
+        state(&a).damage,
+        state(&c).damage
     );
 }
 
