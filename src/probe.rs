@@ -129,11 +129,16 @@ impl RingWatch {
     /// Record a broken bond between sites s and t; returns the sector if this bond made the
     /// sector reach the crack threshold.
     pub fn record(&mut self, lat: &Lattice, s: usize, t: usize) -> Option<Location> {
-        if lat.site_material[s] != self.material && lat.site_material[t] != self.material {
+        let lining = [lat.site_material[s], lat.site_material[t]].contains(&self.material);
+        self.record_between(lat.position(s), lat.position(t), lining)
+    }
+
+    /// Record a broken bond from `a` to `b` (either lattice), `lining` if one of its ends is the
+    /// lining's material; as `record`.
+    pub fn record_between(&mut self, a: [f64; 2], b: [f64; 2], lining: bool) -> Option<Location> {
+        if !lining {
             return None;
         }
-        let a = lat.position(s);
-        let b = lat.position(t);
         let m = [
             (a[0] + b[0]) / 2.0 - self.centre[0],
             (a[1] + b[1]) / 2.0 - self.centre[1],

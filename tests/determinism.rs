@@ -54,10 +54,7 @@ fn one_and_two_threads_give_bit_identical_curves_and_damage() {
         "the test must damage the beam"
     );
     for other in [&b, &c] {
-        assert_eq!(
-            state(&a).step,
-            state(&other).step
-        );
+        assert_eq!(state(&a).step, state(other).step);
         assert_eq!(a.curve().rows.len(), other.curve().rows.len());
         for (ra, rb) in a.curve().rows.iter().zip(&other.curve().rows) {
             for (x, y) in ra.iter().zip(rb) {
@@ -67,16 +64,9 @@ fn one_and_two_threads_give_bit_identical_curves_and_damage() {
                 );
             }
         }
+        assert!(state(&a).damage == state(other).damage, "damage differs");
         assert!(
-            state(&a).damage
-                == state(&other).damage,
-            "damage differs"
-        );
-        assert!(
-            state(&a).ux
-                == state(&other).ux
-                && state(&a).uy
-                    == state(&other).uy,
+            state(&a).ux == state(other).ux && state(&a).uy == state(other).uy,
             "displacements differ"
         );
     }
@@ -107,17 +97,8 @@ fn static_loading_gives_bit_identical_results_on_one_and_two_threads() {
             .map(|x| x.to_bits())),
         "curves differ"
     );
-    assert!(
-        state(&a).damage
-            == state(&b).damage,
-        "damage differs"
-    );
-    assert!(
-        state(&a).ux
-            == state(&b).ux
-            && state(&a).uy
-                == state(&b).uy
-    );
+    assert!(state(&a).damage == state(&b).damage, "damage differs");
+    assert!(state(&a).ux == state(&b).ux && state(&a).uy == state(&b).uy);
 }
 
 #[test]
@@ -128,10 +109,7 @@ fn the_same_seed_repeats_and_another_seed_differs() {
     let mut other = beam();
     other["seed"] = json!(8);
     let c = common::run(other);
-    assert_ne!(
-        state(&a).damage,
-        state(&c).damage
-    );
+    assert_ne!(state(&a).damage, state(&c).damage);
 }
 
 /// Drive the fast kernel (each of its builds that this CPU runs: AVX-512, AVX2, portable) and the

@@ -48,7 +48,7 @@ fn damage_near_notch_line(sim: &Simulation, half_height_m: f64, d_m: f64) -> (f6
 /// strength, with the energy balanced. Measured (D = 5 mm, seeds 1–2, 2026-12-22): strength 3.92 /
 /// 3.99 MPa over the drawn ligament, 0.86–0.87 ϑσ_t (the regular lattice's 4.55 MPa is 0.99: its
 /// notch is cut between rows, the irregular one's is a line with a node at its tip), balance
-/// error under 0.1 %, 14 000–14 020 steps; 0.96–1.00 of the bonds past half damage within 2 D
+/// error under 0.1 %, 10 960–11 110 steps; 0.98–1.00 of the bonds past half damage within 2 D
 /// of the notches' line, 0.70–0.80 of all damage (the rest is light damage, under 0.3 a bond,
 /// in the ligament's stress cone as the peak nears: the bond stretches' 1.1% scatter).
 #[test]
@@ -209,10 +209,6 @@ fn bad_irregular_specs_name_their_field() {
         "lattice.kind",
     );
     refused(
-        irregular(json!({"scenario": {"kind": "lining_test"}})),
-        "lattice.kind",
-    );
-    refused(
         irregular(json!({"loading": {"control": "static"}})),
         "loading.control",
     );
@@ -224,4 +220,102 @@ fn bad_irregular_specs_name_their_field() {
     let unknown = json!({"scenario": {"kind": "uniaxial"}, "lattice": {"kind": "hexagonal"}});
     let e = Spec::from_json(&unknown.to_string()).expect_err("an unknown lattice");
     assert!(e.to_string().contains("lattice"), "{e}");
+}
+
+/// The default notched C20 beam on the irregular lattice.
+fn irregular_beam(d_mm: f64, seed: u64, regularised: bool, stop: serde_json::Value) -> Spec {
+    spec(json!({
+        "scenario": {"kind": "three_point_bending"},
+        "particle_size_mm": d_mm,
+        "lattice": {"kind": "irregular", "seed": seed},
+        "law": {"kind": "quasi_brittle", "energy_regularised": regularised},
+        "stop": stop,
+    }))
+}
+
+/// The beam's peak load on the irregular lattice against D (objectivity: the notch is drawn, so
+/// there is no ligament scaling): `cargo test --release --test irregular_run -- --ignored
+/// --nocapture`, with `DLSM_D_MM` (default 10,5), `DLSM_SEEDS` (default 5) and
+/// `DLSM_REGULARISED=1` for the bonds' softening regularised by their facets. Each run stops once
+/// the load has fallen to 0.7 of its peak.
+#[test]
+#[ignore]
+fn irregular_beam_peaks() {
+    let sizes: Vec<f64> = std::env::var("DLSM_D_MM")
+        .ok()
+        .map(|v| v.split(',').filter_map(|x| x.parse().ok()).collect())
+        .unwrap_or_else(|| vec![10.0, 5.0]);
+    let seeds: u64 = std::env::var("DLSM_SEEDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5);
+    let regularised = std::env::var("DLSM_REGULARISED").is_ok_and(|v| v == "1");
+    for d in sizes {
+        let mut peaks = Vec::new();
+        for seed in 1..=seeds {
+            let t = std::time::Instant::now();
+            let spec = irregular_beam(d, seed, regularised, json!({"load_drop_fraction": 0.7}));
+            let mut sim = Simulation::new(&spec, &Limits::default(), 0).unwrap();
+            sim.run();
+            let s = sim.summary();
+            eprintln!(
+                "D {d} mm, seed {seed}: {} nodes, peak {:.3} kN, CMOD at peak {:.4} mm, {} steps, {:.0} s, balance {:.1e}, {}",
+                s.particles,
+                s.peak_load_kN,
+                s.cmod_at_peak_mm.unwrap_or(f64::NAN),
+                s.steps,
+                t.elapsed().as_secs_f64(),
+                s.energy_balance_error_max,
+                s.stop_reason
+            );
+            peaks.push(s.peak_load_kN);
+        }
+        let mean = peaks.iter().sum::<f64>() / peaks.len() as f64;
+        let (lo, hi) = peaks
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &p| (a.min(p), b.max(p)));
+        eprintln!("D {d} mm: mean peak {mean:.3} kN ({lo:.3}–{hi:.3}), regularised {regularised}");
+    }
+}
+
+/// The lining test on the irregular lattice: the ring's faces are its circles (every face node on
+/// one of them), and pressed from the crown it cracks there first, with the energy balanced.
+/// Measured (D = 100 mm, seed 1, 2026-12-22): 622 nodes, the crown's crack at 146.7 kN of pad
+/// load (0.176 MPa over the pad's chord), the invert's next; peak 149.8 kN, 405 000 explicit
+/// steps. At D = 50 mm the crown cracks at 128.3 kN (docs/model.md).
+#[test]
+fn an_irregular_lining_test_has_round_faces_and_cracks_at_the_crown_first() {
+    let spec = spec(json!({
+        "scenario": {"kind": "lining_test"},
+        "particle_size_mm": 100,
+        "lattice": {"kind": "irregular", "seed": 1},
+        "stop": {"load_drop_fraction": 0.8},
+    }));
+    let mut sim = Simulation::new(&spec, &Limits::default(), 1).unwrap();
+    let g = sim.bond_graph();
+    let (ri, ro) = (2.7, 3.0);
+    let mut on = [0, 0];
+    for p in 0..g.x.len() {
+        let r = ((g.x[p] - ro).powi(2) + (g.y[p] - ro).powi(2)).sqrt();
+        assert!(
+            r > ri - 1e-9 && r < ro + 1e-9,
+            "node {p} at r = {r} m, outside the ring"
+        );
+        on[0] += ((r - ri).abs() < 1e-9) as usize;
+        on[1] += ((r - ro).abs() < 1e-9) as usize;
+    }
+    // 2π r / D nodes on each circle.
+    assert!(on[0] >= 165 && on[1] >= 185, "nodes on the circles: {on:?}");
+    sim.run();
+    let s = sim.summary();
+    assert!(s.error.is_none(), "{:?}", s.error);
+    let cracks = s.crack_sequence.clone().unwrap_or_default();
+    eprintln!(
+        "peak {:.2} kN, {} steps, cracks {:?}",
+        s.peak_load_kN, s.steps, cracks
+    );
+    assert!(!cracks.is_empty(), "no crack event");
+    assert_eq!(cracks[0].location.name(), "top", "{cracks:?}");
+    assert!(cracks[0].stress_MPa > 0.0);
+    assert!(s.energy_balance_error_max < 0.02);
 }

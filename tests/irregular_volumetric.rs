@@ -80,10 +80,11 @@ fn energy_wander(time_step_safety: f64) -> f64 {
 }
 
 /// Central differences conserve a shadow energy: the plain sum wobbles by O(Δt²) and a force that
-/// is not the energy's gradient would drift instead. Measured (2026-12-22): 1.34 / 0.350 / 0.087
-/// / 0.017 / 0.005% at time-step safety 1 / 0.5 / 0.25 / 0.125 / 0.0625 (ratios 3.8, 4.0, 5.2,
-/// 3.1: Δt², the finest ones over too few periods of 1 450 steps to be clean, so the test takes
-/// 0.5 and 0.25). The node terms of the faces' small cells ring at the top of the spectrum.
+/// is not the energy's gradient would drift instead. Measured (2026-12-22): 0.58 / 0.15% at
+/// time-step safety 0.5 / 0.25 (3.9×: Δt²; with a step 0.78 as long, 1.34 / 0.35 / 0.087 / 0.017 /
+/// 0.005% at 1 / 0.5 / 0.25 / 0.125 / 0.0625, the finest over too few periods of 1 450 steps to
+/// be clean, so the test takes 0.5 and 0.25). The node terms of the faces' small cells ring at the
+/// top of the spectrum.
 #[test]
 fn an_undamped_elastic_volumetric_block_keeps_a_shadow_energy() {
     let (coarse, fine) = (energy_wander(0.5), energy_wander(0.25));
@@ -535,5 +536,43 @@ fn a_rigid_rotation_of_a_candidate_block_stores_no_energy() {
         turned < 1e-9 * stretched,
         "a rigid rotation stores {:.3} of a like strain's energy",
         turned / stretched
+    );
+}
+
+/// The step's Δt (2 √(m / K) of the lightest node, K the vector springs' row sums) stays below
+/// the stable limit 2 / √λ_max of the rotation-free mechanics, λ_max of M⁻¹K by power
+/// iteration on the assembled stiffness (it converges from below, so its limit is if anything
+/// too long): the rotation-free shear stores no more than the plain spring, so the plain
+/// spring's bound holds. Measured (2026-12-22): Δt 8.77e-7 s against the limit 1.087e-6 s
+/// (1.24×).
+#[test]
+fn the_time_step_is_below_the_stable_limit() {
+    let (stepper, _) = block(false, 1.0);
+    let m = &stepper.model;
+    let k = statics::Stiffness::of(m, 0.1);
+    let n = m.nodes();
+    let mut v: Vec<f64> = (0..2 * n)
+        .map(|i| ((i * 7919) % 101) as f64 / 101.0 - 0.5)
+        .collect();
+    let mut lambda = 0.0;
+    for _ in 0..3000 {
+        let w: Vec<f64> = (0..2 * n)
+            .map(|d| k.force(&v, d) * 0.1 / m.mass[d / 2])
+            .collect();
+        let norm = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let before = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        lambda = norm / before;
+        v = w.iter().map(|x| x / norm).collect();
+    }
+    let limit = 2.0 / lambda.sqrt();
+    println!(
+        "Δt {:.4e} s, stable limit {limit:.4e} s ({:.3}×)",
+        stepper.dt,
+        limit / stepper.dt
+    );
+    assert!(
+        stepper.dt < 0.95 * limit,
+        "Δt {:.4e} s against the stable limit {limit:.4e} s",
+        stepper.dt
     );
 }

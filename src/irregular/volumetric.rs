@@ -74,10 +74,10 @@ pub struct VolumetricModel {
     /// each, store least energy at; θ for a rigid rotation by θ, and in one material the curl's
     /// half by the Voronoi (Green) weights f/4 over Σ ¼ l f. The step weighs each bond by its
     /// intactness 1 − D as well (a crack's far side does not turn the node); this is the intact
-    /// lattice's, for the stable time step.
+    /// lattice's.
     pub inv_turn_area: Vec<f64>,
-    /// k l² per bond (N·m): its weight in both ends' rotations.
-    pub turn_weight: Vec<f64>,
+    /// k l per bond (N): its weight on t̂·Δu in both ends' rotations.
+    pub kl: Vec<f64>,
     /// Node p's bonds: `adj[adj_start[p]..adj_start[p + 1]]`, each `bond << 1 | (p is b)`.
     pub adj_start: Vec<u32>,
     pub adj: Vec<u32>,
@@ -135,13 +135,12 @@ impl VolumetricModel {
         }
         let half_facet = bonds.facet_m.iter().map(|f| 0.5 * f).collect();
         let inv_area = bonds.node_area_m2.iter().map(|a| 1.0 / a).collect();
-        let turn_weight: Vec<f64> = (0..nb)
-            .map(|e| k[e] * bonds.length_m[e] * bonds.length_m[e])
-            .collect();
+        let kl: Vec<f64> = (0..nb).map(|e| k[e] * bonds.length_m[e]).collect();
         let mut turn_area = vec![0.0; nn];
         for e in 0..nb {
-            turn_area[bonds.a[e] as usize] += turn_weight[e];
-            turn_area[bonds.b[e] as usize] += turn_weight[e];
+            let w = kl[e] * bonds.length_m[e];
+            turn_area[bonds.a[e] as usize] += w;
+            turn_area[bonds.b[e] as usize] += w;
         }
         // A node whose bonds have no facet (none in a triangulation of the solid) turns with
         // nothing: weight 0 rather than ∞.
@@ -169,7 +168,7 @@ impl VolumetricModel {
             lam,
             inv_area,
             inv_turn_area,
-            turn_weight,
+            kl,
             adj_start,
             adj,
             closure,
@@ -262,15 +261,10 @@ pub struct VolumetricStepper {
     f: Vec<[f64; 2]>,
     /// Per bond (f/2) n·(u_b − u_a), its term in both ends' traces.
     stretch: Vec<f64>,
-    /// Per bond (f/4) t̂·(u_b − u_a), its term in both ends' rotations.
+    /// Per bond k l t̂·(u_b − u_a), its term in both ends' rotations.
     turn: Vec<f64>,
-    /// Per bond its intactness 1 − D at the step's start: its weight in both ends' rotations.
-    turn_keep: Vec<f64>,
     /// Per node its rotation ω_p (rad).
     omega: Vec<f64>,
-    /// Per node 1 / Σ (1 − D) ¼ l f over its bonds: its rotation's weight on a bond's
-    /// (1 − D)(f/4) t̂·Δu.
-    turn_weight: Vec<f64>,
     node_books: Vec<Book>,
     bond_books: Vec<Book>,
     passes: Passes,
@@ -282,8 +276,10 @@ impl VolumetricStepper {
     /// `with_threads` for more.
     pub fn new(model: VolumetricModel, time_step_safety: f64) -> VolumetricStepper {
         let (nn, nb) = (model.nodes(), model.bonds());
+        // The rotation-free shear stores no more than the plain vector spring's tangential part:
+        // each node's halves ¼ k (t̂·Δu − l ω_p)² are least at its ω_p, so at most their value at
+        // ω = 0. The stiffness is below the vector springs', and their row sums bound it.
         let mut kdiag = vec![0.0; nn];
-        let mut rows = Vec::new();
         for e in 0..nb {
             let (i, j) = (model.a[e] as usize, model.b[e] as usize);
             let h2 = model.half_facet[e] * model.half_facet[e];
@@ -291,15 +287,10 @@ impl VolumetricStepper {
                 h2 * model.inv_area[i] * model.inv_area[i],
                 h2 * model.inv_area[j] * model.inv_area[j],
             );
-            // Each end's node term through this bond (both ends' weights).
-            let s = 2.0 * (model.lam[i] * ga2 + model.lam[j] * gb2);
+            // The spring, and each end's node term through this bond (both ends' weights).
+            let s = 2.0 * model.k[e] + 2.0 * (model.lam[i] * ga2 + model.lam[j] * gb2);
             kdiag[i] += s;
             kdiag[j] += s;
-            // The spring: its rows' absolute sums over every node its rotation-free shear reads.
-            spring_rows(&model, e, &mut rows);
-            for &(q, row) in &rows {
-                kdiag[q as usize] += row;
-            }
         }
         let dt = (0..nn)
             .filter(|&p| kdiag[p] > 0.0)
@@ -316,9 +307,7 @@ impl VolumetricStepper {
             f: vec![[0.0; 2]; nb],
             stretch: vec![0.0; nb],
             turn: vec![0.0; nb],
-            turn_keep: vec![0.0; nb],
             omega: vec![0.0; nn],
-            turn_weight: vec![0.0; nn],
             node_books: vec![Book::default(); nn.div_ceil(BLOCK)],
             bond_books: vec![Book::default(); nb.div_ceil(BLOCK)],
             passes: Passes::new(1),
@@ -339,10 +328,11 @@ impl VolumetricStepper {
     /// Bytes the step keeps per bond, the nodes' arrays shared out over the bonds.
     pub fn bytes_per_bond(&self) -> f64 {
         let (nn, nb) = (self.model.nodes() as f64, self.model.bonds() as f64);
-        // a, b, n, ½ f, k, envelope, damage, f, the trace term, two adjacency entries.
-        let per_bond = 8.0 + 16.0 + 8.0 + 8.0 + 24.0 + 4.0 + 16.0 + 8.0 + 8.0;
-        // x, y, mass, Λ, 1/A, adjacency start, bc, u, v, node damage, π, on_face.
-        let per_node = 8.0 * 5.0 + 4.0 + 4.0 + 32.0 + 4.0 + 8.0 + 1.0;
+        // a, b, n, ½ f, l, k, k l, envelope, damage, f, the trace and rotation terms, two
+        // adjacency entries.
+        let per_bond = 8.0 + 16.0 + 8.0 + 8.0 + 8.0 + 8.0 + 24.0 + 4.0 + 16.0 + 16.0 + 8.0;
+        // x, y, mass, Λ, 1/A, 1/Σ k l², adjacency start, bc, u, v, node damage, π, ω, on_face.
+        let per_node = 8.0 * 6.0 + 4.0 + 4.0 + 32.0 + 4.0 + 8.0 + 8.0 + 1.0;
         per_bond + per_node * nn / nb
     }
 
@@ -358,18 +348,13 @@ impl VolumetricStepper {
         // 1. Node traces, pressures and rotations, from each bond's terms in them.
         {
             let (ux, uy, damage) = (&st.ux[..], &st.uy[..], &st.damage[..]);
-            let out = [
-                Out::of(&mut self.stretch),
-                Out::of(&mut self.turn),
-                Out::of(&mut self.turn_keep),
-            ];
+            let out = [Out::of(&mut self.stretch), Out::of(&mut self.turn)];
             self.passes
-                .run(nb, |lo, hi| stretch_pass(m, [ux, uy], damage, out, lo, hi));
-            let terms = [&self.stretch[..], &self.turn[..], &self.turn_keep[..]];
+                .run(nb, |lo, hi| stretch_pass(m, [ux, uy], out, lo, hi));
+            let terms = [&self.stretch[..], &self.turn[..]];
             let node_damage = Out::of(&mut st.node_damage);
             let pressure = Out::of(&mut self.pressure);
             let omega = Out::of(&mut self.omega);
-            let turn_weight = Out::of(&mut self.turn_weight);
             let books = Out::of(&mut self.node_books);
             self.passes.run(nn, |lo, hi| {
                 trace_pass(
@@ -377,7 +362,7 @@ impl VolumetricStepper {
                     terms,
                     damage,
                     node_damage,
-                    [pressure, omega, turn_weight],
+                    [pressure, omega],
                     books,
                     lo,
                     hi,
@@ -435,65 +420,13 @@ fn tangent(n: [f64; 2]) -> [f64; 2] {
     [-n[1], n[0]]
 }
 
-/// The rows of bond e's spring ½ k (u_n² + r_t²) + k l² (ω_a − ω_b)² / 8, r_t = t̂·Δu − l ω̄:
-/// for every node q it reads, k Σ |g_q g_q′ᵀ| over the others q′ (the larger of q's two dofs),
-/// a bound of what the spring adds to the row sums of the stiffness and so to the stable time
-/// step's K.
-fn spring_rows(m: &VolumetricModel, e: usize, rows: &mut Vec<(u32, f64)>) {
-    // Per node the coefficients of u_n, of r_t and of (l/2)(ω_a − ω_b) on its displacement.
-    let mut g: Vec<(u32, [[f64; 2]; 3])> = Vec::with_capacity(16);
-    let mut add = |q: u32, part: usize, c: [f64; 2]| {
-        let at = match g.iter().position(|x| x.0 == q) {
-            Some(at) => at,
-            None => {
-                g.push((q, [[0.0; 2]; 3]));
-                g.len() - 1
-            }
-        };
-        for (gd, cd) in g[at].1[part].iter_mut().zip(c) {
-            *gd += cd;
-        }
-    };
-    let (n, t) = (m.n[e], tangent(m.n[e]));
-    add(m.a[e], 0, [-n[0], -n[1]]);
-    add(m.b[e], 0, n);
-    add(m.a[e], 1, [-t[0], -t[1]]);
-    add(m.b[e], 1, t);
-    for (p, sign) in [(m.a[e] as usize, 1.0), (m.b[e] as usize, -1.0)] {
-        let w = 0.5 * m.length[e] * m.inv_turn_area[p];
-        for &entry in &m.adj[m.adj_start[p] as usize..m.adj_start[p + 1] as usize] {
-            let o = (entry >> 1) as usize;
-            let c = w * m.k[o] * m.length[o];
-            let to = tangent(m.n[o]);
-            add(m.b[o], 1, [-c * to[0], -c * to[1]]);
-            add(m.a[o], 1, [c * to[0], c * to[1]]);
-            add(m.b[o], 2, [sign * c * to[0], sign * c * to[1]]);
-            add(m.a[o], 2, [-sign * c * to[0], -sign * c * to[1]]);
-        }
-    }
-    rows.clear();
-    for &(q, gq) in &g {
-        let mut row = [0.0f64; 2];
-        for &(_, h) in &g {
-            for (d, row_d) in row.iter_mut().enumerate() {
-                let entry = |dd: usize| (0..3).map(|part| gq[part][d] * h[part][dd]).sum::<f64>();
-                *row_d += entry(0).abs() + entry(1).abs();
-            }
-        }
-        rows.push((q, m.k[e] * row[0].max(row[1])));
-    }
-}
-
-/// Pass 0: each bond's (f/2) n·Δu and (1 − D)(f/4) t̂·Δu, Δu = u_b − u_a, its terms in both ends'
-/// traces and rotations (seen from b, n, t̂ and Δu all turn round: the same products), and its
-/// weight 1 − D in the rotations.
+/// Pass 0: each bond's (f/2) n·Δu and k l t̂·Δu, Δu = u_b − u_a, its terms in both ends' traces
+/// and rotations (seen from b, n, t̂ and Δu all turn round: the same products).
 #[inline(never)]
-#[allow(clippy::needless_range_loop)]
 fn stretch_pass(
     m: &VolumetricModel,
     [ux, uy]: [&[f64]; 2],
-    damage: &[f32],
-    out: [Out<f64>; 3],
+    out: [Out<f64>; 2],
     lo: usize,
     hi: usize,
 ) {
@@ -503,28 +436,26 @@ fn stretch_pass(
         let du = [ux[j] - ux[i], uy[j] - uy[i]];
         let un = du[0] * n[0] + du[1] * n[1];
         let ut = du[1] * n[0] - du[0] * n[1];
-        let keep = 1.0 - damage[b] as f64;
         // SAFETY: b in this part's range.
         unsafe {
             out[0].write(b, m.half_facet[b] * un);
-            out[1].write(b, keep * m.k[b] * m.length[b] * ut);
-            out[2].write(b, keep);
+            out[1].write(b, m.kl[b] * ut);
         }
     }
 }
 
 /// Pass 1: each node's trace tr ε_p = (1/A_p) Σ (f/2) n·Δu over its bonds, its softening (the
 /// largest damage of its bonds, in tension only), its pressure π_p and stored energy; and its
-/// rotation ω_p = Σ (1 − D)(f/4) t̂·Δu / Σ (1 − D) ¼ l f, the curl's half by the same Green
-/// weights over its intact bonds (θ for a rigid turn by θ; a crack's far side does not turn it).
+/// rotation ω_p = Σ (1 − D) k l t̂·Δu / Σ (1 − D) k l² over its bonds (θ for a rigid turn by θ; a
+/// crack's far side does not turn it), the precomputed weight where none of its bonds is damaged.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn trace_pass(
     m: &VolumetricModel,
-    [stretch, turn, turn_keep]: [&[f64]; 3],
+    [stretch, turn]: [&[f64]; 2],
     damage: &[f32],
     node_damage: Out<f32>,
-    [pressure, omega, turn_weight]: [Out<f64>; 3],
+    [pressure, omega]: [Out<f64>; 2],
     books: Out<Book>,
     lo: usize,
     hi: usize,
@@ -533,7 +464,7 @@ fn trace_pass(
         let mut book = Book::default();
         for p in blk..(blk + BLOCK).min(hi) {
             let (s0, s1) = (m.adj_start[p] as usize, m.adj_start[p + 1] as usize);
-            let (mut sum, mut curl, mut area) = (0.0, 0.0, 0.0);
+            let (mut sum, mut curl) = (0.0, 0.0);
             // SAFETY: p in this part's range.
             let d_old = unsafe { node_damage.read(p) };
             let mut dmax = d_old;
@@ -541,7 +472,6 @@ fn trace_pass(
                 let b = (entry >> 1) as usize;
                 sum += stretch[b];
                 curl += turn[b];
-                area += turn_keep[b] * m.turn_weight[b];
                 if damage[b] > dmax {
                     dmax = damage[b];
                 }
@@ -558,12 +488,27 @@ fn trace_pass(
                 unsafe { node_damage.write(p, dmax) };
             }
             book.e.strain += 0.5 * keep * lam * tr * tr;
+            // Damage never heals: a node none of whose bonds was ever damaged has its weight.
+            let w = if dmax == 0.0 {
+                curl * m.inv_turn_area[p]
+            } else {
+                let (mut curl, mut area) = (0.0, 0.0);
+                for &entry in &m.adj[s0..s1] {
+                    let b = (entry >> 1) as usize;
+                    let keep = 1.0 - damage[b] as f64;
+                    curl += keep * turn[b];
+                    area += keep * m.kl[b] * m.length[b];
+                }
+                // A node whose bonds are all broken turns with nothing.
+                if area > 0.0 {
+                    curl / area
+                } else {
+                    0.0
+                }
+            };
             unsafe {
                 pressure.write(p, keep * lam * tr * m.inv_area[p]);
-                // A node whose bonds are all broken turns with nothing.
-                let w = if area > 0.0 { 1.0 / area } else { 0.0 };
-                omega.write(p, curl * w);
-                turn_weight.write(p, w);
+                omega.write(p, w);
             }
         }
         // SAFETY: the block is this part's.

@@ -4,10 +4,11 @@
 //! (`crate::irregular::volumetric`, docs/model.md). The probes are the regular scenario's, read
 //! from nodes: boundary slots in node order, gauges between the nodes nearest to their points.
 //!
-//! The uniaxial block and the notched beam so far; the linings are refused by `Spec::validate`
-//! with the field named.
+//! The uniaxial block, the notched beam and the lining test so far; the lining in rock is refused
+//! by `Spec::validate` with the field named.
 
 use super::beam::{beam_probes, beam_rules, bearing_material, LatticeLigament};
+use super::lining_test::{in_arc, lining_test_probes, lining_test_rules};
 use super::uniaxial::{block_probes, block_rules, side_notches};
 use super::LatticeMaterial;
 use super::{concrete_materials, Setup};
@@ -18,7 +19,7 @@ use crate::irregular::volumetric::{VolumetricModel, VolumetricOptions};
 use crate::irregular::{mechanics::NodeMaterial, place_nodes_limited, triangulate, Bonds, Nodes};
 use crate::model::BcRule;
 use crate::params::QuasiBrittleFactors;
-use crate::probe::Pair;
+use crate::probe::{Pair, RingWatch};
 use crate::spec::{LawSpec, QuasiBrittleSpec, ScenarioSpec, Spec, SpecError, UniaxialMode};
 
 /// An irregular lattice ready to step: the model, each node's boundary rule (or `FREE`), the
@@ -38,10 +39,11 @@ pub fn build(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError>
     match &spec.scenario {
         ScenarioSpec::Uniaxial(_) => uniaxial(spec, max_nodes),
         ScenarioSpec::ThreePointBending(_) => beam(spec, max_nodes),
+        ScenarioSpec::LiningTest(_) => lining_test(spec, max_nodes),
         other => Err(SpecError::single(
             "lattice.kind",
             format!(
-                "the irregular lattice runs the uniaxial block and the beam so far, not \"{}\"",
+                "the irregular lattice runs the uniaxial block, the beam and the lining test so far, not \"{}\"",
                 other.kind()
             ),
         )),
@@ -295,6 +297,117 @@ fn beam(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> {
         model,
         bc,
         rules: beam_rules(v),
+        bc_nodes,
+        graph,
+        setup: Setup {
+            probes,
+            materials,
+            load_velocity_m_s: v,
+            plane: spec.plane(),
+        },
+    })
+}
+
+/// The lining test: the ring with nodes on both its circles, the outer circle's nodes within the
+/// pad's half-angle of the crown driven down, those within the bed's of the invert held
+/// vertically, the node nearest the invert's outer point held both ways (as the regular test).
+fn lining_test(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> {
+    let ScenarioSpec::LiningTest(t) = &spec.scenario else {
+        unreachable!()
+    };
+    let LawSpec::QuasiBrittle(q) = &spec.law else {
+        return Err(SpecError::single(
+            "law.kind",
+            "the irregular lattice takes the quasi-brittle law",
+        ));
+    };
+    let mm = 1e-3;
+    let (ri, ro) = (
+        t.inner_radius_mm * mm,
+        (t.inner_radius_mm + t.lining_thickness_mm) * mm,
+    );
+    let d = spec.particle_size_mm * mm;
+    let c = [ro, ro];
+    let bbox = [0.0, 0.0, 2.0 * ro, 2.0 * ro];
+    let ring = Shape::Annulus {
+        cx: c[0],
+        cy: c[1],
+        r_in: ri,
+        r_out: ro,
+    };
+    let area = std::f64::consts::PI * (ro * ro - ri * ri);
+    let (materials, _) = concrete_materials(spec, &ring, bbox, area, &[]);
+    let geom = Geometry {
+        regions: vec![Region::solid(ring, 0)],
+    };
+    let seed = spec.lattice.seed.unwrap_or(spec.seed);
+    let nodes = place_nodes_limited(
+        &geom,
+        bbox,
+        d,
+        spec.lattice.min_distance_ratio,
+        seed,
+        max_nodes,
+    )?;
+    let bonds = triangulate(&nodes, &geom)?;
+    let model = model_of(spec, q, &nodes, &bonds, &materials);
+    let polar = |p: usize| {
+        let (dx, dy) = (nodes.x[p] - c[0], nodes.y[p] - c[1]);
+        (libm::hypot(dx, dy), libm::atan2(dy, dx))
+    };
+    // The outer circle's nodes sit on it to rounding.
+    let outer = |p: usize| nodes.on_face[p] && (polar(p).0 - ro).abs() < 1e-9 * ro;
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let pad = t.pad_half_angle_deg.to_radians();
+    let bed = t
+        .support_half_angle_deg
+        .unwrap_or(t.pad_half_angle_deg)
+        .to_radians();
+    let invert = nearest_node(&nodes, c[0], c[1] - ro, outer)
+        .ok_or_else(|| SpecError::single("particle_size_mm", "no node on the outer face"))?;
+    let mut bc = vec![FREE; nodes.len()];
+    let mut bc_nodes = Vec::new();
+    let (mut load, mut supports) = (Vec::new(), Vec::new());
+    for (p, bc_p) in bc.iter_mut().enumerate() {
+        let rule = if p == invert {
+            2
+        } else if outer(p) && in_arc(polar(p).1, half_pi, pad) {
+            0
+        } else if outer(p) && in_arc(polar(p).1, -half_pi, bed) {
+            1
+        } else {
+            continue;
+        };
+        *bc_p = rule;
+        if rule == 0 {
+            load.push(bc_nodes.len());
+        } else {
+            supports.push(bc_nodes.len());
+        }
+        bc_nodes.push(p as u32);
+    }
+    if load.is_empty() {
+        return Err(SpecError::single(
+            "scenario.pad_half_angle_deg",
+            format!(
+                "no node of the outer face lies within the pad at D = {} mm: widen the pad or take a smaller D",
+                spec.particle_size_mm
+            ),
+        ));
+    }
+    let v = t.load_velocity_mm_s * mm;
+    let probes = lining_test_probes(
+        load,
+        supports,
+        2.0 * ro * libm::sin(pad),
+        spec.thickness_m(),
+        RingWatch::new(c, ri, ro, 0, d),
+    );
+    let graph = graph_of(&nodes, &bonds);
+    Ok(IrregularBuilt {
+        model,
+        bc,
+        rules: lining_test_rules(v),
         bc_nodes,
         graph,
         setup: Setup {

@@ -51,18 +51,51 @@ pub(super) fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
         ((dx * dx + dy * dy).sqrt(), libm::atan2(dy, dx))
     };
     let outer = |s: usize| polar(s).0 > ro - 1.01 * d;
-    let in_arc = |s: usize, centre: f64, half: f64| {
-        let a = polar(s).1;
-        let diff = (a - centre + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
-            - std::f64::consts::PI;
-        diff.abs() <= half
-    };
     let half_pi = std::f64::consts::FRAC_PI_2;
     let invert = nearest_in(&lat, [c[0], c[1] - ro], |_| true).unwrap();
-    let rules = vec![
+    model.set_bcs(lining_test_rules(v), |s| {
+        if s == invert {
+            Some(2)
+        } else if outer(s) && in_arc(polar(s).1, half_pi, pad) {
+            Some(0)
+        } else if outer(s) && in_arc(polar(s).1, -half_pi, support) {
+            Some(1)
+        } else {
+            None
+        }
+    });
+    let load = slots_with_rule(&model, 0);
+    let supports = slots_where(&model, |_, r| r >= 1);
+    let probes = lining_test_probes(
+        load,
+        supports,
+        2.0 * ro * libm::sin(pad),
+        spec.thickness_m(),
+        RingWatch::new(c, ri, ro, 0, d),
+    );
+    Ok(Built {
+        model,
+        probes,
+        materials: mats,
+        load_velocity_m_s: v,
+        plane: spec.plane(),
+    })
+}
+
+/// Whether the angle `a` (rad) lies within `half` of `centre`.
+pub(super) fn in_arc(a: f64, centre: f64, half: f64) -> bool {
+    let diff = (a - centre + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+        - std::f64::consts::PI;
+    diff.abs() <= half
+}
+
+/// The lining test's rules, on either lattice: 0 the pad driven down at `v_m_s`, 1 the bed, 2 the
+/// invert's particle held.
+pub(super) fn lining_test_rules(v_m_s: f64) -> Vec<BcRule> {
+    vec![
         BcRule {
             x: Dof::Free,
-            y: Dof::Velocity(-v),
+            y: Dof::Velocity(-v_m_s),
         },
         BcRule {
             x: Dof::Free,
@@ -72,22 +105,19 @@ pub(super) fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
             x: Dof::Fixed,
             y: Dof::Fixed,
         },
-    ];
-    model.set_bcs(rules, |s| {
-        if s == invert {
-            Some(2)
-        } else if outer(s) && in_arc(s, half_pi, pad) {
-            Some(0)
-        } else if outer(s) && in_arc(s, -half_pi, support) {
-            Some(1)
-        } else {
-            None
-        }
-    });
-    let load = slots_with_rule(&model, 0);
-    let supports = slots_where(&model, |_, r| r >= 1);
-    let width = 2.0 * ro * libm::sin(pad);
-    let probes = Probes {
+    ]
+}
+
+/// The lining test's probes, on either lattice: the pad's slots, the bed's, the pad's stress over
+/// its chord `width_m` × the thickness, and the ring's watch.
+pub(super) fn lining_test_probes(
+    load: Vec<usize>,
+    supports: Vec<usize>,
+    width_m: f64,
+    thickness_m: f64,
+    ring: RingWatch,
+) -> Probes {
+    Probes {
         applied: SlotSet {
             slots: load.clone(),
             axis: 1,
@@ -103,15 +133,8 @@ pub(super) fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
             axis: 1,
             sign: 1.0,
         },
-        stress_area_m2: width * spec.thickness_m(),
-        ring: Some(RingWatch::new(c, ri, ro, 0, d)),
+        stress_area_m2: width_m * thickness_m,
+        ring: Some(ring),
         ..Default::default()
-    };
-    Ok(Built {
-        model,
-        probes,
-        materials: mats,
-        load_velocity_m_s: v,
-        plane: spec.plane(),
-    })
+    }
 }

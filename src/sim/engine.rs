@@ -32,6 +32,9 @@ pub struct Irregular {
     pub bc_nodes: Vec<u32>,
     pub graph: BondGraph,
     pub steps: u64,
+    /// Bonds whose break has been reported (`take_new_breaks`), and how many the step had counted.
+    reported: Vec<bool>,
+    reported_count: usize,
 }
 
 pub enum Engine {
@@ -71,9 +74,28 @@ impl Irregular {
                 bc_nodes,
                 graph,
                 steps: 0,
+                reported: Vec::new(),
+                reported_count: 0,
             },
             setup,
         )
+    }
+
+    /// The bonds broken since the last call, in bond order. The step counts its breaks; only a
+    /// step that broke one pays for the scan.
+    pub(super) fn take_new_breaks(&mut self, out: &mut Vec<u32>) {
+        out.clear();
+        if self.stepper.broken == self.reported_count {
+            return;
+        }
+        self.reported_count = self.stepper.broken;
+        self.reported.resize(self.state.damage.len(), false);
+        for (e, (&d, seen)) in self.state.damage.iter().zip(&mut self.reported).enumerate() {
+            if d >= 1.0 && !*seen {
+                *seen = true;
+                out.push(e as u32);
+            }
+        }
     }
 
     /// The stable time step 2 √(m / K) of the smallest node, K its row's bound

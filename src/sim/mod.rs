@@ -514,6 +514,27 @@ impl Simulation {
                 broke_ring = true;
             }
         }
+        if let (Some(ring), Engine::Irregular(run)) =
+            (self.setup.probes.ring.as_mut(), &mut self.engine)
+        {
+            let mut breaks = Vec::new();
+            run.take_new_breaks(&mut breaks);
+            let g = &run.graph;
+            for &e in &breaks {
+                let (a, b) = (g.a[e as usize] as usize, g.b[e as usize] as usize);
+                let lining = [g.material[a], g.material[b]].contains(&ring.material);
+                if let Some(loc) = ring.record_between([g.x[a], g.y[a]], [g.x[b], g.y[b]], lining) {
+                    self.cracking.cracks.push(CrackEvent {
+                        location: loc,
+                        stress_MPa: 0.0,
+                        sigma_v_MPa: None,
+                        sigma_h_MPa: None,
+                        step,
+                    });
+                }
+                broke_ring = true;
+            }
+        }
         if broke_ring {
             let stress = self.stress_mpa();
             let in_situ = self.in_situ_mpa();

@@ -253,7 +253,7 @@ impl Spec {
         s
     }
 
-    /// What the irregular lattice runs so far: the uniaxial block and the beam with the quasi-brittle law on
+    /// What the irregular lattice runs so far: the uniaxial block, the beam and the lining test with the quasi-brittle law on
     /// explicit steps (its mechanics: docs/model.md, "The irregular lattice's mechanics"). The rest
     /// is refused by name rather than run on a model that has not been checked for it.
     fn check_irregular(&self, c: &mut Checker) {
@@ -265,14 +265,11 @@ impl Spec {
                 format!("must lie in ({lo}, {hi}]; got {}", shown(r)),
             );
         }
-        if !matches!(
-            self.scenario,
-            ScenarioSpec::Uniaxial(_) | ScenarioSpec::ThreePointBending(_)
-        ) {
+        if matches!(self.scenario, ScenarioSpec::LiningInRock(_)) {
             c.err(
                 "lattice.kind",
                 format!(
-                    "the irregular lattice runs the uniaxial block and the beam (scenario.kind \"uniaxial\" or \"three_point_bending\") so far, not \"{}\"; use \"regular\" for it",
+                    "the irregular lattice runs the uniaxial block, the beam and the lining test so far, not \"{}\" (its exterior rock and elastic start are the regular lattice's); use \"regular\" for it",
                     self.scenario.kind()
                 ),
             );

@@ -132,8 +132,8 @@ export function estimateParticles(spec) {
 
 /** Explicit steps on the irregular lattice over the regular one's for the same specimen: its
  *  stable time step is smaller (its shortest bonds and lightest nodes). The notched C20 prism at
- *  D = 5 mm to the strain stop: 10 880–11 090 steps on seeds 1–3 against 8 620 (`dlsm run`,
- *  2026-12-21). A step costs about what the regular lattice's does at these sizes (natively,
+ *  D = 5 mm to the strain stop: 10 960–11 110 steps on seeds 1–2 against 8 620 (tests/irregular_run.rs,
+ *  2026-12-22). A step costs about what the regular lattice's does at these sizes (natively,
  *  one thread, 2 600 bonds: 2.4–3.5 against 1.9–2.4 × 10⁷ bond-steps/s, the machine shared). */
 const IRREGULAR_STEPS = 1.28;
 
