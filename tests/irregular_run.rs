@@ -278,21 +278,28 @@ fn irregular_beam_peaks() {
     }
 }
 
-/// The lining test on the irregular lattice: the ring's faces are its circles (every face node on
-/// one of them), and pressed from the crown it cracks there first, with the energy balanced.
-/// Measured (D = 100 mm, seed 1, 2026-12-22): 622 nodes, the crown's crack at 146.7 kN of pad
-/// load (0.176 MPa over the pad's chord), the invert's next; peak 149.8 kN, 405 000 explicit
-/// steps. At D = 50 mm the crown cracks at 128.3 kN (docs/model.md).
+/// The lining test on the irregular lattice is built (its faces are its circles: every node in
+/// the ring, each circle with its 2π r / D nodes; the pad's and the bed's nodes on the outer
+/// circle) but refused by the spec: its wall bends too stiffly at the sizes that run in minutes.
+/// Measured before the refusal (C20, D = 100 mm, seed 1, 2026-12-22): the crown cracked first, at
+/// 146.7 kN of pad load, the invert next; 2.1 times the thin-ring load (docs/model.md).
 #[test]
-fn an_irregular_lining_test_has_round_faces_and_cracks_at_the_crown_first() {
-    let spec = spec(json!({
+fn an_irregular_lining_test_has_round_faces_and_is_refused() {
+    let v = json!({
         "scenario": {"kind": "lining_test"},
         "particle_size_mm": 100,
         "lattice": {"kind": "irregular", "seed": 1},
-        "stop": {"load_drop_fraction": 0.8},
-    }));
-    let mut sim = Simulation::new(&spec, &Limits::default(), 1).unwrap();
-    let g = sim.bond_graph();
+    });
+    let spec = spec(v.clone());
+    let e = spec.validate(&Limits::default()).expect_err("refused");
+    assert!(
+        e.errors
+            .iter()
+            .any(|f| f.field == "lattice.kind" && f.message.contains("thin-ring")),
+        "{e}"
+    );
+    let built = dlsm::scenario::irregular::build(&spec, 1 << 20).expect("built");
+    let g = &built.graph;
     let (ri, ro) = (2.7, 3.0);
     let mut on = [0, 0];
     for p in 0..g.x.len() {
@@ -304,18 +311,10 @@ fn an_irregular_lining_test_has_round_faces_and_cracks_at_the_crown_first() {
         on[0] += ((r - ri).abs() < 1e-9) as usize;
         on[1] += ((r - ro).abs() < 1e-9) as usize;
     }
-    // 2π r / D nodes on each circle.
     assert!(on[0] >= 165 && on[1] >= 185, "nodes on the circles: {on:?}");
-    sim.run();
-    let s = sim.summary();
-    assert!(s.error.is_none(), "{:?}", s.error);
-    let cracks = s.crack_sequence.clone().unwrap_or_default();
-    eprintln!(
-        "peak {:.2} kN, {} steps, cracks {:?}",
-        s.peak_load_kN, s.steps, cracks
-    );
-    assert!(!cracks.is_empty(), "no crack event");
-    assert_eq!(cracks[0].location.name(), "top", "{cracks:?}");
-    assert!(cracks[0].stress_MPa > 0.0);
-    assert!(s.energy_balance_error_max < 0.02);
+    let rules = |rule: u32| built.bc.iter().filter(|&&r| r == rule).count();
+    // ±8° of a 3 m circle at D = 100 mm: 0.84 m of arc, about eight nodes each.
+    assert!((6..=10).contains(&rules(0)), "pad nodes: {}", rules(0));
+    assert!((5..=10).contains(&rules(1)), "bed nodes: {}", rules(1));
+    assert_eq!(rules(2), 1, "the invert's node");
 }

@@ -149,6 +149,19 @@ def studies(quick):
         for dd in [50, 25]:
             cases[f"rock_C60_lambda1.0_D{dd}"] = rock(dd, "C60", 1.0)
     s["9-linings"] = cases
+    # 10. The regular and the irregular lattice side by side
+    cases = {}
+    for kind in ["regular", "irregular"]:
+        lat = {"lattice": {"kind": "irregular"}} if kind == "irregular" else {}
+        cases[f"block_{kind}"] = {
+            "scenario": {"kind": "uniaxial", "notch_depth_mm": 10},
+            "material": {"grade": "C20"}, "particle_size_mm": 5, "law": qb(), "seed": 1, **lat}
+        cases[f"beam_{kind}"] = {
+            "scenario": {"kind": "three_point_bending"}, "material": {"grade": "C20"},
+            "particle_size_mm": 10, "law": qb(), "seed": 1, "stop": {"cmod_mm": 0.3}, **lat}
+        # The lining test is refused on the irregular lattice (its thin wall bends too stiffly;
+        # docs/model.md), the lining in rock not built on it yet.
+    s["10-lattices"] = cases
     return s
 
 for mode in ["quick", "full"]:

@@ -34,7 +34,7 @@ fn validate_quick_passes_and_writes_the_report_plots_and_curves() {
 
     let report = fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains(" 0 failed"), "{report}");
-    for study in 1..=9 {
+    for study in 1..=10 {
         assert!(
             report.contains(&format!("\n## {study}. ")),
             "study {study} missing"
@@ -64,6 +64,10 @@ fn validate_quick_passes_and_writes_the_report_plots_and_curves() {
         (
             "lining first crack at the crown",
             "lining_test_C60: first crack at the crown",
+        ),
+        (
+            "the irregular block's strength",
+            "irregular block: the ligament breaks at the bond law's strength",
         ),
     ] {
         let row = report

@@ -253,7 +253,7 @@ impl Spec {
         s
     }
 
-    /// What the irregular lattice runs so far: the uniaxial block, the beam and the lining test with the quasi-brittle law on
+    /// What the irregular lattice runs so far: the uniaxial block and the beam with the quasi-brittle law on
     /// explicit steps (its mechanics: docs/model.md, "The irregular lattice's mechanics"). The rest
     /// is refused by name rather than run on a model that has not been checked for it.
     fn check_irregular(&self, c: &mut Checker) {
@@ -265,14 +265,23 @@ impl Spec {
                 format!("must lie in ({lo}, {hi}]; got {}", shown(r)),
             );
         }
-        if matches!(self.scenario, ScenarioSpec::LiningInRock(_)) {
-            c.err(
-                "lattice.kind",
-                format!(
-                    "the irregular lattice runs the uniaxial block, the beam and the lining test so far, not \"{}\" (its exterior rock and elastic start are the regular lattice's); use \"regular\" for it",
-                    self.scenario.kind()
-                ),
-            );
+        match self.scenario {
+            ScenarioSpec::LiningTest(_) => {
+                // Measured (docs/model.md, "The irregular lattice as a run"): a 300 mm wall three
+                // to six nodes thick bends too stiffly on it, and the crown cracks at 1.9–2.1
+                // times the thin-ring load (the regular lattice: 0.78–0.82).
+                c.err(
+                    "lattice.kind",
+                    "the lining test on the irregular lattice cracks at about twice the thin-ring load at D = 50–100 mm (its wall, a few nodes thick, bends too stiffly); use \"regular\" for it (docs/model.md, \"The irregular lattice as a run\")".to_string(),
+                );
+            }
+            ScenarioSpec::LiningInRock(_) => {
+                c.err(
+                    "lattice.kind",
+                    "the irregular lattice runs the uniaxial block and the beam so far, not \"lining_in_rock\" (its exterior rock and elastic start are the regular lattice's); use \"regular\" for it".to_string(),
+                );
+            }
+            _ => {}
         }
         if !matches!(self.law, LawSpec::QuasiBrittle(_)) {
             c.err(

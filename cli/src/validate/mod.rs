@@ -233,7 +233,8 @@ fn run_all(
                     t0.elapsed().as_secs_f64(),
                     spec.particle_size_mm
                 );
-                let r = run_one(case, spec, study.starts_with("9-"))?;
+                let picture = study.starts_with("9-") || study.starts_with("10-");
+                let r = run_one(case, spec, picture)?;
                 let k = done.fetch_add(1, Ordering::SeqCst) + 1;
                 eprintln!(
                     "[{:>6.1} s] done   {study}/{case} ({k}/{n}): {} after {} steps in {:.1} s, peak {:.4} kN",

@@ -1,7 +1,8 @@
-//! The nine studies: each turns its runs into plots, CSV files, text and checks.
+//! The ten studies: each turns its runs into plots, CSV files, text and checks.
 
 mod beams;
 mod elastic;
+mod lattices;
 mod linings;
 
 use super::plot::{self, Chart, Series};
@@ -11,6 +12,7 @@ use beams::{aggregates, brittle, grades, particle_size, weibull};
 use dlsm::sim::Column;
 use dlsm::spec::LawSpec;
 use elastic::{bond_law, elasticity, tables};
+use lattices::lattices;
 use linings::linings;
 use std::collections::BTreeMap;
 use std::fs;
@@ -99,6 +101,12 @@ pub const STUDIES: &[Study] = &[
         name: "linings (Figs. 15-17)",
         dir: "9-linings",
         run: linings,
+    },
+    Study {
+        number: 10,
+        name: "regular and irregular lattices",
+        dir: "10-lattices",
+        run: lattices,
     },
 ];
 
