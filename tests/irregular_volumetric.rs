@@ -576,3 +576,82 @@ fn the_time_step_is_below_the_stable_limit() {
         stepper.dt
     );
 }
+
+/// The elastic stiffness (load over load-point travel) of the default beam on the irregular
+/// lattice, from the model's own arrays in equilibrium (the supports and the pad as the run holds
+/// them: one node fixed, one on a roller, the pad's nodes moved down together).
+fn beam_stiffness(d_mm: f64, notch_mm: f64) -> f64 {
+    let v = serde_json::json!({
+        "scenario": {"kind": "three_point_bending", "notch_depth_mm": notch_mm},
+        "particle_size_mm": d_mm,
+        "lattice": {"kind": "irregular", "seed": 1},
+    });
+    let spec = dlsm::Spec::from_json(&v.to_string()).unwrap();
+    let built = dlsm::scenario::irregular::build(&spec, 1 << 22).unwrap();
+    let m = &built.model;
+    let thickness_m = spec.thickness_m();
+    let k = statics::Stiffness::of(m, thickness_m);
+    let n = m.nodes();
+    let delta = 1e-5;
+    let mut u = vec![0.0; 2 * n];
+    let (mut held, mut pad) = (Vec::new(), Vec::new());
+    for p in 0..n {
+        match built.bc[p] {
+            0 => held.extend([2 * p, 2 * p + 1]),
+            1 => held.push(2 * p + 1),
+            2 => {
+                held.push(2 * p + 1);
+                u[2 * p + 1] = -delta;
+                pad.push(p);
+            }
+            _ => {}
+        }
+    }
+    k.solve(&[], &held, &mut u);
+    let load: f64 = pad.iter().map(|&p| -k.force(&u, 2 * p + 1)).sum::<f64>() * thickness_m;
+    load / delta
+}
+
+/// Beam theory for the default beam (C20, 500 × 100 × 100 mm, span 400 mm, plane stress):
+/// Timoshenko's bending and shear compliance, and with a notch of depth a the LEFM compliance
+/// of an edge crack, (2 S² / (t W² E)) ∫ f(α)² dα with Tada's f for S/W = 4.
+fn beam_theory(notch_mm: f64) -> f64 {
+    let c20 = Grade::C20.properties();
+    let (e, nu) = (c20.youngs_modulus_pa, c20.poisson_ratio);
+    let (t, w, s) = (0.1, 0.1, 0.4);
+    let f = |al: f64| {
+        3.0 * al.sqrt() * (1.99 - al * (1.0 - al) * (2.15 - 3.93 * al + 2.7 * al * al))
+            / (2.0 * (1.0 + 2.0 * al) * (1.0 - al).powf(1.5))
+    };
+    let alpha = notch_mm * 1e-3 / w;
+    let n = 2000;
+    let integral: f64 = (0..n)
+        .map(|i| f(alpha * (i as f64 + 0.5) / n as f64).powi(2) * alpha / n as f64)
+        .sum();
+    let crack = 2.0 * s * s / (t * w * w * e) * integral;
+    let bending = s.powi(3) / (48.0 * e * t * w.powi(3) / 12.0);
+    let shear = s / (4.0 * (5.0 / 6.0) * e / (2.0 * (1.0 + nu)) * t * w);
+    1.0 / (bending + shear + crack)
+}
+
+/// The rotation-free mechanics bends as a solid does: the default beam's elastic stiffness on
+/// the irregular lattice within 5% of beam theory, without a notch at D = 10 mm and with the
+/// 40 mm notch at D = 5 mm (the notch's singular field wants the finer lattice). Measured
+/// (2026-12-22, seed 1): 1.539e8 against 1.584e8 N/m (−2.8%) un-notched; 7.67e7 against 7.68e7
+/// (−0.1%) notched at D = 5 mm, 7.53e7 at 2.5 mm, 9.07e7 at 10 mm (+18%: a 60 mm ligament six
+/// nodes deep); the plain vector springs had given 1.12e9 at 10 mm. Without the halves' rotation
+/// gradient term k l² (ω_a − ω_b)² / 8 it would be 8.28e7 at 10 mm and 7.40e7 at 5 mm.
+#[test]
+fn an_irregular_beams_elastic_stiffness_is_beam_theorys() {
+    for (d_mm, notch_mm) in [(10.0, 0.0), (5.0, 40.0)] {
+        let (k, theory) = (beam_stiffness(d_mm, notch_mm), beam_theory(notch_mm));
+        println!(
+            "D {d_mm} mm, notch {notch_mm} mm: {k:.4e} N/m against beam theory's {theory:.4e} ({:+.1}%)",
+            100.0 * (k / theory - 1.0)
+        );
+        assert!(
+            (k / theory - 1.0).abs() < 0.05,
+            "D {d_mm} mm, notch {notch_mm} mm: {k:.4e} against {theory:.4e} N/m"
+        );
+    }
+}

@@ -267,12 +267,12 @@ impl Spec {
         }
         match self.scenario {
             ScenarioSpec::LiningTest(_) => {
-                // Measured (docs/model.md, "The irregular lattice as a run"): a 300 mm wall three
-                // to six nodes thick bends too stiffly on it, and the crown cracks at 1.9–2.1
-                // times the thin-ring load (the regular lattice: 0.78–0.82).
+                // Measured (docs/model.md, "The irregular lattice as a run"): on a 300 mm wall
+                // three to six nodes thick the crown cracks at 1.9–2.1 times the thin-ring load,
+                // the regular lattice at 0.78–0.82; which is nearer the ring is not known yet.
                 c.err(
                     "lattice.kind",
-                    "the lining test on the irregular lattice cracks at about twice the thin-ring load at D = 50–100 mm (its wall, a few nodes thick, bends too stiffly); use \"regular\" for it (docs/model.md, \"The irregular lattice as a run\")".to_string(),
+                    "the lining test on the irregular lattice cracks at about twice the thin-ring load at D = 50–100 mm, and at 2.3 times the regular lattice's, which is not explained yet; use \"regular\" for it (docs/model.md, \"The irregular lattice as a run\")".to_string(),
                 );
             }
             ScenarioSpec::LiningInRock(_) => {

@@ -136,9 +136,10 @@ pub(super) fn lattices(ctx: &Ctx, runs: &Runs) -> Result<StudyOut> {
          lattice\"): the page's notched C20 prism at D = 5 mm and the notched C20 beam at \
          D = 10 mm to a CMOD of 0.3 mm. The regular beam runs the static increments, the \
          irregular one explicit steps (the irregular lattice has no static solver). The lining \
-         test is refused on the irregular lattice: its 300 mm wall, three to six nodes thick at \
-         D = 100–50 mm, bends too stiffly and the crown cracks at about twice the thin-ring load \
-         (docs/model.md, \"The irregular lattice as a run\")."
+         test is refused on the irregular lattice: on its 300 mm wall, three to six nodes thick \
+         at D = 100–50 mm, the crown cracks at about twice the thin-ring load and 2.3 times the \
+         regular lattice's, not explained yet (docs/model.md, \"The irregular lattice as a \
+         run\")."
             .into(),
     );
     Ok(so)
