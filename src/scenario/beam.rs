@@ -10,7 +10,7 @@ use crate::lattice::Lattice;
 use crate::law::Envelope;
 use crate::model::{BcRule, Dof};
 use crate::probe::{Pair, SlotSet};
-use crate::spec::{ScenarioSpec, Spec, SpecError};
+use crate::spec::{BeamSpec, ScenarioSpec, Spec, SpecError};
 
 /// A notched beam's ligament as the lattice has it. A lattice can only cut a notch at the levels
 /// where its bonds cross the notch's mid-line, spaced ~h/2, and a removed particle takes bonds up
@@ -69,27 +69,67 @@ pub fn lattice_ligament(lat: &Lattice, x_mid: f64) -> Option<LatticeLigament> {
     })
 }
 
+/// The beam's specimen in metres, on either lattice: its length, depth, span, the notch's depth
+/// and width, D, the lattice's box, the beam's outline and the notch's (from below the bottom
+/// face to its tip).
+pub(super) struct BeamShape {
+    pub l: f64,
+    pub dep: f64,
+    pub span: f64,
+    pub nd: f64,
+    pub nw: f64,
+    pub d: f64,
+    pub bbox: [f64; 4],
+    pub beam: Shape,
+    pub notch: Shape,
+}
+
+impl BeamShape {
+    pub fn of(spec: &Spec, b: &BeamSpec) -> BeamShape {
+        let mm = 1e-3;
+        let (l, dep, span) = (b.length_mm * mm, b.depth_mm * mm, b.span_mm * mm);
+        let (nd, nw) = (b.notch_depth_mm * mm, b.notch_width_mm * mm);
+        let d = spec.particle_size_mm * mm;
+        BeamShape {
+            l,
+            dep,
+            span,
+            nd,
+            nw,
+            d,
+            bbox: [0.0, 0.0, l, dep],
+            beam: Shape::Rect {
+                x0: 0.0,
+                y0: 0.0,
+                x1: l,
+                y1: dep,
+            },
+            notch: Shape::Rect {
+                x0: l / 2.0 - nw / 2.0,
+                y0: -d,
+                x1: l / 2.0 + nw / 2.0,
+                y1: nd,
+            },
+        }
+    }
+}
+
 pub(super) fn build_beam(spec: &Spec) -> Result<Built, SpecError> {
     let ScenarioSpec::ThreePointBending(b) = &spec.scenario else {
         unreachable!()
     };
     let mm = 1e-3;
-    let (l, dep, span) = (b.length_mm * mm, b.depth_mm * mm, b.span_mm * mm);
-    let (nd, nw) = (b.notch_depth_mm * mm, b.notch_width_mm * mm);
-    let d = spec.particle_size_mm * mm;
-    let bbox = [0.0, 0.0, l, dep];
-    let beam = Shape::Rect {
-        x0: 0.0,
-        y0: 0.0,
-        x1: l,
-        y1: dep,
-    };
-    let notch = Shape::Rect {
-        x0: l / 2.0 - nw / 2.0,
-        y0: -d,
-        x1: l / 2.0 + nw / 2.0,
-        y1: nd,
-    };
+    let BeamShape {
+        l,
+        dep,
+        span,
+        nd,
+        nw,
+        d,
+        bbox,
+        beam,
+        notch,
+    } = BeamShape::of(spec, b);
     let (mut mats, aggs) =
         concrete_materials(spec, &beam, bbox, l * dep, std::slice::from_ref(&notch));
     let mut geom = Geometry {

@@ -7,7 +7,7 @@
 //! The uniaxial block, the notched beam and the lining test so far; the lining in rock is refused
 //! by `Spec::validate` with the field named.
 
-use super::beam::{beam_probes, beam_rules, bearing_material, LatticeLigament};
+use super::beam::{beam_probes, beam_rules, bearing_material, BeamShape, LatticeLigament};
 use super::lining_test::{in_arc, lining_test_probes, lining_test_rules};
 use super::uniaxial::{block_probes, block_rules, side_notches};
 use super::LatticeMaterial;
@@ -57,12 +57,7 @@ fn uniaxial(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> 
     let ScenarioSpec::Uniaxial(u) = &spec.scenario else {
         unreachable!()
     };
-    let LawSpec::QuasiBrittle(q) = &spec.law else {
-        return Err(SpecError::single(
-            "law.kind",
-            "the irregular lattice takes the quasi-brittle law",
-        ));
-    };
+    let q = quasi_brittle(spec)?;
     let (w, h) = (u.width_mm * 1e-3, u.height_mm * 1e-3);
     let d = spec.particle_size_mm * 1e-3;
     let t = spec.thickness_m();
@@ -86,15 +81,7 @@ fn uniaxial(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> 
         regions: vec![Region::solid(block, 0)],
     };
     geom.regions.extend(notches.into_iter().map(Region::cut));
-    let seed = spec.lattice.seed.unwrap_or(spec.seed);
-    let nodes = place_nodes_limited(
-        &geom,
-        bbox,
-        d,
-        spec.lattice.min_distance_ratio,
-        seed,
-        max_nodes,
-    )?;
+    let nodes = place(spec, &geom, bbox, max_nodes)?;
     let bonds = triangulate(&nodes, &geom)?;
     let model = model_of(spec, q, &nodes, &bonds, &materials);
     let tension = u.mode == UniaxialMode::Tension;
@@ -103,33 +90,22 @@ fn uniaxial(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> 
     let rules = block_rules(u, v);
     // Face nodes sit on the faces to rounding; a hair's tolerance of D finds them.
     let eps = 1e-9 * d.max(1e-3);
-    let nn = nodes.len();
     let on_bottom = |p: usize| nodes.y[p] <= eps;
     let on_top = |p: usize| nodes.y[p] >= h - eps;
     let anchor = nearest_node(&nodes, 0.5 * w, 0.0, on_bottom)
         .ok_or_else(|| SpecError::single("particle_size_mm", "no node on the bottom face"))?;
-    let mut bc = vec![FREE; nn];
-    let mut bc_nodes = Vec::new();
-    let (mut top, mut bottom) = (Vec::new(), Vec::new());
-    for (p, bc_p) in bc.iter_mut().enumerate() {
-        let rule = if p == anchor {
-            1
+    let held = Boundary::of(nodes.len(), 2, |p| {
+        if p == anchor {
+            Some(1)
         } else if on_bottom(p) {
-            0
+            Some(0)
         } else if on_top(p) {
-            2
+            Some(2)
         } else {
-            continue;
-        };
-        *bc_p = rule;
-        if rule == 2 {
-            top.push(bc_nodes.len());
-        } else {
-            bottom.push(bc_nodes.len());
+            None
         }
-        bc_nodes.push(p as u32);
-    }
-    if top.is_empty() {
+    });
+    if held.driven.is_empty() {
         return Err(SpecError::single(
             "particle_size_mm",
             "no node on the top face",
@@ -148,21 +124,23 @@ fn uniaxial(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> 
     };
     // The faces are straight and the notches' flanks carry nodes: the section is the drawn one.
     let section_m2 = (w - 2.0 * a.max(0.0)) * t;
-    let probes = block_probes(top, bottom, sign, [w, h], pair, section_m2);
-    let graph = graph_of(&nodes, &bonds);
-    Ok(IrregularBuilt {
+    let probes = block_probes(
+        held.driven.clone(),
+        held.held.clone(),
+        sign,
+        [w, h],
+        pair,
+        section_m2,
+    );
+    Ok(held.built(
+        spec,
         model,
-        bc,
         rules,
-        bc_nodes,
-        graph,
-        setup: Setup {
-            probes,
-            materials,
-            load_velocity_m_s: v.abs(),
-            plane: spec.plane(),
-        },
-    })
+        (&nodes, &bonds),
+        probes,
+        materials,
+        v.abs(),
+    ))
 }
 
 /// Three-point bending: the regular beam's specimen with its notch drawn (nodes on its flanks and
@@ -174,46 +152,28 @@ fn beam(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> {
     let ScenarioSpec::ThreePointBending(b) = &spec.scenario else {
         unreachable!()
     };
-    let LawSpec::QuasiBrittle(q) = &spec.law else {
-        return Err(SpecError::single(
-            "law.kind",
-            "the irregular lattice takes the quasi-brittle law",
-        ));
-    };
+    let q = quasi_brittle(spec)?;
     let mm = 1e-3;
-    let (l, dep, span) = (b.length_mm * mm, b.depth_mm * mm, b.span_mm * mm);
-    let (nd, nw) = (b.notch_depth_mm * mm, b.notch_width_mm * mm);
-    let d = spec.particle_size_mm * mm;
-    let bbox = [0.0, 0.0, l, dep];
-    let shape = Shape::Rect {
-        x0: 0.0,
-        y0: 0.0,
-        x1: l,
-        y1: dep,
-    };
-    let notch = Shape::Rect {
-        x0: l / 2.0 - nw / 2.0,
-        y0: -d,
-        x1: l / 2.0 + nw / 2.0,
-        y1: nd,
-    };
+    let BeamShape {
+        l,
+        dep,
+        span,
+        nd,
+        nw,
+        d,
+        bbox,
+        beam,
+        notch,
+    } = BeamShape::of(spec, b);
     let (mut materials, _) =
-        concrete_materials(spec, &shape, bbox, l * dep, std::slice::from_ref(&notch));
+        concrete_materials(spec, &beam, bbox, l * dep, std::slice::from_ref(&notch));
     let mut geom = Geometry {
-        regions: vec![Region::solid(shape, 0)],
+        regions: vec![Region::solid(beam, 0)],
     };
     if nd > 0.0 {
         geom.regions.push(Region::cut(notch));
     }
-    let seed = spec.lattice.seed.unwrap_or(spec.seed);
-    let mut nodes = place_nodes_limited(
-        &geom,
-        bbox,
-        d,
-        spec.lattice.min_distance_ratio,
-        seed,
-        max_nodes,
-    )?;
+    let mut nodes = place(spec, &geom, bbox, max_nodes)?;
     let (x_fixed, x_roller) = ((l - span) / 2.0, (l + span) / 2.0);
     let bearing = b.bearing_radius_mm.map(|r| r * mm).unwrap_or(1.5 * d);
     if bearing > 0.0 {
@@ -240,27 +200,17 @@ fn beam(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> {
     let pad = d.max(5.0 * mm);
     let pad_centre =
         nearest_node(&nodes, l / 2.0, dep, on_top).ok_or_else(|| none("on the top face"))?;
-    let mut bc = vec![FREE; nodes.len()];
-    let mut bc_nodes = Vec::new();
-    let (mut load, mut supports) = (Vec::new(), Vec::new());
-    for (p, bc_p) in bc.iter_mut().enumerate() {
-        let rule = if p == fixed {
-            0
+    let held = Boundary::of(nodes.len(), 2, |p| {
+        if p == fixed {
+            Some(0)
         } else if p == roller {
-            1
+            Some(1)
         } else if on_top(p) && (p == pad_centre || (nodes.x[p] - l / 2.0).abs() <= pad) {
-            2
+            Some(2)
         } else {
-            continue;
-        };
-        *bc_p = rule;
-        if rule == 2 {
-            load.push(bc_nodes.len());
-        } else {
-            supports.push(bc_nodes.len());
+            None
         }
-        bc_nodes.push(p as u32);
-    }
+    });
     // The CMOD between the bottom face's nodes nearest the notch's mouth, one either side.
     let mouth = |left: bool| {
         let x = l / 2.0 + if left { -0.5 } else { 0.5 } * nw;
@@ -285,27 +235,22 @@ fn beam(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecError> {
         top_face_m: dep,
     });
     let probes = beam_probes(
-        load,
-        supports,
+        held.driven.clone(),
+        held.held.clone(),
         mouths,
         gauge,
         nodes.x[gauge[1]] - nodes.x[gauge[0]],
         ligament,
     );
-    let graph = graph_of(&nodes, &bonds);
-    Ok(IrregularBuilt {
+    Ok(held.built(
+        spec,
         model,
-        bc,
-        rules: beam_rules(v),
-        bc_nodes,
-        graph,
-        setup: Setup {
-            probes,
-            materials,
-            load_velocity_m_s: v,
-            plane: spec.plane(),
-        },
-    })
+        beam_rules(v),
+        (&nodes, &bonds),
+        probes,
+        materials,
+        v,
+    ))
 }
 
 /// The lining test: the ring with nodes on both its circles, the outer circle's nodes within the
@@ -315,12 +260,7 @@ fn lining_test(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecErro
     let ScenarioSpec::LiningTest(t) = &spec.scenario else {
         unreachable!()
     };
-    let LawSpec::QuasiBrittle(q) = &spec.law else {
-        return Err(SpecError::single(
-            "law.kind",
-            "the irregular lattice takes the quasi-brittle law",
-        ));
-    };
+    let q = quasi_brittle(spec)?;
     let mm = 1e-3;
     let (ri, ro) = (
         t.inner_radius_mm * mm,
@@ -340,15 +280,7 @@ fn lining_test(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecErro
     let geom = Geometry {
         regions: vec![Region::solid(ring, 0)],
     };
-    let seed = spec.lattice.seed.unwrap_or(spec.seed);
-    let nodes = place_nodes_limited(
-        &geom,
-        bbox,
-        d,
-        spec.lattice.min_distance_ratio,
-        seed,
-        max_nodes,
-    )?;
+    let nodes = place(spec, &geom, bbox, max_nodes)?;
     let bonds = triangulate(&nodes, &geom)?;
     let model = model_of(spec, q, &nodes, &bonds, &materials);
     let polar = |p: usize| {
@@ -365,28 +297,18 @@ fn lining_test(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecErro
         .to_radians();
     let invert = nearest_node(&nodes, c[0], c[1] - ro, outer)
         .ok_or_else(|| SpecError::single("particle_size_mm", "no node on the outer face"))?;
-    let mut bc = vec![FREE; nodes.len()];
-    let mut bc_nodes = Vec::new();
-    let (mut load, mut supports) = (Vec::new(), Vec::new());
-    for (p, bc_p) in bc.iter_mut().enumerate() {
-        let rule = if p == invert {
-            2
+    let held = Boundary::of(nodes.len(), 0, |p| {
+        if p == invert {
+            Some(2)
         } else if outer(p) && in_arc(polar(p).1, half_pi, pad) {
-            0
+            Some(0)
         } else if outer(p) && in_arc(polar(p).1, -half_pi, bed) {
-            1
+            Some(1)
         } else {
-            continue;
-        };
-        *bc_p = rule;
-        if rule == 0 {
-            load.push(bc_nodes.len());
-        } else {
-            supports.push(bc_nodes.len());
+            None
         }
-        bc_nodes.push(p as u32);
-    }
-    if load.is_empty() {
+    });
+    if held.driven.is_empty() {
         return Err(SpecError::single(
             "scenario.pad_half_angle_deg",
             format!(
@@ -397,26 +319,102 @@ fn lining_test(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecErro
     }
     let v = t.load_velocity_mm_s * mm;
     let probes = lining_test_probes(
-        load,
-        supports,
+        held.driven.clone(),
+        held.held.clone(),
         2.0 * ro * libm::sin(pad),
         spec.thickness_m(),
         RingWatch::new(c, ri, ro, 0, d),
     );
-    let graph = graph_of(&nodes, &bonds);
-    Ok(IrregularBuilt {
-        model,
-        bc,
-        rules: lining_test_rules(v),
-        bc_nodes,
-        graph,
-        setup: Setup {
-            probes,
-            materials,
-            load_velocity_m_s: v,
-            plane: spec.plane(),
-        },
-    })
+    let rules = lining_test_rules(v);
+    Ok(held.built(spec, model, rules, (&nodes, &bonds), probes, materials, v))
+}
+
+/// The spec's law: the irregular lattice takes the quasi-brittle one only.
+fn quasi_brittle(spec: &Spec) -> Result<&QuasiBrittleSpec, SpecError> {
+    match &spec.law {
+        LawSpec::QuasiBrittle(q) => Ok(q),
+        _ => Err(SpecError::single(
+            "law.kind",
+            "the irregular lattice takes the quasi-brittle law",
+        )),
+    }
+}
+
+/// The nodes of `geom` at the spec's D and minimum distance, by its lattice seed (the spec's own
+/// if it has none).
+fn place(
+    spec: &Spec,
+    geom: &Geometry,
+    bbox: [f64; 4],
+    max_nodes: usize,
+) -> Result<Nodes, SpecError> {
+    Ok(place_nodes_limited(
+        geom,
+        bbox,
+        spec.particle_size_mm * 1e-3,
+        spec.lattice.min_distance_ratio,
+        spec.lattice.seed.unwrap_or(spec.seed),
+        max_nodes,
+    )?)
+}
+
+/// Each node's boundary rule (or `FREE`), the boundary slots' nodes in node order, and the slots
+/// split into the driven rule's and the others'.
+struct Boundary {
+    bc: Vec<u32>,
+    bc_nodes: Vec<u32>,
+    driven: Vec<usize>,
+    held: Vec<usize>,
+}
+
+impl Boundary {
+    fn of(nodes: usize, driven_rule: u32, rule_of: impl Fn(usize) -> Option<u32>) -> Boundary {
+        let mut b = Boundary {
+            bc: vec![FREE; nodes],
+            bc_nodes: Vec::new(),
+            driven: Vec::new(),
+            held: Vec::new(),
+        };
+        for p in 0..nodes {
+            let Some(rule) = rule_of(p) else { continue };
+            b.bc[p] = rule;
+            let slot = b.bc_nodes.len();
+            if rule == driven_rule {
+                b.driven.push(slot);
+            } else {
+                b.held.push(slot);
+            }
+            b.bc_nodes.push(p as u32);
+        }
+        b
+    }
+
+    /// The lattice ready to step, with its probes and its loading speed (m/s).
+    #[allow(clippy::too_many_arguments)]
+    fn built(
+        self,
+        spec: &Spec,
+        model: VolumetricModel,
+        rules: Vec<BcRule>,
+        (nodes, bonds): (&Nodes, &Bonds),
+        probes: super::Probes,
+        materials: Vec<LatticeMaterial>,
+        load_velocity_m_s: f64,
+    ) -> IrregularBuilt {
+        IrregularBuilt {
+            model,
+            bc: self.bc,
+            rules,
+            bc_nodes: self.bc_nodes,
+            graph: graph_of(nodes, bonds),
+            setup: Setup {
+                probes,
+                materials,
+                load_velocity_m_s,
+                plane: spec.plane(),
+            },
+        }
+    }
 }
 
 /// The model of `nodes` and `bonds` with the scenario's materials: concrete with the quasi-brittle
