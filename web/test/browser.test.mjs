@@ -464,12 +464,12 @@ try {
     lattice: window.dlsmLab.current.request.lattice, particles: window.dlsmLab.current.lattice.particles }));
   await pe.click('button[data-kind="lining_in_rock"]');
   await pe.waitForFunction(() => window.dlsmLab.current && window.dlsmLab.current.kind === 'lining_in_rock' && window.dlsmLab.current.lattice, null, { timeout: 60000 });
-  const rock = await pe.evaluate(() => ({ disabled: document.querySelector('input[name=lattice][value=irregular]').disabled, lattice: window.dlsmLab.current.request.lattice || null }));
+  const inRock = await pe.evaluate(() => ({ disabled: document.querySelector('input[name=lattice][value=irregular]').disabled, lattice: window.dlsmLab.current.request.lattice || null }));
   check('the uniaxial test runs on the irregular lattice in the page, its own nodes drawn; the beam builds on it too, the lining in rock stays regular',
     irr.s.status === 'done' && irr.s.bonds === irr.bonds && irr.bonds !== regularBonds && irr.s.tensile_strength_MPa > 0 && /Delaunay/.test(irr.info) &&
-      !beam.disabled && beam.lattice.kind === 'irregular' && beam.particles > 0 && rock.disabled && rock.lattice === null,
+      !beam.disabled && beam.lattice.kind === 'irregular' && beam.particles > 0 && inRock.disabled && inRock.lattice === null,
     `${irr.particles} nodes, ${irr.bonds} bonds (regular ${regularBonds}), strength ${irr.s.tensile_strength_MPa} MPa, ${irr.s.steps} steps; ` +
-      `beam: radio disabled ${beam.disabled}, ${beam.particles} nodes; lining in rock: radio disabled ${rock.disabled}, lattice ${JSON.stringify(rock.lattice)}`);
+      `beam: radio disabled ${beam.disabled}, ${beam.particles} nodes; lining in rock: radio disabled ${inRock.disabled}, lattice ${JSON.stringify(inRock.lattice)}`);
   await pe.close();
 
   // A watch link to a job that is not there: a polite line on the page, the lab as usual.
