@@ -8,7 +8,7 @@
 //! by `Spec::validate` with the field named.
 
 use super::beam::{beam_probes, beam_rules, bearing_material, BeamShape, LatticeLigament};
-use super::lining_test::{in_arc, lining_test_probes, lining_test_rules};
+use super::lining_test::{in_arc, lining_test_probes, lining_test_rules, RingShape};
 use super::uniaxial::{block_probes, block_rules, side_notches};
 use super::LatticeMaterial;
 use super::{concrete_materials, Setup};
@@ -262,21 +262,16 @@ fn lining_test(spec: &Spec, max_nodes: usize) -> Result<IrregularBuilt, SpecErro
     };
     let q = quasi_brittle(spec)?;
     let mm = 1e-3;
-    let (ri, ro) = (
-        t.inner_radius_mm * mm,
-        (t.inner_radius_mm + t.lining_thickness_mm) * mm,
-    );
-    let d = spec.particle_size_mm * mm;
-    let c = [ro, ro];
-    let bbox = [0.0, 0.0, 2.0 * ro, 2.0 * ro];
-    let ring = Shape::Annulus {
-        cx: c[0],
-        cy: c[1],
-        r_in: ri,
-        r_out: ro,
-    };
-    let area = std::f64::consts::PI * (ro * ro - ri * ri);
-    let (materials, _) = concrete_materials(spec, &ring, bbox, area, &[]);
+    let RingShape {
+        ri,
+        ro,
+        d,
+        c,
+        bbox,
+        ring,
+        area_m2,
+    } = RingShape::of(spec, t);
+    let (materials, _) = concrete_materials(spec, &ring, bbox, area_m2, &[]);
     let geom = Geometry {
         regions: vec![Region::solid(ring, 0)],
     };

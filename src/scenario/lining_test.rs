@@ -6,33 +6,59 @@ use super::{
 use crate::geometry::{Geometry, Region, Shape};
 use crate::model::{BcRule, Dof};
 use crate::probe::{RingWatch, SlotSet};
-use crate::spec::{ScenarioSpec, Spec, SpecError};
+use crate::spec::{LiningTestSpec, ScenarioSpec, Spec, SpecError};
+
+/// The lining test's ring in metres, on either lattice: its radii, D, its centre (the box's
+/// middle), the lattice's box, its outline and its area.
+pub(super) struct RingShape {
+    pub ri: f64,
+    pub ro: f64,
+    pub d: f64,
+    pub c: [f64; 2],
+    pub bbox: [f64; 4],
+    pub ring: Shape,
+    pub area_m2: f64,
+}
+
+impl RingShape {
+    pub fn of(spec: &Spec, t: &LiningTestSpec) -> RingShape {
+        let mm = 1e-3;
+        let (ri, ro) = (
+            t.inner_radius_mm * mm,
+            (t.inner_radius_mm + t.lining_thickness_mm) * mm,
+        );
+        RingShape {
+            ri,
+            ro,
+            d: spec.particle_size_mm * mm,
+            c: [ro, ro],
+            bbox: [0.0, 0.0, 2.0 * ro, 2.0 * ro],
+            ring: Shape::Annulus {
+                cx: ro,
+                cy: ro,
+                r_in: ri,
+                r_out: ro,
+            },
+            area_m2: std::f64::consts::PI * (ro * ro - ri * ri),
+        }
+    }
+}
 
 pub(super) fn build_lining_test(spec: &Spec) -> Result<Built, SpecError> {
     let ScenarioSpec::LiningTest(t) = &spec.scenario else {
         unreachable!()
     };
     let mm = 1e-3;
-    let (ri, ro) = (
-        t.inner_radius_mm * mm,
-        (t.inner_radius_mm + t.lining_thickness_mm) * mm,
-    );
-    let d = spec.particle_size_mm * mm;
-    let c = [ro, ro];
-    let bbox = [0.0, 0.0, 2.0 * ro, 2.0 * ro];
-    let ring = Shape::Annulus {
-        cx: c[0],
-        cy: c[1],
-        r_in: ri,
-        r_out: ro,
-    };
-    let (mats, aggs) = concrete_materials(
-        spec,
-        &ring,
+    let RingShape {
+        ri,
+        ro,
+        d,
+        c,
         bbox,
-        std::f64::consts::PI * (ro * ro - ri * ri),
-        &[],
-    );
+        ring,
+        area_m2,
+    } = RingShape::of(spec, t);
+    let (mats, aggs) = concrete_materials(spec, &ring, bbox, area_m2, &[]);
     let mut geom = Geometry {
         regions: vec![Region::solid(ring, 0)],
     };
